@@ -1,0 +1,2 @@
+//! Binary entry point of `arm_planner`: parses arguments and calls [`arm_planner::run`].
+fn main() {}

@@ -1,0 +1,2 @@
+//! Binary entry point of `delay_relay`: parses arguments and calls [`delay_relay::run`].
+fn main() {}

@@ -1,0 +1,1 @@
+//! rcp_bag: info, play, sessions and recover on rosbag2 MCAP bags.

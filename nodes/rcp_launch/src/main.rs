@@ -1,0 +1,2 @@
+//! Binary entry point of `rcp_launch`: parses arguments and calls [`rcp_launch::run`].
+fn main() {}

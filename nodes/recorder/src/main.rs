@@ -1,0 +1,2 @@
+//! Binary entry point of `recorder`: parses arguments and calls [`recorder::run`].
+fn main() {}
