@@ -1,0 +1,158 @@
+"""Shared fixtures for the interop tests: real peers (rclpy, Pinocchio, bag readers) against the project's binaries.
+
+Binaries come from the cargo target dir (release profile, built by tests/run_all.sh). Every test that touches DDS
+gets its own free domain id, so tests never see each other's traffic; every process a test starts is stopped
+when the test ends.
+"""
+import os
+import random
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+BIN_DIR = Path(os.environ.get("RCP_BIN_DIR", REPO / "target" / "release"))
+CONFIG = REPO / "config"
+
+
+def binary(name: str) -> Path:
+    path = BIN_DIR / name
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: build it with `cargo build --release --bin {name}`")
+    return path
+
+
+def _domain_ports_free(domain: int) -> bool:
+    # RTPS well-known ports for the domain: PB + DG * domain (+ d0/d1 offsets). Participant 0..3 unicast too.
+    base = 7400 + 250 * domain
+    for port in (base, base + 1) + tuple(base + 10 + 2 * p for p in range(4)):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            s.bind(("0.0.0.0", port))
+        except OSError:
+            return False
+        finally:
+            s.close()
+    return True
+
+
+_used_domains: set[int] = set()
+
+
+def free_domain() -> int:
+    """A DDS domain id nobody on this machine is using now (1..200, never 0, the user's default)."""
+    rng = random.Random(os.getpid() ^ time.monotonic_ns())
+    for _ in range(400):
+        d = rng.randint(1, 200)
+        if d not in _used_domains and _domain_ports_free(d):
+            _used_domains.add(d)
+            return d
+    raise RuntimeError("no free DDS domain id")
+
+
+def free_tcp_port() -> int:
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.fixture
+def domain_id():
+    return free_domain()
+
+
+class Processes:
+    """Starts project binaries and guarantees they are gone when the test ends."""
+
+    def __init__(self, tmp_path: Path):
+        self.procs: list[tuple[str, subprocess.Popen]] = []
+        self.tmp = tmp_path
+
+    def start(self, name: str, *args: str, env: dict | None = None, domain: int | None = None) -> subprocess.Popen:
+        full_env = dict(os.environ)
+        full_env.setdefault("RUST_LOG", "info")
+        if domain is not None:
+            full_env["ROS_DOMAIN_ID"] = str(domain)
+        if env:
+            full_env.update(env)
+        log = open(self.tmp / f"{name}-{len(self.procs)}.log", "wb")
+        p = subprocess.Popen([str(binary(name)), *args], env=full_env, stdout=log, stderr=subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL, start_new_session=True)
+        self.procs.append((name, p))
+        return p
+
+    def log_of(self, p: subprocess.Popen) -> str:
+        for i, (name, q) in enumerate(self.procs):
+            if q is p:
+                return (self.tmp / f"{name}-{i}.log").read_text(errors="replace")
+        return ""
+
+    def stop_all(self):
+        for _, p in self.procs:
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + 10
+        for _, p in self.procs:
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+@pytest.fixture
+def procs(tmp_path):
+    ps = Processes(tmp_path)
+    yield ps
+    ps.stop_all()
+
+
+def wait_for(cond, timeout: float, what: str, interval: float = 0.05):
+    """Polls `cond` until it returns a truthy value; fails naming `what` if it never does."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        v = cond()
+        if v:
+            return v
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout:.1f}s waiting for {what}")
+
+
+@pytest.fixture
+def rclpy_node(domain_id):
+    """A real rclpy node (Kilted, Fast DDS) in the test's own domain."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node(f"interop_probe_{os.getpid()}", context=ctx)
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    node.executor_for_test = ex
+    yield node
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+def spin_until(node, cond, timeout: float, what: str):
+    """Spins the node's executor until `cond()` is truthy; fails naming `what` otherwise."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        node.executor_for_test.spin_once(timeout_sec=0.05)
+        v = cond()
+        if v:
+            return v
+    raise AssertionError(f"timed out after {timeout:.1f}s waiting for {what}")

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Runs every test of the project: the Rust unit and integration tests, then the interop tests against real peers
+# (rclpy over Fast DDS, Pinocchio, the PyPI bag readers), installed into .venv from the pinned requirements.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+VENV=${RCP_VENV:-.venv}
+if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+fi
+"$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/interop/requirements.txt
+
+# One release build serves the cargo tests and the binaries the interop tests start.
+cargo build --release --workspace --bins --examples
+cargo test --release --workspace
+
+"$VENV/bin/python" -m pytest -q tests/interop "$@"
