@@ -1,0 +1,2 @@
+//! Benchmarks of gait planning.
+fn main() {}

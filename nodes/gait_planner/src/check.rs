@@ -1,0 +1,72 @@
+//! Safety checks run on every sample before a plan may move the robot: joint positions and
+//! velocities within the limits, and the cart-table ZMP inside the support polygon.
+
+use crate::error::PlanError;
+use crate::geometry::{convex_hull, signed_distance_inside, sole_corners};
+use crate::joints::{JointLimits, JOINT_NAMES};
+use crate::leg_ik::LegGeometry;
+use crate::plan::{Plan, Sample, Support};
+
+/// Support polygon of a sample, counter-clockwise: the stance sole in single support, the hull
+/// of both soles in double support.
+pub fn support_polygon(sample: &Sample, geometry: &LegGeometry) -> Vec<[f64; 2]> {
+    let (hl, hw) = (geometry.sole_half_length_m, geometry.sole_half_width_m);
+    let left = sole_corners(&sample.left_sole.to_pose2(), hl, hw);
+    let right = sole_corners(&sample.right_sole.to_pose2(), hl, hw);
+    match sample.support {
+        Support::Left => left.to_vec(),
+        Support::Right => right.to_vec(),
+        Support::Double => {
+            let mut pts = left.to_vec();
+            pts.extend_from_slice(&right);
+            convex_hull(&pts)
+        }
+    }
+}
+
+/// Distance of the sample's ZMP inside its support polygon (negative outside).
+pub fn zmp_clearance_m(sample: &Sample, geometry: &LegGeometry) -> f64 {
+    signed_distance_inside(&support_polygon(sample, geometry), sample.zmp_m)
+}
+
+/// Every check on every sample; the first violation is returned.
+pub fn check_plan(plan: &Plan, limits: &JointLimits, geometry: &LegGeometry) -> Result<(), PlanError> {
+    let p = &plan.params;
+    let dt = p.dt_s();
+    let margin = p.joint_limit_margin_rad;
+    let mut previous: Option<&Sample> = None;
+    for (i, s) in plan.samples.iter().enumerate() {
+        for (j, (&q, lim)) in s.positions_rad.iter().zip(&limits.joints).enumerate() {
+            let (lo, hi) = (lim.lower_rad + margin, lim.upper_rad - margin);
+            // The negated comparison also rejects NaN.
+            if !(q >= lo && q <= hi) {
+                return Err(PlanError::JointPosition {
+                    joint: JOINT_NAMES[j],
+                    sample: i,
+                    value_rad: q,
+                    lower_rad: lo,
+                    upper_rad: hi,
+                });
+            }
+            if let Some(prev) = previous {
+                let v = (q - prev.positions_rad[j]) / dt;
+                let limit = lim.velocity_rad_s * p.velocity_limit_fraction;
+                if v.abs() > limit {
+                    return Err(PlanError::JointVelocity { joint: JOINT_NAMES[j], sample: i, value_rad_s: v, limit_rad_s: limit });
+                }
+            }
+        }
+        let clearance = zmp_clearance_m(s, geometry);
+        if !(clearance >= p.zmp_margin_m) {
+            return Err(PlanError::ZmpOutsideSupport {
+                sample: i,
+                x_m: s.zmp_m[0],
+                y_m: s.zmp_m[1],
+                outside_m: p.zmp_margin_m - clearance,
+                support: s.support,
+            });
+        }
+        previous = Some(s);
+    }
+    Ok(())
+}
