@@ -8,6 +8,7 @@ use crate::footsteps::{closing_step, plan_footsteps, Feet, Footstep, Motion};
 use crate::geometry::{mean_angle, wrap_angle, FlatPose, Pose2};
 use crate::joints::{JointLimits, JointVector, JOINT_COUNT, LEFT_LEG_START, RIGHT_LEG_START};
 use crate::leg_ik::{leg_fk, leg_ik, LegGeometry, Side, Transform};
+use crate::lipm::time_constant_s;
 use crate::params::GaitParams;
 use crate::preview::{AxisState, PreviewGains, PreviewWeights};
 use crate::swing::{min_jerk, swing_pose};
@@ -119,6 +120,8 @@ pub struct Plan {
     /// Index of `samples[0]` on the timeline that began at `start` (non-zero for a continuation).
     pub timeline_offset: usize,
     axes: Vec<[AxisState; 2]>,
+    timeline: Timeline,
+    start_zmp: StartZmp,
 }
 
 impl Plan {
@@ -151,14 +154,27 @@ impl Plan {
     }
 }
 
+/// Part of the starting double support during which the ZMP reference stays under the CoM.
+const START_HOLD_FRACTION: f64 = 0.3;
+
 /// Sample counts of the phases.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Timeline {
     start: usize,
     single: usize,
     double: usize,
     end: usize,
     steps: usize,
+}
+
+/// ZMP reference of the starting double support.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StartZmp {
+    /// Held under the CoM, then shifted over the first stance foot (or the feet centre).
+    Hold,
+    /// From `point` at timeline sample `sample` to the target: a cancel before the first step,
+    /// starting at the capture point so that the CoM comes to rest without a ZMP spike.
+    From { point: [f64; 2], sample: usize },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -298,7 +314,8 @@ impl GaitPlanner {
         let requested = footsteps.len().saturating_sub(1);
         let com0 = self.com_of_pelvis(&start.pelvis);
         let initial = [AxisState::at_rest(com0[0]), AxisState::at_rest(com0[1])];
-        self.generate(start, footsteps, requested, hold, 0, initial)
+        let timeline = Timeline::new(&self.params, footsteps.len());
+        self.generate(start, footsteps, requested, hold, 0, initial, timeline, StartZmp::Hold)
     }
 
     /// The shortest checked continuation of `plan` from its sample `sample` that ends in double
@@ -318,19 +335,28 @@ impl GaitPlanner {
             &own
         };
         let k = plan.timeline_offset + sample;
-        let timeline = Timeline::new(&plan.params, plan.footsteps.len());
-        let kept = match timeline.phase(k) {
-            Phase::Start { .. } => 0,
-            Phase::Single { step, .. } | Phase::Double { after: step, .. } => step + 1,
-            Phase::End => plan.footsteps.len(),
-        };
-        let mut steps: Vec<Footstep> = plan.footsteps[..kept].to_vec();
-        if kept < plan.footsteps.len() {
-            if let Some(last) = steps.last() {
-                steps.push(closing_step(last, plan.params.foot_spacing_m));
+        let state = plan.axes[sample];
+        let (steps, timeline, start_zmp) = match plan.timeline.phase(k) {
+            Phase::Start { .. } => {
+                // No foot has moved: settle back between the feet, the ZMP leaving from the
+                // capture point of the CoM's current motion.
+                let tc = time_constant_s(plan.params.com_height_m);
+                let point = [state[0].x_m + tc * state[0].v_m_s, state[1].x_m + tc * state[1].v_m_s];
+                let timeline = Timeline { start: k + plan.params.start_samples(), steps: 0, ..plan.timeline };
+                (Vec::new(), timeline, StartZmp::From { point, sample: k })
             }
-        }
-        let cont = planner.generate(&plan.start, steps, plan.requested_steps, &plan.hold, k, plan.axes[sample])?;
+            Phase::Single { step, .. } | Phase::Double { after: step, .. } => {
+                let mut steps: Vec<Footstep> = plan.footsteps[..=step].to_vec();
+                if step + 1 < plan.footsteps.len() {
+                    steps.push(closing_step(&plan.footsteps[step], plan.params.foot_spacing_m));
+                }
+                let timeline = Timeline { steps: steps.len(), ..plan.timeline };
+                (steps, timeline, plan.start_zmp)
+            }
+            Phase::End => (plan.footsteps.clone(), plan.timeline, plan.start_zmp),
+        };
+        let cont =
+            planner.generate(&plan.start, steps, plan.requested_steps, &plan.hold, k, state, timeline, start_zmp)?;
         check_plan(&cont, &planner.limits, &planner.geometry)?;
         Ok(cont)
     }
@@ -347,6 +373,7 @@ impl GaitPlanner {
     }
 
     /// Samples from timeline index `first` to the end, the CoM starting from `initial` there.
+    #[allow(clippy::too_many_arguments)]
     fn generate(
         &self,
         start: &StartState,
@@ -355,9 +382,10 @@ impl GaitPlanner {
         hold: &JointVector,
         first: usize,
         initial: [AxisState; 2],
+        timeline: Timeline,
+        start_zmp: StartZmp,
     ) -> Result<Plan, PlanError> {
         let p = &self.params;
-        let timeline = Timeline::new(p, footsteps.len());
         let total = timeline.len();
         let seq = StepSequence::new(start.feet, footsteps);
         let com0 = self.com_of_pelvis(&start.pelvis);
@@ -370,8 +398,19 @@ impl GaitPlanner {
         for k in 0..total {
             let z = match timeline.phase(k) {
                 Phase::Start { frac } => {
+                    // Hold, then shift smoothly: the preview controller has to move the CoM
+                    // before the ZMP can follow, and a reference that leaves at once makes it
+                    // throw the ZMP the other way, out of the support polygon.
                     let target = if seq.steps.is_empty() { final_centre } else { xy(&seq.stance(0)) };
-                    lerp2(com0, target, frac)
+                    match start_zmp {
+                        StartZmp::Hold => {
+                            lerp2(com0, target, min_jerk((frac - START_HOLD_FRACTION) / (1.0 - START_HOLD_FRACTION)))
+                        }
+                        StartZmp::From { point, sample } => {
+                            let span = timeline.start.saturating_sub(sample).max(1) as f64;
+                            lerp2(point, target, min_jerk((k as f64 - sample as f64) / span))
+                        }
+                    }
                 }
                 Phase::Single { step, .. } => xy(&seq.stance(step)),
                 Phase::Double { after, frac } => {
@@ -419,16 +458,11 @@ impl GaitPlanner {
                 }
             }
             let feet_yaw = mean_angle(left.yaw_rad, right.yaw_rad);
-            let (yaw, z) = match phase {
-                Phase::Start { frac } => {
-                    let b = min_jerk(frac);
-                    (
-                        wrap_angle(start.pelvis.yaw_rad + wrap_angle(feet_yaw - start.pelvis.yaw_rad) * b),
-                        start.pelvis.z_m + (p.pelvis_height_m - start.pelvis.z_m) * b,
-                    )
-                }
-                _ => (feet_yaw, p.pelvis_height_m),
-            };
+            // The pelvis settles from its start height and heading to the walking ones over the
+            // first start_double_support_s, whatever the phases (a cancel may stretch them).
+            let b = min_jerk(k as f64 / p.start_samples().max(1) as f64);
+            let yaw = wrap_angle(start.pelvis.yaw_rad + wrap_angle(feet_yaw - start.pelvis.yaw_rad) * b);
+            let z = start.pelvis.z_m + (p.pelvis_height_m - start.pelvis.z_m) * b;
             let pelvis = self.pelvis_of_com([sx.x_m, sy.x_m], yaw, z);
             let pelvis_t = Transform::from_flat(&pelvis);
             let ql = leg_ik(&self.geometry, Side::Left, &pelvis_t, &Transform::from_flat(&left))
@@ -464,6 +498,8 @@ impl GaitPlanner {
             hold: *hold,
             timeline_offset: first,
             axes,
+            timeline,
+            start_zmp,
         })
     }
 }
