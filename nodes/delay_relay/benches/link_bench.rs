@@ -1,0 +1,2 @@
+//! Benchmark of the link scheduler (placeholder while it is written).
+fn main() {}

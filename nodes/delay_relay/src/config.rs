@@ -1,0 +1,261 @@
+//! The relay's configuration: strict YAML (`config/delay_relay.yaml`), units in field names.
+
+use std::net::SocketAddr;
+use std::path::Path;
+
+use regex::Regex;
+use serde::{Deserialize, Serialize};
+
+use crate::link::{LinkParams, OutageWindow, ParamError};
+use crate::store::StoreConfig;
+
+/// The whole relay.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Robot DDS domain; `None`: `ROS_DOMAIN_ID`, else 0.
+    pub robot_domain_id: Option<u16>,
+    /// Ground DDS domain; `None`: robot domain + `ground_domain_offset`.
+    pub ground_domain_id: Option<u16>,
+    pub ground_domain_offset: u16,
+    /// Ground to robot (operator commands).
+    pub uplink: DirectionConfig,
+    /// Robot to ground (telemetry).
+    pub downlink: DirectionConfig,
+    pub rcp: RcpPortConfig,
+    /// Bounds of what each direction may hold (each direction gets its own store).
+    pub store: StoreConfig,
+    /// History depth of the relay's readers and writers (discovery does not carry the writer's).
+    pub qos_depth: usize,
+    /// How often the domains are scanned for new writers to relay.
+    pub discovery_interval_s: f64,
+    /// How often `/link_state` is published.
+    pub link_state_rate_hz: f64,
+    /// Seed of the loss and jitter draws; `None`: a fresh one each run.
+    pub rng_seed: Option<u64>,
+    /// Run the DDS side (off: only the delayed RCP port, e.g. for tests without DDS).
+    pub dds_enabled: bool,
+}
+
+/// One direction: its link settings and the topics it carries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DirectionConfig {
+    /// One-way delay, 0 to hours.
+    pub delay_s: f64,
+    /// Half-width of a uniform jitter on the delay.
+    pub jitter_s: f64,
+    /// Loss probability, 0..=1.
+    pub loss: f64,
+    /// Bytes per second; 0: unlimited.
+    pub bandwidth_bps: u64,
+    /// Scheduled outages, seconds since the relay started.
+    pub outages: Vec<OutageWindow>,
+    /// Topics carried: each entry is a regular expression matched against the whole topic name
+    /// (so a plain name like `/tf` matches only itself).
+    pub topics: Vec<String>,
+}
+
+/// The delayed RCP port.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RcpPortConfig {
+    pub enabled: bool,
+    /// Where operators connect.
+    pub listen: SocketAddr,
+    /// The gateway's own port.
+    pub gateway: SocketAddr,
+    pub connect_timeout_s: f64,
+    /// Bytes each direction of one connection may hold in the link.
+    pub buffer_bytes: u64,
+    /// A line longer than this is forwarded in pieces of this size (the gateway answers KO).
+    pub max_line_bytes: usize,
+    /// Whether the configured loss applies to RCP lines too. Off by default: the operator's
+    /// stream is reliable end to end (retransmitted, so a loss shows as delay, not as a gap).
+    pub apply_loss: bool,
+    /// Connections served at once.
+    pub max_connections: usize,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            robot_domain_id: None,
+            ground_domain_id: None,
+            ground_domain_offset: 1,
+            uplink: DirectionConfig {
+                delay_s: 1.3,
+                topics: ["/joint_trajectory", "/initialpose"].map(String::from).to_vec(),
+                ..DirectionConfig::default()
+            },
+            downlink: DirectionConfig {
+                delay_s: 1.3,
+                topics: [
+                    "/joint_states",
+                    "/tf",
+                    "/tf_static",
+                    "/robot_description",
+                    "/odom",
+                    "/detections",
+                    "/joint_trajectory_status",
+                    "/rcp/.*",
+                ]
+                .map(String::from)
+                .to_vec(),
+                ..DirectionConfig::default()
+            },
+            rcp: RcpPortConfig::default(),
+            store: StoreConfig::default(),
+            qos_depth: 10,
+            discovery_interval_s: 0.5,
+            link_state_rate_hz: 1.0,
+            rng_seed: None,
+            dds_enabled: true,
+        }
+    }
+}
+
+impl Default for DirectionConfig {
+    fn default() -> Self {
+        Self { delay_s: 0.0, jitter_s: 0.0, loss: 0.0, bandwidth_bps: 0, outages: Vec::new(), topics: Vec::new() }
+    }
+}
+
+impl Default for RcpPortConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            listen: SocketAddr::from(([127, 0, 0, 1], 4748)),
+            gateway: SocketAddr::from(([127, 0, 0, 1], 4747)),
+            connect_timeout_s: 3.0,
+            buffer_bytes: 1 << 20,
+            max_line_bytes: 4096,
+            apply_loss: false,
+            max_connections: 64,
+        }
+    }
+}
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("reading {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("parsing {path}: {source}")]
+    Parse { path: String, source: serde_yaml::Error },
+    #[error("{direction}: {source}")]
+    Link { direction: &'static str, source: ParamError },
+    #[error("{direction}: topic pattern {pattern:?}: {source}")]
+    Pattern { direction: &'static str, pattern: String, source: regex::Error },
+    #[error("{name} must be > 0, got {value}")]
+    NotPositive { name: &'static str, value: f64 },
+}
+
+impl Config {
+    /// Reads a file holding either the relay's config alone or a document with a `delay_relay:` section.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: p.clone(), source })?;
+        Self::parse(&text, &p)
+    }
+
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let parse_err = |source| ConfigError::Parse { path: origin.to_owned(), source };
+        let value: serde_yaml::Value = serde_yaml::from_str(text).map_err(parse_err)?;
+        let section = match value.get("delay_relay") {
+            Some(s) => s.clone(),
+            None => value,
+        };
+        let config: Config = if section.is_null() { Config::default() } else { serde_yaml::from_value(section).map_err(parse_err)? };
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (direction, d) in [("uplink", &self.uplink), ("downlink", &self.downlink)] {
+            d.link().validate().map_err(|source| ConfigError::Link { direction, source })?;
+            d.patterns(direction)?;
+        }
+        for (name, value) in [
+            ("discovery_interval_s", self.discovery_interval_s),
+            ("link_state_rate_hz", self.link_state_rate_hz),
+            ("rcp.connect_timeout_s", self.rcp.connect_timeout_s),
+            ("qos_depth", self.qos_depth as f64),
+            ("rcp.max_line_bytes", self.rcp.max_line_bytes as f64),
+            ("rcp.max_connections", self.rcp.max_connections as f64),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::NotPositive { name, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// The robot domain: the config's, else `ROS_DOMAIN_ID`, else 0.
+    pub fn robot_domain(&self) -> u16 {
+        self.robot_domain_id
+            .or_else(|| std::env::var("ROS_DOMAIN_ID").ok().and_then(|v| v.trim().parse().ok()))
+            .unwrap_or(0)
+    }
+
+    pub fn ground_domain(&self) -> u16 {
+        self.ground_domain_id.unwrap_or_else(|| self.robot_domain().saturating_add(self.ground_domain_offset))
+    }
+}
+
+impl DirectionConfig {
+    /// The link model's settings of this direction.
+    pub fn link(&self) -> LinkParams {
+        LinkParams {
+            delay_s: self.delay_s,
+            jitter_s: self.jitter_s,
+            loss: self.loss,
+            bandwidth_bps: self.bandwidth_bps,
+            outages: self.outages.clone(),
+        }
+    }
+
+    /// The topic patterns, anchored so that they match whole names.
+    pub fn patterns(&self, direction: &'static str) -> Result<Vec<Regex>, ConfigError> {
+        self.topics
+            .iter()
+            .map(|p| {
+                Regex::new(&format!("^(?:{p})$"))
+                    .map_err(|source| ConfigError::Pattern { direction, pattern: p.clone(), source })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_config_parses() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/delay_relay.yaml");
+        let c = Config::load(&path).expect("config/delay_relay.yaml is valid");
+        assert!(c.uplink.delay_s > 0.0);
+        assert!(!c.downlink.topics.is_empty());
+    }
+
+    #[test]
+    fn section_of_a_larger_file_and_unknown_keys() {
+        let c = Config::parse("delay_relay:\n  ground_domain_id: 9\n  uplink: { delay_s: 3, topics: ['/cmd'] }\n", "t")
+            .expect("valid");
+        assert_eq!((c.ground_domain(), c.uplink.delay_s), (9, 3.0));
+        assert!(Config::parse("uplink: { delay: 3 }\n", "t").is_err());
+        assert!(Config::parse("bogus: 1\n", "t").is_err());
+        assert!(matches!(Config::parse("uplink: { loss: 2 }\n", "t"), Err(ConfigError::Link { .. })));
+        assert!(matches!(Config::parse("uplink: { topics: ['(('] }\n", "t"), Err(ConfigError::Pattern { .. })));
+    }
+
+    #[test]
+    fn patterns_match_whole_names() {
+        let d = DirectionConfig { topics: vec!["/tf".into(), "/rcp/.*".into()], ..Default::default() };
+        let p = d.patterns("downlink").expect("valid");
+        let hit = |n: &str| p.iter().any(|r| r.is_match(n));
+        assert!(hit("/tf") && hit("/rcp/transcript"));
+        assert!(!hit("/tf_static") && !hit("/x/tf"));
+    }
+}
