@@ -1,0 +1,45 @@
+# The lunar scenario of the seed paper (Section II, VI): a long corridor with cliffs either side and a uniform
+# grey floor; the robot walks it under teleoperation, finds the antenna, grasps it and puts it on the drop site.
+# Scenario frame = odom frame: x forward along the corridor from the start, y to the left, z up; metres, radians.
+name: lunar
+description: HOAP-3 in the lunar corridor; fetch the antenna and place it on the drop site.
+world:
+  corridor:
+    x_min_m: -0.5
+    x_max_m: 4.0
+    y_min_m: -0.6
+    y_max_m: 0.6
+    wall_height_m: 0.5
+  start: { x_m: 0.0, y_m: 0.0, yaw_rad: 0.0 }
+  objects:
+    # The "satellite dish": a dish on a mast, held at the mast 0.30 m above the floor (within a standing
+    # HOAP-3's reach, whose shoulders are about 0.42 m up).
+    - id: antenna
+      kind: graspable
+      position_m: [2.2, 0.10, 0.0]
+      yaw_rad: 0.0
+      size_m: [0.05, 0.05, 0.40]
+      grasp_height_m: 0.30
+      colour_rgb: [230, 230, 240]
+    # Where the antenna is to be set up: a marked patch of floor.
+    - id: drop_site
+      kind: site
+      position_m: [2.6, -0.35, 0.0]
+      yaw_rad: 0.0
+      size_m: [0.30, 0.30, 0.005]
+      grasp_height_m: 0.0
+      colour_rgb: [220, 120, 40]
+launch:
+  params_file: params.yaml
+  record: true
+  ground_domain_offset: 1
+  time_scale: 1.0
+  restart_initial_backoff_s: 0.5
+  restart_max_backoff_s: 10.0
+  nodes:
+    - name: joint_state_sim
+    - name: gait_planner
+    - name: arm_planner
+    - name: rcp_gateway
+    - name: delay_relay
+    - name: recorder

@@ -1,0 +1,162 @@
+//! Where "now" comes from: the system clock, `/clock` (simulated time, when the simulator runs faster than
+//! real time), or a manual clock in tests. Planners never read a clock themselves; nodes pass `now` in.
+//!
+//! ros2-client 0.12's own sim-time support subscribes to `/clock` with the wrong type, so it never matches a
+//! real `rosgraph_msgs/Clock` publisher; this clock subscribes with the right type.
+
+use std::sync::atomic::{AtomicI64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use futures::StreamExt;
+use tokio::sync::watch;
+
+use crate::{CommonError, RosNode, Shutdown};
+
+/// The `/clock` topic and its type.
+pub const CLOCK_TOPIC: &str = "/clock";
+pub const CLOCK_TYPE: &str = "rosgraph_msgs/msg/Clock";
+
+/// A source of time in nanoseconds since the epoch (or since sim start, for simulated time).
+#[derive(Debug, Clone)]
+pub enum Clock {
+    System,
+    /// Latest `/clock` value; 0 until the first message.
+    Sim(watch::Receiver<i64>),
+    /// Set by hand (tests, replay).
+    Manual(Arc<AtomicI64>),
+}
+
+impl Clock {
+    /// The node's clock: `/clock` when it was started with `use_sim_time`, the system clock otherwise.
+    pub fn for_node(node: &mut RosNode) -> Result<Self, CommonError> {
+        if !node.use_sim_time() {
+            return Ok(Clock::System);
+        }
+        let sub = node.subscription_of::<rcp_msgs::rosgraph_msgs::Clock>(CLOCK_TOPIC, CLOCK_TYPE, &crate::qos::sensor(1))?;
+        let (tx, rx) = watch::channel(0i64);
+        tokio::spawn(async move {
+            let mut stream = Box::pin(sub.async_stream());
+            while let Some(item) = stream.next().await {
+                match item {
+                    Ok((msg, _)) => {
+                        let ns = i64::from(msg.clock.sec) * 1_000_000_000 + i64::from(msg.clock.nanosec);
+                        // Time never runs backwards for readers, even if a late sample arrives.
+                        tx.send_if_modified(|cur| {
+                            if ns > *cur {
+                                *cur = ns;
+                                true
+                            } else {
+                                false
+                            }
+                        });
+                    }
+                    Err(e) => tracing::warn!(error = ?e, "bad /clock sample"),
+                }
+                if tx.is_closed() {
+                    break;
+                }
+            }
+        });
+        Ok(Clock::Sim(rx))
+    }
+
+    pub fn manual(start_ns: i64) -> Self {
+        Clock::Manual(Arc::new(AtomicI64::new(start_ns)))
+    }
+
+    pub fn now_ns(&self) -> i64 {
+        match self {
+            Clock::System => system_now_ns(),
+            Clock::Sim(rx) => *rx.borrow(),
+            Clock::Manual(v) => v.load(Ordering::SeqCst),
+        }
+    }
+
+    pub fn now(&self) -> rcp_msgs::builtin_interfaces::Time {
+        time_from_ns(self.now_ns())
+    }
+
+    /// Advances a manual clock; other clocks ignore it.
+    pub fn advance(&self, by: Duration) {
+        if let Clock::Manual(v) = self {
+            v.fetch_add(by.as_nanos() as i64, Ordering::SeqCst);
+        }
+    }
+
+    /// Waits until the clock reads at least `t_ns`, or shutdown. Returns false on shutdown.
+    pub async fn wait_until_ns(&self, t_ns: i64, shutdown: &Shutdown) -> bool {
+        loop {
+            let now = self.now_ns();
+            if now >= t_ns {
+                return true;
+            }
+            match self {
+                Clock::Sim(rx) => {
+                    let mut rx = rx.clone();
+                    tokio::select! {
+                        r = rx.wait_for(|v| *v >= t_ns) => if r.is_err() { return false },
+                        _ = shutdown.wait() => return false,
+                    }
+                }
+                _ => {
+                    let wait = Duration::from_nanos((t_ns - now) as u64).min(Duration::from_millis(50));
+                    tokio::select! {
+                        _ = tokio::time::sleep(wait) => {}
+                        _ = shutdown.wait() => return false,
+                    }
+                }
+            }
+        }
+    }
+}
+
+pub fn system_now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0)
+}
+
+pub fn time_from_ns(ns: i64) -> rcp_msgs::builtin_interfaces::Time {
+    rcp_msgs::builtin_interfaces::Time {
+        sec: ns.div_euclid(1_000_000_000) as i32,
+        nanosec: ns.rem_euclid(1_000_000_000) as u32,
+    }
+}
+
+pub fn ns_from_time(t: &rcp_msgs::builtin_interfaces::Time) -> i64 {
+    i64::from(t.sec) * 1_000_000_000 + i64::from(t.nanosec)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_conversions_round_trip_including_negative() {
+        for ns in [0i64, 1, 999_999_999, 1_000_000_000, 1_700_000_000_123_456_789, -1] {
+            assert_eq!(ns_from_time(&time_from_ns(ns)), ns);
+        }
+    }
+
+    #[tokio::test]
+    async fn manual_clock_waits_and_sees_shutdown() {
+        let c = Clock::manual(100);
+        let s = Shutdown::new();
+        assert!(c.wait_until_ns(50, &s).await);
+        let c2 = c.clone();
+        let waiter = tokio::spawn({
+            let s = s.clone();
+            async move { c2.wait_until_ns(1_000_000_100, &s).await }
+        });
+        c.advance(Duration::from_secs(1));
+        let reached = tokio::time::timeout(Duration::from_secs(5), waiter).await.expect("never woke").expect("panicked");
+        assert!(reached);
+        let c3 = c.clone();
+        let s2 = s.clone();
+        let waiter = tokio::spawn(async move { c3.wait_until_ns(i64::MAX, &s2).await });
+        s.trigger();
+        assert!(!tokio::time::timeout(Duration::from_secs(5), waiter).await.expect("never woke").expect("panicked"));
+    }
+}
