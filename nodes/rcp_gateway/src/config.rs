@@ -1,0 +1,344 @@
+//! The gateway's configuration: listen address, limits, timeouts, profiles and the RCP-name-to-ROS-parameter map.
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use rcp_protocol::{NotificationKind, NotificationSet, MAX_LINE_BYTES};
+use serde::{Deserialize, Serialize};
+
+use crate::robot::{ParamKind, ParamTarget};
+
+/// Everything the gateway reads from its config file. Unknown keys are refused; every field has a default, printed
+/// by `rcp_gateway --print-default-config`.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GatewayConfig {
+    /// Where operators connect; DESIGN fixes the default `127.0.0.1:4747`.
+    pub listen: SocketAddr,
+    /// Sessions served at once; a connection beyond it gets `KO RCP UNAVAILABLE ...` and is closed.
+    pub max_sessions: usize,
+    /// A session that sends nothing for this long is closed (and loses control). Long, because lines may cross a
+    /// link with minutes of delay.
+    pub idle_timeout_s: f64,
+    /// Longest line content in bytes; at most the protocol's 1024.
+    pub max_line_bytes: usize,
+    /// Lines waiting to be written to one client; a client that lets it fill is dropped.
+    pub output_queue_lines: usize,
+    /// A client whose socket accepts no byte for this long is dropped (it may still be reading, just too slowly).
+    pub write_timeout_s: f64,
+    /// Motions waiting in the robot-side queue; one more gets `KO ... QUEUE_FULL`.
+    pub queue_capacity: usize,
+    /// Longest wait for a planner to accept a goal or a service to answer.
+    pub robot_timeout_s: f64,
+    /// Longest wait, after a cancel, for a planner to report the motion ended.
+    pub cancel_timeout_s: f64,
+    /// Shortest interval between two PROGRESS notifications of one motion.
+    pub progress_interval_s: f64,
+    /// GRAB's strategy dialogue.
+    pub strategy: StrategyConfig,
+    /// Kinds a new session receives until it SUBSCRIBEs/UNSUBSCRIBEs.
+    pub default_subscriptions: Vec<SubscriptionKind>,
+    /// CONNECT profiles by (lower-case) name.
+    pub profiles: BTreeMap<String, ProfileConfig>,
+    /// RCP parameter names (QUERY PARAM / SET) and the ROS parameters behind them.
+    pub params: BTreeMap<String, ParamSpec>,
+}
+
+/// What happens when no USE STRATEGY arrives in time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrategyPolicy {
+    /// Use the first (best) strategy offered.
+    TakeBest,
+    /// Fail the GRAB with `STRATEGY_TIMEOUT`.
+    Fail,
+}
+
+/// GRAB's strategy dialogue.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StrategyConfig {
+    /// How long to wait for USE STRATEGY after SELECT STRATEGY.
+    pub timeout_s: f64,
+    /// What to do then.
+    pub on_timeout: StrategyPolicy,
+}
+
+impl Default for StrategyConfig {
+    fn default() -> Self {
+        StrategyConfig { timeout_s: 120.0, on_timeout: StrategyPolicy::TakeBest }
+    }
+}
+
+/// A notification kind in the config file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SubscriptionKind {
+    /// Objects detected or lost.
+    Object,
+    /// Control taken or released by another session.
+    Control,
+    /// Link state.
+    Link,
+    /// Progress of motions.
+    Progress,
+    /// Faults.
+    Fault,
+}
+
+impl From<SubscriptionKind> for NotificationKind {
+    fn from(kind: SubscriptionKind) -> Self {
+        match kind {
+            SubscriptionKind::Object => NotificationKind::Object,
+            SubscriptionKind::Control => NotificationKind::Control,
+            SubscriptionKind::Link => NotificationKind::Link,
+            SubscriptionKind::Progress => NotificationKind::Progress,
+            SubscriptionKind::Fault => NotificationKind::Fault,
+        }
+    }
+}
+
+/// One CONNECT profile.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProfileConfig {
+    /// The secret CONNECT must give; `None` for a profile open to anyone.
+    #[serde(default)]
+    pub secret: Option<String>,
+    /// Whether the profile may take control, move the robot, STOP, SET and POSITION.
+    #[serde(default)]
+    pub may_control: bool,
+}
+
+/// One entry of the name map: which node and ROS parameter an RCP name stands for, and what values it takes.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamSpec {
+    /// Fully qualified node name.
+    pub node: String,
+    /// ROS parameter name on that node.
+    pub parameter: String,
+    /// Value type.
+    #[serde(rename = "type")]
+    pub kind: ParamKind,
+    /// Lowest value accepted by SET (numbers only).
+    #[serde(default)]
+    pub min: Option<f64>,
+    /// Highest value accepted by SET (numbers only).
+    #[serde(default)]
+    pub max: Option<f64>,
+    /// What it does, with its unit.
+    #[serde(default)]
+    pub description: String,
+}
+
+impl ParamSpec {
+    /// Where it lives.
+    pub fn target(&self) -> ParamTarget {
+        ParamTarget { node: self.node.clone(), parameter: self.parameter.clone() }
+    }
+}
+
+/// The config does not hold together.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// YAML that does not match the struct.
+    #[error("config does not parse: {source}")]
+    Parse {
+        /// Why.
+        #[from]
+        source: serde_yaml::Error,
+    },
+    /// The file could not be read.
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        /// Which file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A value outside what the gateway can work with.
+    #[error("config field {field}: {reason}")]
+    Invalid {
+        /// Which field.
+        field: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+fn spec(node: &str, parameter: &str, kind: ParamKind, range: Option<(f64, f64)>, description: &str) -> ParamSpec {
+    ParamSpec {
+        node: node.into(),
+        parameter: parameter.into(),
+        kind,
+        min: range.map(|r| r.0),
+        max: range.map(|r| r.1),
+        description: description.into(),
+    }
+}
+
+impl Default for GatewayConfig {
+    fn default() -> Self {
+        let gait = "/gait_planner";
+        let arm = "/arm_planner";
+        let relay = "/delay_relay";
+        let f = ParamKind::Float;
+        let params = [
+            ("step_length", spec(gait, "step_length_m", f, Some((0.0, 0.08)), "forward length of one step, m")),
+            ("step_height", spec(gait, "step_height_m", f, Some((0.0, 0.05)), "swing foot lift, m")),
+            ("step_period", spec(gait, "step_period_s", f, Some((0.3, 3.0)), "duration of one step, s")),
+            ("double_support_ratio", spec(gait, "double_support_ratio", f, Some((0.0, 0.5)), "share of a step on both feet")),
+            ("com_height", spec(gait, "com_height_m", f, Some((0.15, 0.35)), "centre-of-mass height while walking, m")),
+            ("max_turn_per_step", spec(gait, "max_turn_per_step_deg", f, Some((1.0, 30.0)), "largest turn in one step, degrees")),
+            ("approach_range", spec(gait, "approach_range_m", f, Some((0.05, 2.0)), "GOTO stops this far from an object, m")),
+            ("head_speed", spec(arm, "head_speed_deg_s", f, Some((1.0, 180.0)), "head pan/tilt speed, degrees/s")),
+            ("arm_speed", spec(arm, "max_tool_speed_m_s", f, Some((0.01, 0.5)), "largest grasp-point speed, m/s")),
+            ("uplink_delay", spec(relay, "uplink_delay_s", f, Some((0.0, 3600.0)), "ground-to-robot delay, s")),
+            ("downlink_delay", spec(relay, "downlink_delay_s", f, Some((0.0, 3600.0)), "robot-to-ground delay, s")),
+            ("uplink_loss", spec(relay, "uplink_loss", f, Some((0.0, 1.0)), "ground-to-robot loss probability")),
+            ("downlink_loss", spec(relay, "downlink_loss", f, Some((0.0, 1.0)), "robot-to-ground loss probability")),
+        ]
+        .into_iter()
+        .map(|(name, spec)| (name.to_owned(), spec))
+        .collect();
+        let profiles = [
+            // The shipped secret only guards against mistakes on loopback; deployments set their own.
+            ("operator".to_owned(), ProfileConfig { secret: Some("hoap3".into()), may_control: true }),
+            ("observer".to_owned(), ProfileConfig { secret: None, may_control: false }),
+        ]
+        .into_iter()
+        .collect();
+        GatewayConfig {
+            listen: SocketAddr::from(([127, 0, 0, 1], 4747)),
+            max_sessions: 64,
+            idle_timeout_s: 3600.0,
+            max_line_bytes: MAX_LINE_BYTES,
+            output_queue_lines: 1024,
+            write_timeout_s: 30.0,
+            queue_capacity: 32,
+            robot_timeout_s: 5.0,
+            cancel_timeout_s: 10.0,
+            progress_interval_s: 1.0,
+            strategy: StrategyConfig::default(),
+            default_subscriptions: vec![SubscriptionKind::Control, SubscriptionKind::Link, SubscriptionKind::Fault],
+            profiles,
+            params,
+        }
+    }
+}
+
+fn duration(field: &str, seconds: f64) -> Result<Duration, ConfigError> {
+    Duration::try_from_secs_f64(seconds).map_err(|e| ConfigError::Invalid { field: field.into(), reason: e.to_string() })
+}
+
+impl GatewayConfig {
+    /// Parses and checks YAML text.
+    pub fn from_yaml(text: &str) -> Result<Self, ConfigError> {
+        let config: GatewayConfig = serde_yaml::from_str(text)?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads, parses and checks a YAML file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+        Self::from_yaml(&text)
+    }
+
+    /// Checks what serde cannot.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |field: &str, reason: &str| Err(ConfigError::Invalid { field: field.into(), reason: reason.into() });
+        for (field, value) in [
+            ("idle_timeout_s", self.idle_timeout_s),
+            ("robot_timeout_s", self.robot_timeout_s),
+            ("write_timeout_s", self.write_timeout_s),
+            ("cancel_timeout_s", self.cancel_timeout_s),
+            ("progress_interval_s", self.progress_interval_s),
+            ("strategy.timeout_s", self.strategy.timeout_s),
+        ] {
+            duration(field, value)?;
+        }
+        if self.max_sessions == 0 {
+            return invalid("max_sessions", "must be at least 1");
+        }
+        if self.max_line_bytes == 0 || self.max_line_bytes > MAX_LINE_BYTES {
+            return invalid("max_line_bytes", "must be 1..=1024, the protocol's limit");
+        }
+        if self.output_queue_lines == 0 {
+            return invalid("output_queue_lines", "must be at least 1");
+        }
+        for name in self.profiles.keys() {
+            if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c.is_ascii_uppercase()) {
+                return invalid("profiles", "names are lower case without spaces (CONNECT lower-cases them)");
+            }
+        }
+        for (name, spec) in &self.params {
+            let valid_name = !name.is_empty()
+                && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'.');
+            if !valid_name {
+                return invalid(&format!("params.{name}"), "names are lower-case letters, digits, '_' and '.'");
+            }
+            if let (Some(min), Some(max)) = (spec.min, spec.max) {
+                if !(min <= max) {
+                    return invalid(&format!("params.{name}"), "min must not exceed max");
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `idle_timeout_s` as a duration (valid after [`validate`](Self::validate)).
+    pub fn idle_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.idle_timeout_s.max(0.0))
+    }
+
+    /// `robot_timeout_s` as a duration.
+    pub fn robot_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.robot_timeout_s.max(0.0))
+    }
+
+    /// `write_timeout_s` as a duration.
+    pub fn write_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.write_timeout_s.max(0.0))
+    }
+
+    /// `cancel_timeout_s` as a duration.
+    pub fn cancel_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.cancel_timeout_s.max(0.0))
+    }
+
+    /// The default subscriptions as a set.
+    pub fn default_subscription_set(&self) -> NotificationSet {
+        self.default_subscriptions.iter().map(|k| NotificationKind::from(*k)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_round_trips_through_yaml() {
+        let config = GatewayConfig::default();
+        config.validate().expect("default config is valid");
+        let text = serde_yaml::to_string(&config).expect("serialises");
+        assert_eq!(GatewayConfig::from_yaml(&text).expect("parses back"), config);
+        assert_eq!(config.listen.to_string(), "127.0.0.1:4747");
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_refused() {
+        assert!(matches!(GatewayConfig::from_yaml("listen_port: 1\n"), Err(ConfigError::Parse { .. })));
+        assert!(matches!(GatewayConfig::from_yaml("max_line_bytes: 4096\n"), Err(ConfigError::Invalid { .. })));
+        assert!(matches!(GatewayConfig::from_yaml("idle_timeout_s: -1\n"), Err(ConfigError::Invalid { .. })));
+        assert!(matches!(GatewayConfig::from_yaml("max_sessions: 0\n"), Err(ConfigError::Invalid { .. })));
+        let bad_range = "params:\n  x:\n    node: /n\n    parameter: p\n    type: float\n    min: 2\n    max: 1\n";
+        assert!(matches!(GatewayConfig::from_yaml(bad_range), Err(ConfigError::Invalid { .. })));
+        let partial = GatewayConfig::from_yaml("strategy:\n  on_timeout: fail\n").expect("partial config parses");
+        assert_eq!(partial.strategy.on_timeout, StrategyPolicy::Fail);
+        assert_eq!(partial.strategy.timeout_s, StrategyConfig::default().timeout_s);
+    }
+}

@@ -1,0 +1,536 @@
+//! The gateway's IO shell: the TCP listener, one reader and one writer task per session, the state task that owns
+//! the [`GatewayCore`], and the tasks that carry robot requests to the [`RobotPort`].
+
+use std::collections::HashMap;
+use std::future::Future;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::{Duration, SystemTime};
+
+use rcp_protocol::encode::Refusal;
+use rcp_protocol::{CommandId, FrameEvent, LineFramer};
+use tokio::io::AsyncWriteExt;
+use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{broadcast, mpsc, oneshot, Semaphore};
+use tokio::time::{sleep_until, timeout, Instant};
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+use tracing::{debug, info, info_span, warn, Instrument};
+
+use crate::config::GatewayConfig;
+use crate::core::{Action, CloseReason, GatewayCore, RobotReply, RobotRequest, SessionId};
+use crate::robot::{planner_of, MotionEvent, RobotError, RobotPort};
+use crate::transcript::{Direction, TranscriptEntry, TranscriptSink};
+
+/// Lines from all readers waiting for the state task. Bounded: a flood from clients slows their reading, not
+/// the gateway's memory.
+const INPUT_QUEUE: usize = 4096;
+/// Robot replies waiting for the state task.
+const ROBOT_REPLY_QUEUE: usize = 1024;
+/// Bytes read from a socket at a time.
+const READ_CHUNK: usize = 4096;
+/// Bytes gathered before one write.
+const WRITE_BATCH: usize = 16 * 1024;
+/// How long a refused connection is given to read its refusal.
+const REFUSAL_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// Why the gateway could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum GatewayError {
+    /// The config does not hold together.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The listen address could not be bound.
+    #[error("cannot listen on {addr}: {source}")]
+    Bind {
+        /// Where.
+        addr: SocketAddr,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// A bound gateway, not yet serving: lets tests bind port 0 and read the port before [`Gateway::run`].
+#[derive(Debug)]
+pub struct Gateway<R> {
+    listener: TcpListener,
+    config: Arc<GatewayConfig>,
+    robot: Arc<R>,
+    transcript: Arc<dyn TranscriptSink>,
+}
+
+impl std::fmt::Debug for dyn TranscriptSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("TranscriptSink")
+    }
+}
+
+enum Input {
+    Open { out: mpsc::Sender<String>, abort: oneshot::Sender<()>, reply: oneshot::Sender<SessionId> },
+    Line { session: SessionId, event: FrameEvent },
+    Closed { session: SessionId },
+}
+
+struct SessionIo {
+    out: mpsc::Sender<String>,
+    abort: Option<oneshot::Sender<()>>,
+}
+
+impl<R: RobotPort> Gateway<R> {
+    /// Checks the config and binds its listen address.
+    pub async fn bind(config: GatewayConfig, robot: Arc<R>, transcript: Arc<dyn TranscriptSink>) -> Result<Self, GatewayError> {
+        config.validate()?;
+        let listener =
+            TcpListener::bind(config.listen).await.map_err(|source| GatewayError::Bind { addr: config.listen, source })?;
+        Ok(Gateway { listener, config: Arc::new(config), robot, transcript })
+    }
+
+    /// The address actually bound (the port when the config said 0).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.listener.local_addr().unwrap_or(self.config.listen)
+    }
+
+    /// Serves until `shutdown` resolves; then stops accepting, cancels running motions, tells every session and
+    /// closes it, and returns once every session task has ended.
+    pub async fn run(self, shutdown: impl Future<Output = ()> + Send) -> Result<(), GatewayError> {
+        let Gateway { listener, config, robot, transcript } = self;
+        info!(addr = %listener.local_addr().map_or(config.listen, |a| a), "RCP gateway listening");
+        let stop = CancellationToken::new();
+        let connections = TaskTracker::new();
+        let (input_tx, input_rx) = mpsc::channel(INPUT_QUEUE);
+        let state = tokio::spawn(state_task(config.clone(), robot.clone(), transcript, input_rx, stop.clone()));
+        let sessions = Arc::new(Semaphore::new(config.max_sessions));
+        tokio::pin!(shutdown);
+        loop {
+            tokio::select! {
+                () = &mut shutdown => break,
+                accepted = listener.accept() => {
+                    let (stream, peer) = match accepted {
+                        Ok(pair) => pair,
+                        Err(e) => {
+                            // Per-connection errors (e.g. reset before accept) must not stop the server.
+                            warn!(error = %e, "accept failed");
+                            continue;
+                        }
+                    };
+                    let _ = stream.set_nodelay(true);
+                    match sessions.clone().try_acquire_owned() {
+                        Ok(permit) => {
+                            let input = input_tx.clone();
+                            let config = config.clone();
+                            connections.spawn(async move {
+                                connection(stream, config, input).instrument(info_span!("session", %peer)).await;
+                                drop(permit);
+                            });
+                        }
+                        Err(_) => {
+                            let max = config.max_sessions;
+                            connections.spawn(refuse(stream, max));
+                        }
+                    }
+                }
+            }
+        }
+        drop(listener);
+        stop.cancel();
+        drop(input_tx);
+        if let Err(e) = state.await {
+            warn!(error = %e, "state task ended abnormally");
+        }
+        connections.close();
+        // Writers flush within the write timeout; beyond it a peer that does not read is abandoned.
+        let _ = timeout(config.write_timeout() + Duration::from_secs(1), connections.wait()).await;
+        info!("RCP gateway stopped");
+        Ok(())
+    }
+}
+
+/// Binds `config.listen` and serves until `shutdown` resolves.
+pub async fn run<R: RobotPort>(
+    config: GatewayConfig,
+    robot: Arc<R>,
+    transcript: Arc<dyn TranscriptSink>,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), GatewayError> {
+    Gateway::bind(config, robot, transcript).await?.run(shutdown).await
+}
+
+async fn refuse(mut stream: TcpStream, max: usize) {
+    let line = format!("{}\n", Refusal::too_many_sessions(max));
+    let _ = timeout(REFUSAL_TIMEOUT, stream.write_all(line.as_bytes())).await;
+    let _ = timeout(REFUSAL_TIMEOUT, stream.shutdown()).await;
+}
+
+/// One client: registers with the state task, then reads and frames lines until EOF, error or the writer's end.
+async fn connection(stream: TcpStream, config: Arc<GatewayConfig>, input: mpsc::Sender<Input>) {
+    let (reader, writer) = stream.into_split();
+    let (out_tx, out_rx) = mpsc::channel(config.output_queue_lines);
+    let (abort_tx, abort_rx) = oneshot::channel();
+    let (reply_tx, reply_rx) = oneshot::channel();
+    if input.send(Input::Open { out: out_tx, abort: abort_tx, reply: reply_tx }).await.is_err() {
+        return;
+    }
+    let Ok(session) = reply_rx.await else { return };
+    debug!(session = session.0, "session opened");
+    let (done_tx, done_rx) = oneshot::channel();
+    let write_timeout = config.write_timeout();
+    tokio::spawn(
+        async move {
+            write_lines(writer, out_rx, abort_rx, write_timeout).await;
+            let _ = done_tx.send(());
+        }
+        .in_current_span(),
+    );
+    read_lines(reader, session, config.max_line_bytes, &input, done_rx).await;
+    let _ = input.send(Input::Closed { session }).await;
+    debug!(session = session.0, "session closed");
+}
+
+async fn read_lines(
+    reader: OwnedReadHalf,
+    session: SessionId,
+    max_line_bytes: usize,
+    input: &mpsc::Sender<Input>,
+    mut writer_done: oneshot::Receiver<()>,
+) {
+    let mut framer = LineFramer::new(max_line_bytes);
+    loop {
+        tokio::select! {
+            ready = reader.readable() => {
+                if ready.is_err() {
+                    return;
+                }
+            }
+            _ = &mut writer_done => return,
+        }
+        // The chunk lives only between awaits, so an idle session holds no read buffer.
+        let ended = {
+            let mut chunk = [0u8; READ_CHUNK];
+            match reader.try_read(&mut chunk) {
+                Ok(0) => true,
+                Ok(n) => {
+                    framer.push(&chunk[..n]);
+                    false
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => continue,
+                Err(_) => true,
+            }
+        };
+        if ended {
+            // A last line without newline (e.g. `printf 'STOP' | nc`) still gets its answer.
+            if let Some(event) = framer.finish() {
+                let _ = input.send(Input::Line { session, event }).await;
+            }
+            return;
+        }
+        while let Some(event) = framer.next_event() {
+            if input.send(Input::Line { session, event }).await.is_err() {
+                return;
+            }
+        }
+    }
+}
+
+/// Writes queued lines in batches until the queue closes (normal end: everything is flushed) or `abort` fires
+/// (overflow: drop at once).
+async fn write_lines(
+    mut writer: OwnedWriteHalf,
+    mut lines: mpsc::Receiver<String>,
+    mut abort: oneshot::Receiver<()>,
+    write_timeout: Duration,
+) {
+    let mut batch = Vec::new();
+    loop {
+        let first = tokio::select! {
+            biased;
+            _ = &mut abort => return,
+            line = lines.recv() => line,
+        };
+        let Some(first) = first else { break };
+        batch.extend_from_slice(first.as_bytes());
+        while batch.len() < WRITE_BATCH {
+            match lines.try_recv() {
+                Ok(line) => batch.extend_from_slice(line.as_bytes()),
+                Err(_) => break,
+            }
+        }
+        let written = tokio::select! {
+            biased;
+            _ = &mut abort => return,
+            written = timeout(write_timeout, writer.write_all(&batch)) => written,
+        };
+        if !matches!(written, Ok(Ok(()))) {
+            return;
+        }
+        batch.clear();
+        if batch.capacity() > WRITE_BATCH * 2 {
+            batch = Vec::new();
+        }
+    }
+    let _ = timeout(write_timeout, writer.shutdown()).await;
+}
+
+/// Owns the core: feeds it lines, robot replies, robot events and time, and carries out its actions.
+async fn state_task<R: RobotPort>(
+    config: Arc<GatewayConfig>,
+    robot: Arc<R>,
+    transcript: Arc<dyn TranscriptSink>,
+    mut inputs: mpsc::Receiver<Input>,
+    stop: CancellationToken,
+) {
+    let (reply_tx, mut replies) = mpsc::channel(ROBOT_REPLY_QUEUE);
+    let mut shell = Shell {
+        core: GatewayCore::new(config.clone()),
+        sessions: HashMap::new(),
+        cancels: HashMap::new(),
+        robot: robot.clone(),
+        transcript,
+        config: config.clone(),
+        replies: reply_tx,
+        robot_tasks: TaskTracker::new(),
+        out: Vec::new(),
+    };
+    let mut events = robot.events();
+    let mut events_open = true;
+    let far_future = Instant::now() + Duration::from_secs(86_400 * 365);
+    let timer = tokio::time::sleep_until(far_future);
+    tokio::pin!(timer);
+    let mut armed: Option<Instant> = None;
+    loop {
+        let wanted = shell.core.next_deadline().map(Instant::from_std);
+        if wanted != armed {
+            timer.as_mut().reset(wanted.unwrap_or(far_future));
+            armed = wanted;
+        }
+        tokio::select! {
+            biased;
+            () = stop.cancelled() => break,
+            input = inputs.recv() => match input {
+                Some(input) => shell.on_input(input),
+                None => break,
+            },
+            Some(reply) = replies.recv() => shell.on_reply(reply),
+            event = events.recv(), if events_open => match event {
+                Ok(event) => shell.core.on_event(event, &mut shell.out),
+                Err(broadcast::error::RecvError::Lagged(n)) => warn!(lost = n, "robot events lagged"),
+                Err(broadcast::error::RecvError::Closed) => events_open = false,
+            },
+            () = &mut timer, if armed.is_some() => {
+                armed = None;
+                shell.core.tick(Instant::now().into_std(), &mut shell.out);
+            }
+        }
+        shell.execute();
+    }
+    shell.core.shutdown(&mut shell.out);
+    shell.execute();
+    // Cancelled motions report their end (or time out) within the cancel timeout; nobody is left to answer.
+    shell.robot_tasks.close();
+    let wait = async {
+        loop {
+            tokio::select! {
+                () = shell.robot_tasks.wait() => break,
+                Some(_) = replies.recv() => {}
+            }
+        }
+    };
+    let _ = timeout(config.cancel_timeout() + config.robot_timeout() + Duration::from_secs(1), wait).await;
+}
+
+struct Shell<R> {
+    core: GatewayCore,
+    sessions: HashMap<SessionId, SessionIo>,
+    cancels: HashMap<CommandId, oneshot::Sender<()>>,
+    robot: Arc<R>,
+    transcript: Arc<dyn TranscriptSink>,
+    config: Arc<GatewayConfig>,
+    replies: mpsc::Sender<RobotReply>,
+    robot_tasks: TaskTracker,
+    out: Vec<Action>,
+}
+
+impl<R: RobotPort> Shell<R> {
+    fn on_input(&mut self, input: Input) {
+        let now = Instant::now().into_std();
+        match input {
+            Input::Open { out, abort, reply } => {
+                let session = self.core.open_session(now, &mut self.out);
+                self.sessions.insert(session, SessionIo { out, abort: Some(abort) });
+                if reply.send(session).is_err() {
+                    self.core.close_session(session, CloseReason::Dropped, &mut self.out);
+                }
+            }
+            Input::Line { session, event } => self.core.on_line(session, event, now, &*self.robot, &mut self.out),
+            Input::Closed { session } => self.core.close_session(session, CloseReason::Dropped, &mut self.out),
+        }
+    }
+
+    fn on_reply(&mut self, reply: RobotReply) {
+        if let RobotReply::MotionFinished { id, .. } = &reply {
+            self.cancels.remove(id);
+        }
+        self.core.on_robot(reply, Instant::now().into_std(), &mut self.out);
+    }
+
+    /// Carries out the core's actions; an overflow found on the way is fed back and carried out too.
+    fn execute(&mut self) {
+        while !self.out.is_empty() {
+            let actions = std::mem::take(&mut self.out);
+            let mut overflowed = Vec::new();
+            for action in actions {
+                match action {
+                    Action::Send { session, command, text } => {
+                        self.record(session, Direction::Out, command, &text);
+                        let Some(io) = self.sessions.get(&session) else { continue };
+                        match io.out.try_send(text + "\n") {
+                            Ok(()) => {}
+                            Err(mpsc::error::TrySendError::Full(_)) => overflowed.push(session),
+                            Err(mpsc::error::TrySendError::Closed(_)) => {}
+                        }
+                    }
+                    Action::Received { session, command, text } => {
+                        self.record(session, Direction::In, Some(command), &text);
+                    }
+                    Action::Close { session } => {
+                        // Dropping the sender lets the writer flush what is queued and end.
+                        self.sessions.remove(&session);
+                    }
+                    Action::Robot(request) => self.robot_request(request),
+                }
+            }
+            for session in overflowed {
+                if let Some(mut io) = self.sessions.remove(&session) {
+                    warn!(session = session.0, "client does not read; dropping it");
+                    if let Some(abort) = io.abort.take() {
+                        let _ = abort.send(());
+                    }
+                }
+                self.core.close_session(session, CloseReason::Overflow, &mut self.out);
+            }
+        }
+    }
+
+    fn record(&self, session: SessionId, direction: Direction, command: Option<CommandId>, text: &str) {
+        self.transcript.record(TranscriptEntry {
+            session: session.0,
+            direction,
+            command,
+            text: text.to_owned(),
+            stamp: SystemTime::now(),
+        });
+    }
+
+    fn robot_request(&mut self, request: RobotRequest) {
+        let robot = self.robot.clone();
+        let replies = self.replies.clone();
+        let limit = self.config.robot_timeout();
+        let limit_s = self.config.robot_timeout_s;
+        match request {
+            RobotRequest::StartMotion(goal) => {
+                let (cancel_tx, cancel_rx) = oneshot::channel();
+                self.cancels.insert(goal.id, cancel_tx);
+                let cancel_limit = self.config.cancel_timeout();
+                self.robot_tasks.spawn(drive_motion(robot, goal, replies, cancel_rx, limit, limit_s, cancel_limit));
+            }
+            RobotRequest::CancelMotion { id } => {
+                if let Some(cancel) = self.cancels.remove(&id) {
+                    let _ = cancel.send(());
+                }
+            }
+            RobotRequest::ListStrategies { id, object } => {
+                self.robot_tasks.spawn(async move {
+                    let result = bounded(limit, limit_s, "/arm_planner/list_grab_strategies", robot.grab_strategies(object)).await;
+                    let _ = replies.send(RobotReply::Strategies { id, result }).await;
+                });
+            }
+            RobotRequest::GetParam { id, target } => {
+                self.robot_tasks.spawn(async move {
+                    let service = format!("{}/get_parameters", target.node);
+                    let result = bounded(limit, limit_s, &service, robot.get_param(target)).await;
+                    let _ = replies.send(RobotReply::Param { id, result }).await;
+                });
+            }
+            RobotRequest::SetParam { id, target, value } => {
+                self.robot_tasks.spawn(async move {
+                    let service = format!("{}/set_parameters", target.node);
+                    let result = bounded(limit, limit_s, &service, robot.set_param(target, value)).await;
+                    let _ = replies.send(RobotReply::ParamSet { id, result }).await;
+                });
+            }
+            RobotRequest::SetPose { id, fix } => {
+                self.robot_tasks.spawn(async move {
+                    let result = bounded(limit, limit_s, "/initialpose", robot.set_pose(fix)).await;
+                    let _ = replies.send(RobotReply::PoseSet { id, result }).await;
+                });
+            }
+        }
+    }
+}
+
+async fn bounded<T>(
+    limit: Duration,
+    limit_s: f64,
+    service: &str,
+    call: impl Future<Output = Result<T, RobotError>>,
+) -> Result<T, RobotError> {
+    match timeout(limit, call).await {
+        Ok(result) => result,
+        Err(_) => Err(RobotError::Unavailable { service: service.to_owned(), timeout_s: limit_s }),
+    }
+}
+
+/// One motion from goal to end. A cancel that arrives before the goal is accepted is applied right after: the
+/// goal request is never abandoned half-way, so no goal keeps running unseen.
+async fn drive_motion<R: RobotPort>(
+    robot: Arc<R>,
+    goal: crate::robot::MotionGoal,
+    replies: mpsc::Sender<RobotReply>,
+    mut cancel: oneshot::Receiver<()>,
+    limit: Duration,
+    limit_s: f64,
+    cancel_limit: Duration,
+) {
+    let id = goal.id;
+    let planner = planner_of(&goal.motion);
+    let started = bounded(limit, limit_s, planner, robot.start_motion(goal)).await;
+    let mut handle = match started {
+        Ok(handle) => handle,
+        Err(e) => {
+            let _ = replies.send(RobotReply::MotionFinished { id, outcome: Err(e) }).await;
+            return;
+        }
+    };
+    let _ = replies.send(RobotReply::MotionAccepted { id }).await;
+    let mut cancel_deadline: Option<Instant> = None;
+    let outcome = loop {
+        let stall = async {
+            match cancel_deadline {
+                Some(at) => sleep_until(at).await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            event = handle.next() => match event {
+                MotionEvent::Feedback(feedback) => {
+                    // Progress is advisory: a full queue drops it rather than delaying the motion's end.
+                    let _ = replies.try_send(RobotReply::MotionFeedback { id, feedback });
+                }
+                MotionEvent::Finished(outcome) => break outcome,
+            },
+            result = &mut cancel, if cancel_deadline.is_none() => {
+                // Err means the state task dropped the sender: the motion finished or the gateway is gone.
+                if result.is_ok() {
+                    handle.cancel();
+                    cancel_deadline = Some(Instant::now() + cancel_limit);
+                } else {
+                    cancel_deadline = Some(Instant::now() + Duration::from_secs(86_400 * 365));
+                }
+            }
+            () = stall => {
+                break Err(RobotError::Unavailable { service: format!("{planner} (cancel)"), timeout_s: cancel_limit.as_secs_f64() });
+            }
+        }
+    };
+    let _ = replies.send(RobotReply::MotionFinished { id, outcome }).await;
+}
