@@ -105,13 +105,13 @@ def test_limits_match(ref, comparison):
         assert lower < 0.0 < upper, f"{name}: q = 0 is not strictly inside the limits"
 
 
-def test_poses_jacobians_and_com_equal_pinocchio(ref, comparison):
-    names, qs, out = comparison
+def assert_equal_to_pinocchio(ref, names, qs, out):
+    """Every frame's pose and Jacobian, the CoM and its Jacobian of the probe's output equal Pinocchio's."""
     frames = out["frames"]
     fids = [ref.frame_id(f) for f in frames]
     cols = [ref.idx_v[n] for n in names]
     ff_cols = [ref.ff_idx_v[n] for n in names]
-    assert len(out["results"]) == len(qs) >= 1000
+    assert len(out["results"]) == len(qs)
     worst = {"pose": 0.0, "jacobian": 0.0, "com": 0.0, "com_jacobian": 0.0}
     for k, (values, result) in enumerate(zip(qs, out["results"])):
         q = ref.q(names, values)
@@ -140,7 +140,62 @@ def test_poses_jacobians_and_com_equal_pinocchio(ref, comparison):
         err = np.max(np.abs(np.array(result["com_jacobian"]).reshape(3, len(names)) - Jcom))
         worst["com_jacobian"] = max(worst["com_jacobian"], err)
         assert err < TOL, f"configuration {k}: CoM Jacobian differs by {err}"
-    print("largest differences:", worst)
+    return worst
+
+
+def test_poses_jacobians_and_com_equal_pinocchio(ref, comparison):
+    names, qs, out = comparison
+    assert len(qs) >= 1000
+    worst = assert_equal_to_pinocchio(ref, names, qs, out)
+    print("largest differences from Pinocchio on hoap3.urdf:", worst)
+
+
+def random_tree_urdf(rng, links=14):
+    """A tree with what HOAP-3 lacks: rotated joint origins, unaligned and negative axes, rotated fixed frames."""
+    def vec(lo, hi):
+        return " ".join(f"{v:.17g}" for v in rng.uniform(lo, hi, 3))
+
+    axes = ["1 0 0", "0 1 0", "0 0 1", "-1 0 0", "0 -1 0", "0 0 -1"]
+    parts = ['<?xml version="1.0"?>', '<robot name="random_tree">']
+    for i in range(links):
+        m = rng.uniform(0.1, 2.0)
+        a, b, c = rng.uniform(0.01, 0.2, 3)
+        ixx, iyy, izz = m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12
+        parts.append(f'<link name="link{i}"><inertial><origin xyz="{vec(-0.1, 0.1)}" rpy="{vec(-1, 1)}"/>'
+                     f'<mass value="{m:.17g}"/><inertia ixx="{ixx:.17g}" ixy="0" ixz="0" iyy="{iyy:.17g}" iyz="0" '
+                     f'izz="{izz:.17g}"/></inertial></link>')
+    for i in range(1, links):
+        parent = int(rng.integers(0, i))
+        origin = f'<origin xyz="{vec(-0.2, 0.2)}" rpy="{vec(-np.pi, np.pi)}"/>'
+        if i % 5 == 0:
+            parts.append(f'<joint name="j{i}" type="fixed"><parent link="link{parent}"/><child link="link{i}"/>'
+                         f'{origin}</joint>')
+            continue
+        if i % 3 == 0:
+            v = rng.normal(size=3)
+            axis = " ".join(f"{x:.17g}" for x in v / np.linalg.norm(v))
+        else:
+            axis = axes[i % len(axes)]
+        lower, upper = -rng.uniform(0.1, 3.0), rng.uniform(0.1, 3.0)
+        parts.append(f'<joint name="j{i}" type="revolute"><parent link="link{parent}"/><child link="link{i}"/>'
+                     f'{origin}<axis xyz="{axis}"/>'
+                     f'<limit lower="{lower:.17g}" upper="{upper:.17g}" effort="1" velocity="1"/></joint>')
+    parts.append("</robot>")
+    return "\n".join(parts)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_trees_equal_pinocchio(tmp_path, seed):
+    rng = np.random.default_rng(seed)
+    urdf = tmp_path / f"random_tree_{seed}.urdf"
+    urdf.write_text(random_tree_urdf(rng))
+    ref = Reference(urdf)
+    names = ref.joint_names
+    qs = random_configurations(ref, names, 200, seed=seed)
+    out = run_probe(names, qs, urdf_path=urdf)
+    assert abs(out["total_mass_kg"] - pin.computeTotalMass(ref.ff_model)) < TOL
+    worst = assert_equal_to_pinocchio(ref, names, qs, out)
+    print(f"largest differences from Pinocchio on random tree {seed}:", worst)
 
 
 def test_sole_frames_sit_where_the_reference_says(ref):

@@ -5,10 +5,10 @@
 
 use std::ops::Index;
 
-use nalgebra::{Isometry3, Matrix3xX, Matrix6xX, Point3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3xX, Matrix6xX, Point3, Quaternion, UnitQuaternion, Vector3};
 
 use crate::error::KinematicsError;
-use crate::model::{world_com, Body, FrameIndex, Robot};
+use crate::model::{world_com, Body, FrameIndex, JointAxis, Robot};
 
 /// The pose of every frame in the root frame, indexed by [`FrameIndex`].
 #[derive(Debug, Clone, PartialEq)]
@@ -44,12 +44,58 @@ impl Index<FrameIndex> for FramePoses {
     }
 }
 
-/// The body's pose in its parent frame at configuration `q` (whose length the caller has checked).
+/// The pose of `body` at configuration `q` (whose length the caller has checked), given its parent's pose.
 #[inline(always)]
-fn local_pose(body: &Body, q: &[f64]) -> Isometry3<f64> {
-    match body.joint {
-        None => body.origin,
-        Some((qi, axis)) => body.origin * UnitQuaternion::from_axis_angle(&axis, q[qi]),
+fn compose(parent: &Isometry3<f64>, body: &Body, q: &[f64]) -> Isometry3<f64> {
+    let translation = parent.translation.vector + parent.rotation * body.origin_translation;
+    let mut rotation = match &body.origin_rotation {
+        None => parent.rotation,
+        Some(r) => parent.rotation * r,
+    };
+    if let Some((qi, axis)) = body.joint {
+        rotation = rotate_about(rotation, axis, q[qi]);
+    }
+    Isometry3::from_parts(translation.into(), rotation)
+}
+
+/// `r * (rotation of angle about axis)`; for an aligned axis the product with the elementary quaternion
+/// (cos, sin along one axis) keeps only its non-zero terms, which gives the same numbers as the full product.
+#[inline(always)]
+fn rotate_about(r: UnitQuaternion<f64>, axis: JointAxis, angle: f64) -> UnitQuaternion<f64> {
+    let (w, x, y, z) = (r.w, r.i, r.j, r.k);
+    let product = match axis {
+        JointAxis::X(sign) => {
+            let (s, c) = (0.5 * sign * angle).sin_cos();
+            Quaternion::new(w * c - x * s, w * s + x * c, y * c + z * s, z * c - y * s)
+        }
+        JointAxis::Y(sign) => {
+            let (s, c) = (0.5 * sign * angle).sin_cos();
+            Quaternion::new(w * c - y * s, x * c - z * s, w * s + y * c, x * s + z * c)
+        }
+        JointAxis::Z(sign) => {
+            let (s, c) = (0.5 * sign * angle).sin_cos();
+            Quaternion::new(w * c - z * s, x * c + y * s, y * c - x * s, w * s + z * c)
+        }
+        JointAxis::General(a) => return r * UnitQuaternion::from_axis_angle(&a, angle),
+    };
+    UnitQuaternion::new_unchecked(product)
+}
+
+/// The joint axis in the root frame, for a joint frame of rotation `r`: a column of r's matrix when aligned.
+#[inline(always)]
+fn world_axis(r: &UnitQuaternion<f64>, axis: JointAxis) -> Vector3<f64> {
+    let (w, x, y, z) = (r.w, r.i, r.j, r.k);
+    match axis {
+        JointAxis::X(sign) => {
+            Vector3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)) * sign
+        }
+        JointAxis::Y(sign) => {
+            Vector3::new(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)) * sign
+        }
+        JointAxis::Z(sign) => {
+            Vector3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)) * sign
+        }
+        JointAxis::General(a) => r * a.into_inner(),
     }
 }
 
@@ -74,7 +120,7 @@ impl Robot {
         // Tree order puts every parent before its children; body 0 is the root.
         out[0] = Isometry3::identity();
         for (i, body) in self.bodies.iter().enumerate().skip(1) {
-            out[i] = out[body.parent] * local_pose(body, q);
+            out[i] = compose(&out[body.parent], body, q);
         }
         Ok(())
     }
@@ -85,7 +131,7 @@ impl Robot {
         self.check_frame(frame)?;
         let mut pose = Isometry3::identity();
         for &b in &self.paths[frame.get()] {
-            pose *= local_pose(&self.bodies[b], q);
+            pose = compose(&pose, &self.bodies[b], q);
         }
         Ok(pose)
     }
@@ -113,10 +159,10 @@ impl Robot {
         let mut pose = Isometry3::identity();
         for &b in &self.paths[frame.get()] {
             let body = &self.bodies[b];
-            pose *= local_pose(body, q);
+            pose = compose(&pose, body, q);
             if let Some((qi, axis)) = body.joint {
                 // The joint frame is the child frame; rotating about the axis moves neither origin nor axis.
-                let z = pose.rotation * axis.into_inner();
+                let z = world_axis(&pose.rotation, axis);
                 let p = pose.translation.vector;
                 jacobian.fixed_view_mut::<3, 1>(0, qi).copy_from(&p);
                 jacobian.fixed_view_mut::<3, 1>(3, qi).copy_from(&z);
@@ -145,9 +191,9 @@ impl Robot {
         prepare(jacobian, self.dof());
         let p_frame = poses.poses[frame.get()].translation.vector;
         for j in &self.chains[frame.get()] {
-            let joint = &self.joints[j.get()];
-            let pose = &poses.poses[joint.frame.get()];
-            let z = pose.rotation * joint.axis.into_inner();
+            let b = self.joints[j.get()].frame.get();
+            let pose = &poses.poses[b];
+            let z = self.world_axis_of(b, pose);
             let lever = p_frame - pose.translation.vector;
             jacobian.fixed_view_mut::<3, 1>(0, j.get()).copy_from(&z.cross(&lever));
             jacobian.fixed_view_mut::<3, 1>(3, j.get()).copy_from(&z);
@@ -202,11 +248,19 @@ impl Robot {
         for (qi, joint) in self.joints.iter().enumerate() {
             let b = joint.frame.get();
             let pose = &poses.poses[b];
-            let z = pose.rotation * joint.axis.into_inner();
+            let z = self.world_axis_of(b, pose);
             let lever = subtree_moment[b] - pose.translation.vector * subtree_mass[b];
             jacobian.set_column(qi, &(z.cross(&lever) / self.total_mass_kg));
         }
         Ok(jacobian)
+    }
+
+    /// World axis of the joint moving body `b` (which has one), given the body's pose.
+    fn world_axis_of(&self, b: usize, pose: &Isometry3<f64>) -> Vector3<f64> {
+        match self.bodies[b].joint {
+            Some((_, axis)) => world_axis(&pose.rotation, axis),
+            None => Vector3::zeros(),
+        }
     }
 
     fn check_poses(&self, poses: &FramePoses) -> Result<(), KinematicsError> {

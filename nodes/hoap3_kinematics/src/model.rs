@@ -126,10 +126,34 @@ impl Frame {
 pub(crate) struct Body {
     /// Parent body index (always smaller than this body's); `usize::MAX` for the root.
     pub(crate) parent: usize,
-    /// Joint origin: this frame in the parent frame, before the joint's rotation.
-    pub(crate) origin: Isometry3<f64>,
+    /// Joint origin in the parent frame: translation, and rotation unless it is the identity (the common case,
+    /// which then costs nothing).
+    pub(crate) origin_translation: Vector3<f64>,
+    pub(crate) origin_rotation: Option<UnitQuaternion<f64>>,
     /// Configuration index and axis of the revolute joint moving this body; `None` when fixed to its parent.
-    pub(crate) joint: Option<(usize, Unit<Vector3<f64>>)>,
+    pub(crate) joint: Option<(usize, JointAxis)>,
+}
+
+/// A joint axis, with the axis-aligned cases (every HOAP-3 joint) apart because they compose in half the work.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum JointAxis {
+    /// +-x, +-y, +-z: the sign is +1 or -1.
+    X(f64),
+    Y(f64),
+    Z(f64),
+    General(Unit<Vector3<f64>>),
+}
+
+impl JointAxis {
+    fn new(axis: Unit<Vector3<f64>>) -> Self {
+        let [x, y, z] = [axis.x, axis.y, axis.z];
+        match (x, y, z) {
+            (_, 0.0, 0.0) if x.abs() == 1.0 => JointAxis::X(x),
+            (0.0, _, 0.0) if y.abs() == 1.0 => JointAxis::Y(y),
+            (0.0, 0.0, _) if z.abs() == 1.0 => JointAxis::Z(z),
+            _ => JointAxis::General(axis),
+        }
+    }
 }
 
 /// A kinematic tree of revolute and fixed joints, built from URDF and immutable afterwards.
@@ -520,7 +544,12 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
         match parent_joint[link] {
             None => {
                 frames.push(Frame { name: l.name.clone(), parent: None, parent_joint_name: None, joint: None, mass_kg, com_local });
-                bodies.push(Body { parent: usize::MAX, origin: Isometry3::identity(), joint: None });
+                bodies.push(Body {
+                    parent: usize::MAX,
+                    origin_translation: Vector3::zeros(),
+                    origin_rotation: None,
+                    joint: None,
+                });
                 paths.push(Vec::new());
                 chains.push(Vec::new());
             }
@@ -552,7 +581,13 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
                     mass_kg,
                     com_local,
                 });
-                bodies.push(Body { parent, origin: p.origin, joint });
+                let rotation = p.origin.rotation;
+                bodies.push(Body {
+                    parent,
+                    origin_translation: p.origin.translation.vector,
+                    origin_rotation: (rotation != UnitQuaternion::identity()).then_some(rotation),
+                    joint: joint.map(|(qi, axis)| (qi, JointAxis::new(axis))),
+                });
                 paths.push(path);
                 chains.push(chain);
             }
