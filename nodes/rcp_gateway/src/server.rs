@@ -67,14 +67,16 @@ impl std::fmt::Debug for dyn TranscriptSink {
 }
 
 enum Input {
-    Open { out: mpsc::Sender<String>, abort: oneshot::Sender<()>, reply: oneshot::Sender<SessionId> },
+    Open { out: mpsc::Sender<String>, abort: CancellationToken, reply: oneshot::Sender<SessionId> },
     Line { session: SessionId, event: FrameEvent },
     Closed { session: SessionId },
 }
 
 struct SessionIo {
     out: mpsc::Sender<String>,
-    abort: Option<oneshot::Sender<()>>,
+    /// Cancelled only on overflow: the writer then drops the connection without flushing. (A token rather than
+    /// a oneshot, because dropping it on a normal close must not abort.)
+    abort: CancellationToken,
 }
 
 impl<R: RobotPort> Gateway<R> {
@@ -166,9 +168,9 @@ async fn refuse(mut stream: TcpStream, max: usize) {
 async fn connection(stream: TcpStream, config: Arc<GatewayConfig>, input: mpsc::Sender<Input>) {
     let (reader, writer) = stream.into_split();
     let (out_tx, out_rx) = mpsc::channel(config.output_queue_lines);
-    let (abort_tx, abort_rx) = oneshot::channel();
+    let abort = CancellationToken::new();
     let (reply_tx, reply_rx) = oneshot::channel();
-    if input.send(Input::Open { out: out_tx, abort: abort_tx, reply: reply_tx }).await.is_err() {
+    if input.send(Input::Open { out: out_tx, abort: abort.clone(), reply: reply_tx }).await.is_err() {
         return;
     }
     let Ok(session) = reply_rx.await else { return };
@@ -177,7 +179,7 @@ async fn connection(stream: TcpStream, config: Arc<GatewayConfig>, input: mpsc::
     let write_timeout = config.write_timeout();
     tokio::spawn(
         async move {
-            write_lines(writer, out_rx, abort_rx, write_timeout).await;
+            write_lines(writer, out_rx, abort, write_timeout).await;
             let _ = done_tx.send(());
         }
         .in_current_span(),
@@ -237,14 +239,14 @@ async fn read_lines(
 async fn write_lines(
     mut writer: OwnedWriteHalf,
     mut lines: mpsc::Receiver<String>,
-    mut abort: oneshot::Receiver<()>,
+    abort: CancellationToken,
     write_timeout: Duration,
 ) {
     let mut batch = Vec::new();
     loop {
         let first = tokio::select! {
             biased;
-            _ = &mut abort => return,
+            () = abort.cancelled() => return,
             line = lines.recv() => line,
         };
         let Some(first) = first else { break };
@@ -257,7 +259,7 @@ async fn write_lines(
         }
         let written = tokio::select! {
             biased;
-            _ = &mut abort => return,
+            () = abort.cancelled() => return,
             written = timeout(write_timeout, writer.write_all(&batch)) => written,
         };
         if !matches!(written, Ok(Ok(()))) {
@@ -356,7 +358,7 @@ impl<R: RobotPort> Shell<R> {
         match input {
             Input::Open { out, abort, reply } => {
                 let session = self.core.open_session(now, &mut self.out);
-                self.sessions.insert(session, SessionIo { out, abort: Some(abort) });
+                self.sessions.insert(session, SessionIo { out, abort });
                 if reply.send(session).is_err() {
                     self.core.close_session(session, CloseReason::Dropped, &mut self.out);
                 }
@@ -400,11 +402,9 @@ impl<R: RobotPort> Shell<R> {
                 }
             }
             for session in overflowed {
-                if let Some(mut io) = self.sessions.remove(&session) {
+                if let Some(io) = self.sessions.remove(&session) {
                     warn!(session = session.0, "client does not read; dropping it");
-                    if let Some(abort) = io.abort.take() {
-                        let _ = abort.send(());
-                    }
+                    io.abort.cancel();
                 }
                 self.core.close_session(session, CloseReason::Overflow, &mut self.out);
             }
