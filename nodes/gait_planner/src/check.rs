@@ -35,6 +35,9 @@ pub fn check_plan(plan: &Plan, limits: &JointLimits, geometry: &LegGeometry) -> 
     let dt = p.dt_s();
     let margin = p.joint_limit_margin_rad;
     let mut previous: Option<&Sample> = None;
+    // The polygon only changes when a foot moves or the support changes: reuse it meanwhile.
+    let mut polygon: Vec<[f64; 2]> = Vec::new();
+    let mut polygon_key = None;
     for (i, s) in plan.samples.iter().enumerate() {
         for (j, (&q, lim)) in s.positions_rad.iter().zip(&limits.joints).enumerate() {
             let (lo, hi) = (lim.lower_rad + margin, lim.upper_rad - margin);
@@ -56,7 +59,12 @@ pub fn check_plan(plan: &Plan, limits: &JointLimits, geometry: &LegGeometry) -> 
                 }
             }
         }
-        let clearance = zmp_clearance_m(s, geometry);
+        let key = Some((s.support, s.left_sole, s.right_sole));
+        if key != polygon_key {
+            polygon = support_polygon(s, geometry);
+            polygon_key = key;
+        }
+        let clearance = signed_distance_inside(&polygon, s.zmp_m);
         if !(clearance >= p.zmp_margin_m) {
             return Err(PlanError::ZmpOutsideSupport {
                 sample: i,

@@ -4,7 +4,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 use crate::geometry::FlatPose;
 
@@ -108,14 +108,19 @@ impl Transform {
     }
 }
 
+// Elementary rotations written out: the general axis-angle constructor costs several times more
+// and the IK runs twice per sample.
 pub fn rot_x(a: f64) -> Matrix3<f64> {
-    *Rotation3::from_axis_angle(&Vector3::x_axis(), a).matrix()
+    let (s, c) = a.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
 }
 pub fn rot_y(a: f64) -> Matrix3<f64> {
-    *Rotation3::from_axis_angle(&Vector3::y_axis(), a).matrix()
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
 }
 pub fn rot_z(a: f64) -> Matrix3<f64> {
-    *Rotation3::from_axis_angle(&Vector3::z_axis(), a).matrix()
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
 /// Why a leg pose has no solution.
@@ -202,6 +207,14 @@ mod tests {
                 assert!((a - b).abs() < 1e-9, "{q:?} -> {back:?}");
             }
         }
+    }
+
+    #[test]
+    fn elementary_rotations_turn_the_right_way() {
+        let v = Vector3::new(1.0, 0.0, 0.0);
+        assert!((rot_z(FRAC_PI_2) * v - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12);
+        assert!((rot_y(FRAC_PI_2) * v - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+        assert!((rot_x(FRAC_PI_2) * Vector3::new(0.0, 1.0, 0.0) - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-12);
     }
 
     #[test]
