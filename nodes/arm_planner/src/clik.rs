@@ -181,17 +181,8 @@ fn step<C: ArmChain + ?Sized>(
     let mut dq = ArmVector::zeros();
     // At most one pass per joint plus the final one: each extra pass locks at least one more joint.
     for _ in 0..=ARM_DOF {
-        let mut j = rows.jacobian;
-        let mut free = 0;
-        for (c, &is_locked) in locked.iter().enumerate() {
-            if is_locked {
-                j.column_mut(c).fill(0.0);
-            } else {
-                free += 1;
-            }
-        }
         let rhs = e - rows.jacobian * dq_locked;
-        dq = dls_solve(&j, &rhs, n_rows.min(free), &cfg.dls).dq;
+        dq = dls_solve(&rows.jacobian, &rhs, n_rows, &locked, &cfg.dls).dq;
         let biggest = dq.amax();
         if biggest > cfg.max_step_rad {
             dq *= cfg.max_step_rad / biggest;

@@ -5,9 +5,14 @@ pub mod chain;
 pub mod clik;
 pub mod dls;
 pub mod error;
+pub mod grasp;
+pub mod head;
+pub mod hoap3;
 pub mod manipulability;
 pub mod quat_error;
+pub mod selection;
 pub mod task;
+pub mod trajectory;
 
 #[cfg(test)]
 mod test_chain;
@@ -16,3 +21,8 @@ pub use chain::{ArmChain, ArmJacobian, ArmVector, JointLimit, SerialChain, Seria
 pub use clik::{solve, track_step, ClikConfig, ClikSolution, TrackStep, Twist};
 pub use error::{ConfigError, HeadError, IkError, PlanError};
 pub use task::{TaskError, TaskSpace};
+pub use grasp::{plan_drop, plan_grasp, GraspConfig, GraspType, MotionPlan, PhaseSpan};
+pub use head::{plan_head, HeadConfig, HeadDirection, HeadPose};
+pub use hoap3::{Hoap3Arm, Hoap3Arms, HeadLimits, Side};
+pub use selection::{pick, rank_strategies, ArmsState, Strategy};
+pub use trajectory::{JointTrajectory, TrajectoryPoint};
