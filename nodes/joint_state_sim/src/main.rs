@@ -1,2 +1,33 @@
-//! Binary entry point of `joint_state_sim`: parses arguments and calls [`joint_state_sim::run`].
-fn main() {}
+//! `joint_state_sim`: the simulated HOAP-3 in the lunar scenario, as the ROS node `/joint_state_sim`.
+
+use clap::Parser;
+use joint_state_sim::{run, SimConfig, SimParams, NODE_NAME};
+use rcp_common::NodeArgs;
+
+/// Simulated HOAP-3: executes /joint_trajectory, publishes /joint_states, /tf, /odom (drifting), /detections.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    #[command(flatten)]
+    common: NodeArgs,
+    /// Simulated seconds per real second (publishes /clock when not 1).
+    #[arg(long, value_name = "X")]
+    time_scale: Option<f64>,
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    rcp_common::logging::init();
+    let args = Args::parse();
+    let scenario = args.common.scenario()?;
+    let node = args.common.node_builder(NODE_NAME, &scenario);
+    if args.common.print_params {
+        let (p, _) = node.resolve_params::<SimParams>()?;
+        print!("{}", rcp_common::params::to_params_yaml(NODE_NAME, &p));
+        return Ok(());
+    }
+    let shutdown = rcp_common::Shutdown::new();
+    shutdown.on_signals()?;
+    run(SimConfig { scenario, node, time_scale: args.time_scale }, shutdown).await?;
+    Ok(())
+}

@@ -8,6 +8,7 @@
 pub mod cli;
 pub mod clock;
 pub mod context;
+pub mod estimate;
 pub mod error;
 pub mod logging;
 pub mod node;

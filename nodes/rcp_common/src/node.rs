@@ -106,7 +106,7 @@ impl RosNodeBuilder {
             }
             match applier.apply(name, value) {
                 Ok(()) => {
-                    tracing::info!(parameter = name, value = ?value, "parameter changed");
+                    tracing::debug!(parameter = name, value = ?value, "parameter set");
                     Ok(())
                 }
                 Err(e) => Err(e.to_string()),
@@ -198,6 +198,16 @@ impl RosNode {
         self.node
             .create_subscription::<T>(&t, Some(qos.clone()))
             .map_err(|source| CommonError::Create { what: format!("subscription {topic}"), source })
+    }
+
+    /// A publisher of the message type `T` on `topic`.
+    pub fn publisher<T: rcp_msgs::RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<Publisher<T>, CommonError> {
+        self.publisher_of::<T>(topic, T::TYPE_NAME, qos)
+    }
+
+    /// A subscription to the message type `T` on `topic`.
+    pub fn subscription<T: rcp_msgs::RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<Subscription<T>, CommonError> {
+        self.subscription_of::<T>(topic, T::TYPE_NAME, qos)
     }
 
     /// Stops the spinner and drops the node, so DDS announces the departure before the process ends.
