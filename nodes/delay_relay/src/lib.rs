@@ -2,12 +2,100 @@
 //!
 //! The link itself is a sans-IO model ([`link::Link`]) driven by a precise thread ([`runner`]) for
 //! DDS traffic and by tokio time for the RCP port ([`rcp_port`]), so the same rules (delay, jitter,
-//! loss, bandwidth, outages, order within a topic) apply to both.
+//! loss, bandwidth, outages, order within a topic) apply to both. Both take their settings from
+//! one place per direction, changed while running through the ROS 2 parameters of `/delay_relay`
+//! ([`params`]).
 
 pub mod config;
+pub mod dds;
 pub mod link;
+pub mod params;
+pub mod rcp_port;
+mod relay;
+pub mod runner;
 pub mod store;
+
+use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
+use tracing::info;
 
 pub use config::Config;
 pub use link::{Delivery, DropReason, Link, LinkParams, LinkStats, OutageWindow, Submitted, TopicId};
+pub use relay::{RelayError, LINK_STATE_TOPIC, NODE_NAME};
 pub use store::{SpillConfig, StoreConfig};
+
+/// The relay could not start or stopped on an error.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("invalid configuration: {source}")]
+    Config {
+        #[from]
+        source: config::ConfigError,
+    },
+    #[error("{source}")]
+    RcpPort {
+        #[from]
+        source: rcp_port::RcpPortError,
+    },
+    #[error("{direction} link: {source}")]
+    Link { direction: &'static str, source: link::LinkError },
+    #[error("starting the {direction} link thread: {source}")]
+    Thread { direction: &'static str, source: std::io::Error },
+    #[error("{source}")]
+    Relay {
+        #[from]
+        source: RelayError,
+    },
+}
+
+/// Runs the relay (DDS side and delayed RCP port, as configured) until `shutdown` is cancelled.
+pub async fn run(config: Config, shutdown: CancellationToken) -> Result<(), RunError> {
+    config.validate()?;
+    // One epoch for both drivers, so outage windows fall at the same instants everywhere.
+    let epoch = std::time::Instant::now();
+    let tokio_epoch = tokio::time::Instant::now();
+    let seed = config.rng_seed.unwrap_or_else(rand::random);
+    let (uplink_watch, uplink_rx) = watch::channel(config.uplink.link());
+    let (downlink_watch, downlink_rx) = watch::channel(config.downlink.link());
+
+    let rcp = if config.rcp.enabled {
+        let listener = rcp_port::bind(&config.rcp).await?;
+        let links = rcp_port::LinkSettings { uplink: uplink_rx, downlink: downlink_rx, epoch: tokio_epoch, seed };
+        Some(tokio::spawn(rcp_port::serve(listener, config.rcp.clone(), links, shutdown.clone())))
+    } else {
+        None
+    };
+
+    if config.dds_enabled {
+        let start = |direction, d: &config::DirectionConfig, seed| {
+            let link = Link::new(d.link(), config.store.clone(), seed)
+                .map_err(|source| RunError::Link { direction, source })?;
+            runner::spawn(direction, link, epoch, runner::DEFAULT_CHANNEL_CAPACITY)
+                .map_err(|source| RunError::Thread { direction, source })
+        };
+        let (uplink, up_thread) = start("uplink", &config.uplink, seed)?;
+        let (downlink, down_thread) = start("downlink", &config.downlink, seed ^ 1)?;
+        let parts = relay::RelayParts {
+            uplink: uplink.clone(),
+            downlink: downlink.clone(),
+            uplink_watch,
+            downlink_watch,
+        };
+        let result = relay::run(&config, parts, shutdown.clone()).await;
+        uplink.stop();
+        downlink.stop();
+        for t in [up_thread, down_thread] {
+            let _ = t.join();
+        }
+        result?;
+    } else {
+        // Keep the senders alive: the RCP port follows them.
+        shutdown.cancelled().await;
+        drop((uplink_watch, downlink_watch));
+    }
+    if let Some(rcp) = rcp {
+        let _ = rcp.await;
+    }
+    info!("delay relay stopped");
+    Ok(())
+}

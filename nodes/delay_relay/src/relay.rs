@@ -1,0 +1,219 @@
+//! The DDS relay as a node: two domains, the `/delay_relay` node with its link parameters,
+//! `/link_state`, and the discovery loop that starts bridges for new topics.
+
+use std::time::Duration;
+
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile};
+use rcp_msgs::builtin_interfaces::Time;
+use rcp_msgs::rcp::LinkState;
+use rcp_msgs::std_msgs::Header;
+use tokio::sync::{mpsc, watch};
+use tokio_util::sync::CancellationToken;
+use tracing::{info, warn};
+
+use crate::config::Config;
+use crate::dds::{Bridge, BridgeSpec, DdsError};
+use crate::link::LinkParams;
+use crate::params::{self, Direction};
+use crate::runner::LinkHandle;
+
+/// The node's name, on the robot domain (and on the ground domain for `/link_state` there).
+pub const NODE_NAME: &str = "delay_relay";
+pub const LINK_STATE_TOPIC: &str = "link_state";
+/// Parameter changes waiting to be applied; a caller beyond it is told to retry.
+const PARAM_QUEUE: usize = 256;
+
+const LINK_STATE_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability(Reliability::Reliable { when_full: WhenFull::DEFAULT })
+    .durability(Durability::TransientLocal)
+    .history(History::KeepLast { depth: 1 });
+
+/// The DDS side could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RelayError {
+    #[error("joining DDS domain {domain}: {source}")]
+    Context { domain: u16, source: ros2_client::CreateError },
+    #[error("creating node /{NODE_NAME} on domain {domain}: {source}")]
+    Node { domain: u16, source: ros2_client::NodeCreateError },
+    #[error("bad ROS name: {reason}")]
+    Name { reason: String },
+    #[error("creating /{LINK_STATE_TOPIC}: {source}")]
+    LinkState { source: ros2_client::CreateError },
+    #[error("{source}")]
+    Dds {
+        #[from]
+        source: DdsError,
+    },
+}
+
+/// What the DDS side is given by [`crate::run`].
+#[derive(Debug)]
+pub(crate) struct RelayParts {
+    pub uplink: LinkHandle,
+    pub downlink: LinkHandle,
+    pub uplink_watch: watch::Sender<LinkParams>,
+    pub downlink_watch: watch::Sender<LinkParams>,
+}
+
+type ParamChange = (String, ParameterValue);
+
+fn node_options(config: &Config, changes: mpsc::Sender<ParamChange>) -> NodeOptions {
+    let mut options = NodeOptions::new().enable_rosout(true);
+    for (name, value) in params::declarations(&config.uplink.link(), &config.downlink.link()) {
+        options = options.declare_parameter(&name, value);
+    }
+    let (up, down) = (config.uplink.link(), config.downlink.link());
+    // The validator checks one field at a time (every field validates on its own), so it needs
+    // no view of the current values; the applying task does the same check again.
+    options
+        .parameter_validator(Box::new(move |name, value| {
+            params::apply(name, value, &up, &down).map(|_| ()).map_err(|e| e.to_string())
+        }))
+        .parameter_set_action(Box::new(move |name, value| {
+            changes
+                .try_send((name.to_owned(), value.clone()))
+                .map_err(|_| "too many parameter changes at once; retry".to_owned())
+        }))
+}
+
+/// Runs the DDS relay until `shutdown`.
+pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: CancellationToken) -> Result<(), RelayError> {
+    let (robot, ground) = (config.robot_domain(), config.ground_domain());
+    let context = |domain| {
+        Context::with_options(ContextOptions::new().domain_id(domain))
+            .map_err(|source| RelayError::Context { domain, source })
+    };
+    let robot_ctx = context(robot)?;
+    let ground_ctx = context(ground)?;
+    let (change_tx, mut change_rx) = mpsc::channel(PARAM_QUEUE);
+    let node_name = || NodeName::new("/", NODE_NAME).map_err(|e| RelayError::Name { reason: format!("{e:?}") });
+    let mut robot_node = robot_ctx
+        .new_node(node_name()?, node_options(config, change_tx))
+        .map_err(|source| RelayError::Node { domain: robot, source })?;
+    let mut ground_node = ground_ctx
+        .new_node(
+            node_name()?,
+            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+        )
+        .map_err(|source| RelayError::Node { domain: ground, source })?;
+    spawn_spinner(&mut robot_node);
+    spawn_spinner(&mut ground_node);
+    let link_state = [link_state_publisher(&mut robot_node)?, link_state_publisher(&mut ground_node)?];
+    info!(robot_domain = robot, ground_domain = ground, "DDS relay up");
+
+    let patterns = |d: &crate::config::DirectionConfig, name| d.patterns(name).unwrap_or_default();
+    let mut bridges = [
+        Bridge::new(
+            BridgeSpec {
+                name: "uplink",
+                src: ground_ctx.domain_participant(),
+                dst: robot_ctx.domain_participant(),
+                patterns: patterns(&config.uplink, "uplink"),
+                link: parts.uplink.clone(),
+                depth: config.qos_depth,
+            },
+            shutdown.clone(),
+        )?,
+        Bridge::new(
+            BridgeSpec {
+                name: "downlink",
+                src: robot_ctx.domain_participant(),
+                dst: ground_ctx.domain_participant(),
+                patterns: patterns(&config.downlink, "downlink"),
+                link: parts.downlink.clone(),
+                depth: config.qos_depth,
+            },
+            shutdown.clone(),
+        )?,
+    ];
+    let mut current = (config.uplink.link(), config.downlink.link());
+    let mut scan = tokio::time::interval(Duration::from_secs_f64(config.discovery_interval_s));
+    let mut state_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / config.link_state_rate_hz));
+    loop {
+        tokio::select! {
+            () = shutdown.cancelled() => break,
+            _ = scan.tick() => bridges.iter_mut().for_each(Bridge::scan),
+            _ = state_tick.tick() => publish_link_state(&link_state, &robot_node, &parts, &current),
+            Some((name, value)) = change_rx.recv() => {
+                match params::apply(&name, &value, &current.0, &current.1) {
+                    Ok((direction, p)) => {
+                        apply_change(direction, p.clone(), &parts);
+                        match direction {
+                            Direction::Uplink => current.0 = p,
+                            Direction::Downlink => current.1 = p,
+                        }
+                        info!(parameter = %name, value = ?value, "link parameter changed");
+                        publish_link_state(&link_state, &robot_node, &parts, &current);
+                    }
+                    Err(e) => warn!(parameter = %name, error = %e, "parameter change not applied"),
+                }
+            }
+        }
+    }
+    for b in &bridges {
+        info!(topics = ?b.relayed().collect::<Vec<_>>(), "bridge stopped");
+    }
+    // Dropping the nodes stops their spinners and announces the departure.
+    drop(robot_node);
+    drop(ground_node);
+    Ok(())
+}
+
+fn apply_change(direction: Direction, p: LinkParams, parts: &RelayParts) {
+    let (handle, watch) = match direction {
+        Direction::Uplink => (&parts.uplink, &parts.uplink_watch),
+        Direction::Downlink => (&parts.downlink, &parts.downlink_watch),
+    };
+    if let Err(e) = handle.set_params(p.clone()) {
+        warn!(direction = direction.name(), error = %e, "link refused the change");
+        return;
+    }
+    watch.send_replace(p);
+}
+
+fn spawn_spinner(node: &mut Node) {
+    match node.spinner() {
+        Ok(spinner) => {
+            tokio::spawn(async move {
+                if let Err(e) = spinner.spin().await {
+                    warn!(error = ?e, "spinner stopped");
+                }
+            });
+        }
+        Err(e) => warn!(error = ?e, "no spinner: parameters and discovery will not be served"),
+    }
+}
+
+fn link_state_publisher(node: &mut Node) -> Result<Publisher<LinkState>, RelayError> {
+    let name = Name::new("/", LINK_STATE_TOPIC).map_err(|e| RelayError::Name { reason: format!("{e:?}") })?;
+    let topic = rcp_msgs::ros::create_topic::<LinkState>(node, &name, &LINK_STATE_QOS)
+        .map_err(|source| RelayError::LinkState { source })?;
+    node.create_publisher(&topic, None).map_err(|source| RelayError::LinkState { source })
+}
+
+fn publish_link_state(
+    publishers: &[Publisher<LinkState>; 2],
+    node: &Node,
+    parts: &RelayParts,
+    current: &(LinkParams, LinkParams),
+) {
+    let (up, down) = (parts.uplink.stats(), parts.downlink.stats());
+    let now = parts.uplink.epoch().elapsed();
+    let dropped = |s: &crate::runner::RunnerStats| {
+        s.link.lost + s.link.overflow_dropped + s.link.never_up_dropped + s.link.spill_failures + s.queue_full
+    };
+    let msg = LinkState {
+        header: Header { stamp: Time::from(node.time_now_not_simulated()), frame_id: String::new() },
+        up: !current.0.in_outage(now) && !current.1.in_outage(now),
+        uplink_delay_s: current.0.delay_s,
+        downlink_delay_s: current.1.delay_s,
+        queued: up.link.held_messages + down.link.held_messages,
+        dropped: dropped(&up) + dropped(&down),
+    };
+    for p in publishers {
+        if let Err(e) = p.publish(msg.clone()) {
+            warn!(error = ?e, "publishing /link_state failed");
+        }
+    }
+}
