@@ -17,7 +17,13 @@ const FRAME: &str = names::L_SOLE;
 fn configurations(robot: &Robot) -> Vec<Vec<f64>> {
     let mut rng = StdRng::seed_from_u64(1);
     (0..256)
-        .map(|_| robot.joints().iter().map(|j| rng.random_range(j.limits().lower_rad..=j.limits().upper_rad)).collect())
+        .map(|_| {
+            robot
+                .joints()
+                .iter()
+                .map(|j| rng.random_range(j.limits().lower_rad..=j.limits().upper_rad))
+                .collect()
+        })
         .collect()
 }
 
@@ -36,21 +42,31 @@ struct Scratch {
 
 const OPS: [(&str, &str, Op); 5] = [
     ("fk_all_frames", "fk_all_frames_ns", |o, q, s| {
-        o.robot.forward_kinematics_into(q, &mut s.poses).expect("fk");
+        o.robot
+            .forward_kinematics_into(q, &mut s.poses)
+            .expect("fk");
     }),
     ("fk_one_frame", "fk_one_frame_ns", |o, q, _| {
         black_box(o.robot.frame_pose(q, o.frame()).expect("pose"));
     }),
     ("frame_jacobian", "frame_jacobian_ns", |o, q, s| {
-        o.robot.frame_jacobian_into(q, o.frame(), &mut s.jacobian).expect("jacobian");
+        o.robot
+            .frame_jacobian_into(q, o.frame(), &mut s.jacobian)
+            .expect("jacobian");
     }),
     ("center_of_mass", "center_of_mass_ns", |o, q, s| {
-        o.robot.forward_kinematics_into(q, &mut s.poses).expect("fk");
+        o.robot
+            .forward_kinematics_into(q, &mut s.poses)
+            .expect("fk");
         black_box(o.robot.center_of_mass_from_poses(&s.poses).expect("com"));
     }),
     ("fk_all_then_jacobian_from_poses", "", |o, q, s| {
-        o.robot.forward_kinematics_into(q, &mut s.poses).expect("fk");
-        o.robot.frame_jacobian_from_poses(&s.poses, o.frame(), &mut s.jacobian).expect("jacobian");
+        o.robot
+            .forward_kinematics_into(q, &mut s.poses)
+            .expect("fk");
+        o.robot
+            .frame_jacobian_from_poses(&s.poses, o.frame(), &mut s.jacobian)
+            .expect("jacobian");
     }),
 ];
 
@@ -60,7 +76,10 @@ impl Ops {
         FRAME_INDEX.with(|f| *f)
     }
     fn scratch(&self) -> Scratch {
-        Scratch { poses: self.robot.new_frame_poses(), jacobian: Matrix6xX::zeros(self.robot.dof()) }
+        Scratch {
+            poses: self.robot.new_frame_poses(),
+            jacobian: Matrix6xX::zeros(self.robot.dof()),
+        }
     }
 }
 
@@ -96,9 +115,14 @@ fn pinocchio_figures() -> Result<serde_json::Value, String> {
         .output()
         .map_err(|e| format!("cannot run {}: {e}", python.display()))?;
     if !out.status.success() {
-        return Err(format!("{} failed: {}", script.display(), String::from_utf8_lossy(&out.stderr)));
+        return Err(format!(
+            "{} failed: {}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+        ));
     }
-    serde_json::from_slice(&out.stdout).map_err(|e| format!("{} printed no JSON: {e}", script.display()))
+    serde_json::from_slice(&out.stdout)
+        .map_err(|e| format!("{} printed no JSON: {e}", script.display()))
 }
 
 fn main() {
@@ -126,24 +150,44 @@ fn main() {
     }
     criterion.final_summary();
 
-    // `cargo test --benches` runs this binary in test mode: no timing summary then.
-    if std::env::args().any(|a| a == "--bench") {
+    // `cargo test --benches` runs this binary in test mode, and `--profile-time` is for profiling one
+    // benchmark: no summary then.
+    let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--bench") && !args.iter().any(|a| a == "--profile-time") {
         let pinocchio = pinocchio_figures();
         if let Err(why) = &pinocchio {
             eprintln!("Pinocchio figures unavailable: {why}");
         }
-        println!("\nper call, HOAP-3 ({} joints, {} frames), frame {FRAME}:", ops.robot.dof(), ops.robot.frames().len());
-        println!("{:<34} {:>12} {:>22} {:>8}", "operation", "this crate", "Pinocchio (Python)", "ratio");
+        println!(
+            "\nper call, HOAP-3 ({} joints, {} frames), frame {FRAME}:",
+            ops.robot.dof(),
+            ops.robot.frames().len()
+        );
+        println!(
+            "{:<34} {:>12} {:>22} {:>8}",
+            "operation", "this crate", "Pinocchio (Python)", "ratio"
+        );
         for (name, key, op) in OPS {
             let ours = per_call_ns(&ops, op);
-            let theirs = pinocchio.as_ref().ok().and_then(|p| p.get(key)).and_then(serde_json::Value::as_f64);
+            let theirs = pinocchio
+                .as_ref()
+                .ok()
+                .and_then(|p| p.get(key))
+                .and_then(serde_json::Value::as_f64);
             match theirs {
                 Some(t) => println!("{name:<34} {ours:>9.0} ns {t:>19.0} ns {:>7.1}x", t / ours),
                 None => println!("{name:<34} {ours:>9.0} ns {:>22} {:>8}", "-", "-"),
             }
         }
-        if let Some(overhead) = pinocchio.as_ref().ok().and_then(|p| p.get("python_call_overhead_ns")).and_then(serde_json::Value::as_f64) {
-            println!("(a bare Python function call costs {overhead:.0} ns of each Pinocchio figure)");
+        if let Some(overhead) = pinocchio
+            .as_ref()
+            .ok()
+            .and_then(|p| p.get("python_call_overhead_ns"))
+            .and_then(serde_json::Value::as_f64)
+        {
+            println!(
+                "(a bare Python function call costs {overhead:.0} ns of each Pinocchio figure)"
+            );
         }
     }
 }

@@ -16,7 +16,9 @@ use serde_json::Value;
 
 fn main() -> Result<()> {
     let mut input = String::new();
-    std::io::stdin().read_to_string(&mut input).context("reading stdin")?;
+    std::io::stdin()
+        .read_to_string(&mut input)
+        .context("reading stdin")?;
     let request: Value = serde_json::from_str(&input).context("stdin is not JSON")?;
     let robot = match request.get("urdf_path").and_then(Value::as_str) {
         Some(path) => Robot::from_urdf_file(path)?,
@@ -29,20 +31,47 @@ fn main() -> Result<()> {
         .map(|v| v.as_str().context("joint names are strings"))
         .collect::<Result<_>>()?;
     if names.len() != robot.dof() {
-        bail!("{} joint names given, the model has {} joints", names.len(), robot.dof());
+        bail!(
+            "{} joint names given, the model has {} joints",
+            names.len(),
+            robot.dof()
+        );
     }
     // column[i] = configuration index of the i-th input joint.
-    let column: Vec<usize> = names.iter().map(|n| robot.joint_index(n).map(|j| j.get())).collect::<Result<_, _>>()?;
-    let configurations = request["configurations"].as_array().context("configurations must be an array")?;
+    let column: Vec<usize> = names
+        .iter()
+        .map(|n| robot.joint_index(n).map(|j| j.get()))
+        .collect::<Result<_, _>>()?;
+    let configurations = request["configurations"]
+        .as_array()
+        .context("configurations must be an array")?;
 
     let mut out = BufWriter::new(std::io::stdout().lock());
-    write!(out, "{{\"robot\":{},\"joint_names\":{},", Value::from(robot.name()), Value::from(names.clone()))?;
+    write!(
+        out,
+        "{{\"robot\":{},\"joint_names\":{},",
+        Value::from(robot.name()),
+        Value::from(names.clone())
+    )?;
     let frames: Vec<&str> = robot.frames().iter().map(|f| f.name()).collect();
-    write!(out, "\"frames\":{},\"total_mass_kg\":{},\"limits\":{{", Value::from(frames), robot.total_mass_kg())?;
+    write!(
+        out,
+        "\"frames\":{},\"total_mass_kg\":{},\"limits\":{{",
+        Value::from(frames),
+        robot.total_mass_kg()
+    )?;
     for (i, joint) in robot.joints().iter().enumerate() {
         let l = joint.limits();
         let sep = if i == 0 { "" } else { "," };
-        write!(out, "{sep}{}:[{},{},{},{}]", Value::from(joint.name()), l.lower_rad, l.upper_rad, l.effort_nm, l.velocity_rad_s)?;
+        write!(
+            out,
+            "{sep}{}:[{},{},{},{}]",
+            Value::from(joint.name()),
+            l.lower_rad,
+            l.upper_rad,
+            l.effort_nm,
+            l.velocity_rad_s
+        )?;
     }
     write!(out, "}},\"results\":[")?;
 
@@ -50,19 +79,34 @@ fn main() -> Result<()> {
     let mut poses = robot.new_frame_poses();
     let mut jacobian = Matrix6xX::zeros(robot.dof());
     for (c, configuration) in configurations.iter().enumerate() {
-        let values = configuration.as_array().with_context(|| format!("configuration {c} is not an array"))?;
+        let values = configuration
+            .as_array()
+            .with_context(|| format!("configuration {c} is not an array"))?;
         if values.len() != names.len() {
-            bail!("configuration {c} has {} values for {} joints", values.len(), names.len());
+            bail!(
+                "configuration {c} has {} values for {} joints",
+                values.len(),
+                names.len()
+            );
         }
         for (value, &qi) in values.iter().zip(&column) {
-            q[qi] = value.as_f64().with_context(|| format!("configuration {c} holds a non-number"))?;
+            q[qi] = value
+                .as_f64()
+                .with_context(|| format!("configuration {c} holds a non-number"))?;
         }
         robot.forward_kinematics_into(&q, &mut poses)?;
         write!(out, "{}{{\"poses\":[", if c == 0 { "" } else { "," })?;
         for (f, pose) in poses.as_slice().iter().enumerate() {
             let t = pose.translation.vector;
             let r = pose.rotation.to_rotation_matrix();
-            write!(out, "{}[{},{},{}", if f == 0 { "" } else { "," }, t.x, t.y, t.z)?;
+            write!(
+                out,
+                "{}[{},{},{}",
+                if f == 0 { "" } else { "," },
+                t.x,
+                t.y,
+                t.z
+            )?;
             for row in 0..3 {
                 for col in 0..3 {
                     write!(out, ",{}", r[(row, col)])?;
@@ -78,17 +122,31 @@ fn main() -> Result<()> {
             write!(out, "{}[", if f == 0 { "" } else { "," })?;
             for row in 0..6 {
                 for (i, &qi) in column.iter().enumerate() {
-                    write!(out, "{}{}", if row == 0 && i == 0 { "" } else { "," }, jacobian[(row, qi)])?;
+                    write!(
+                        out,
+                        "{}{}",
+                        if row == 0 && i == 0 { "" } else { "," },
+                        jacobian[(row, qi)]
+                    )?;
                 }
             }
             write!(out, "]")?;
         }
         let com = robot.center_of_mass_from_poses(&poses)?;
         let com_jacobian = robot.center_of_mass_jacobian_from_poses(&poses)?;
-        write!(out, "],\"com\":[{},{},{}],\"com_jacobian\":[", com.x, com.y, com.z)?;
+        write!(
+            out,
+            "],\"com\":[{},{},{}],\"com_jacobian\":[",
+            com.x, com.y, com.z
+        )?;
         for row in 0..3 {
             for (i, &qi) in column.iter().enumerate() {
-                write!(out, "{}{}", if row == 0 && i == 0 { "" } else { "," }, com_jacobian[(row, qi)])?;
+                write!(
+                    out,
+                    "{}{}",
+                    if row == 0 && i == 0 { "" } else { "," },
+                    com_jacobian[(row, qi)]
+                )?;
             }
         }
         write!(out, "]}}")?;

@@ -7,18 +7,34 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     #[error("{}: cannot read the URDF file: {source}", path.display())]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 
     #[error("{source_name}: not a valid URDF document: {message}")]
-    Parse { source_name: String, message: String },
+    Parse {
+        source_name: String,
+        message: String,
+    },
 
-    #[error("{source_name}: joint `{joint}` has type `{joint_type}`, which is not a URDF joint type")]
-    UnknownJointType { source_name: String, joint: String, joint_type: String },
+    #[error(
+        "{source_name}: joint `{joint}` has type `{joint_type}`, which is not a URDF joint type"
+    )]
+    UnknownJointType {
+        source_name: String,
+        joint: String,
+        joint_type: String,
+    },
 
     #[error(
         "{source_name}: joint `{joint}` is `{joint_type}`; this model takes revolute joints with limits and fixed joints only"
     )]
-    UnsupportedJointType { source_name: String, joint: String, joint_type: &'static str },
+    UnsupportedJointType {
+        source_name: String,
+        joint: String,
+        joint_type: &'static str,
+    },
 
     #[error("{source_name}: joint `{joint}` is a mimic joint, which this model does not support")]
     MimicJoint { source_name: String, joint: String },
@@ -41,16 +57,29 @@ pub enum ModelError {
     },
 
     #[error("{source_name}: joint `{joint}` has a zero or non-finite axis {axis:?}")]
-    InvalidAxis { source_name: String, joint: String, axis: [f64; 3] },
+    InvalidAxis {
+        source_name: String,
+        joint: String,
+        axis: [f64; 3],
+    },
 
     #[error("{source_name}: joint `{joint}` has a non-finite origin")]
     InvalidOrigin { source_name: String, joint: String },
 
     #[error("{source_name}: link `{link}` has an invalid inertial: {reason}")]
-    InvalidInertial { source_name: String, link: String, reason: &'static str },
+    InvalidInertial {
+        source_name: String,
+        link: String,
+        reason: &'static str,
+    },
 
     #[error("{source_name}: joint `{joint}` names {role} link `{link}`, which is not declared")]
-    MissingLink { source_name: String, joint: String, role: LinkRole, link: String },
+    MissingLink {
+        source_name: String,
+        joint: String,
+        role: LinkRole,
+        link: String,
+    },
 
     #[error("{source_name}: link `{name}` is declared more than once")]
     DuplicateLink { source_name: String, name: String },
@@ -58,14 +87,24 @@ pub enum ModelError {
     #[error("{source_name}: joint `{name}` is declared more than once")]
     DuplicateJoint { source_name: String, name: String },
 
-    #[error("{source_name}: link `{link}` is the child of both `{first_joint}` and `{second_joint}`")]
-    MultipleParents { source_name: String, link: String, first_joint: String, second_joint: String },
+    #[error(
+        "{source_name}: link `{link}` is the child of both `{first_joint}` and `{second_joint}`"
+    )]
+    MultipleParents {
+        source_name: String,
+        link: String,
+        first_joint: String,
+        second_joint: String,
+    },
 
     #[error("{source_name}: the joints form a cycle through link `{link}`")]
     Cycle { source_name: String, link: String },
 
     #[error("{source_name}: the model has {} root links ({}); a kinematic tree has exactly one", roots.len(), roots.join(", "))]
-    RootCount { source_name: String, roots: Vec<String> },
+    RootCount {
+        source_name: String,
+        roots: Vec<String>,
+    },
 }
 
 /// Which end of a joint a [`ModelError::MissingLink`] is about.
@@ -102,8 +141,15 @@ pub enum KinematicsError {
     #[error("no link or frame named `{name}`")]
     UnknownFrame { name: String },
 
-    #[error("joint `{joint}` at {position_rad} rad is outside its limits [{lower_rad}, {upper_rad}]")]
-    JointLimit { joint: String, position_rad: f64, lower_rad: f64, upper_rad: f64 },
+    #[error(
+        "joint `{joint}` at {position_rad} rad is outside its limits [{lower_rad}, {upper_rad}]"
+    )]
+    JointLimit {
+        joint: String,
+        position_rad: f64,
+        lower_rad: f64,
+        upper_rad: f64,
+    },
 
     #[error("joint `{joint}` has a non-finite position {position_rad}")]
     NonFinite { joint: String, position_rad: f64 },

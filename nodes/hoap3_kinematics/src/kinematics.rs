@@ -87,13 +87,25 @@ fn world_axis(r: &UnitQuaternion<f64>, axis: JointAxis) -> Vector3<f64> {
     let (w, x, y, z) = (r.w, r.i, r.j, r.k);
     match axis {
         JointAxis::X(sign) => {
-            Vector3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)) * sign
+            Vector3::new(
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y + w * z),
+                2.0 * (x * z - w * y),
+            ) * sign
         }
         JointAxis::Y(sign) => {
-            Vector3::new(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)) * sign
+            Vector3::new(
+                2.0 * (x * y - w * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z + w * x),
+            ) * sign
         }
         JointAxis::Z(sign) => {
-            Vector3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)) * sign
+            Vector3::new(
+                2.0 * (x * z + w * y),
+                2.0 * (y * z - w * x),
+                1.0 - 2.0 * (x * x + y * y),
+            ) * sign
         }
         JointAxis::General(a) => r * a.into_inner(),
     }
@@ -102,7 +114,9 @@ fn world_axis(r: &UnitQuaternion<f64>, axis: JointAxis) -> Vector3<f64> {
 impl Robot {
     /// Poses of every frame sized for this model (all identity), to pass to [`Robot::forward_kinematics_into`].
     pub fn new_frame_poses(&self) -> FramePoses {
-        FramePoses { poses: vec![Isometry3::identity(); self.bodies.len()] }
+        FramePoses {
+            poses: vec![Isometry3::identity(); self.bodies.len()],
+        }
     }
 
     /// Poses of every frame at configuration `q` (one value per joint, in configuration order).
@@ -113,7 +127,11 @@ impl Robot {
     }
 
     /// Like [`Robot::forward_kinematics`], into `poses` (resized on first use, then reused without allocating).
-    pub fn forward_kinematics_into(&self, q: &[f64], poses: &mut FramePoses) -> Result<(), KinematicsError> {
+    pub fn forward_kinematics_into(
+        &self,
+        q: &[f64],
+        poses: &mut FramePoses,
+    ) -> Result<(), KinematicsError> {
         self.check_len(q)?;
         let out = &mut poses.poses;
         out.resize(self.bodies.len(), Isometry3::identity());
@@ -126,7 +144,11 @@ impl Robot {
     }
 
     /// Pose of one frame at `q`, composing only the joints on its path from the root.
-    pub fn frame_pose(&self, q: &[f64], frame: FrameIndex) -> Result<Isometry3<f64>, KinematicsError> {
+    pub fn frame_pose(
+        &self,
+        q: &[f64],
+        frame: FrameIndex,
+    ) -> Result<Isometry3<f64>, KinematicsError> {
         self.check_len(q)?;
         self.check_frame(frame)?;
         let mut pose = Isometry3::identity();
@@ -138,7 +160,11 @@ impl Robot {
 
     /// The 6xN Jacobian of `frame` at `q`, rows (linear velocity of the frame origin, angular velocity), both in
     /// the root frame: Pinocchio's `LOCAL_WORLD_ALIGNED`. Columns of joints that do not move the frame are zero.
-    pub fn frame_jacobian(&self, q: &[f64], frame: FrameIndex) -> Result<Matrix6xX<f64>, KinematicsError> {
+    pub fn frame_jacobian(
+        &self,
+        q: &[f64],
+        frame: FrameIndex,
+    ) -> Result<Matrix6xX<f64>, KinematicsError> {
         let mut jacobian = Matrix6xX::zeros(self.dof());
         self.frame_jacobian_into(q, frame, &mut jacobian)?;
         Ok(jacobian)
@@ -173,7 +199,9 @@ impl Robot {
             let qi = j.get();
             let p = jacobian.fixed_view::<3, 1>(0, qi).into_owned();
             let z = jacobian.fixed_view::<3, 1>(3, qi).into_owned();
-            jacobian.fixed_view_mut::<3, 1>(0, qi).copy_from(&z.cross(&(p_frame - p)));
+            jacobian
+                .fixed_view_mut::<3, 1>(0, qi)
+                .copy_from(&z.cross(&(p_frame - p)));
         }
         Ok(())
     }
@@ -195,7 +223,9 @@ impl Robot {
             let pose = &poses.poses[b];
             let z = self.world_axis_of(b, pose);
             let lever = p_frame - pose.translation.vector;
-            jacobian.fixed_view_mut::<3, 1>(0, j.get()).copy_from(&z.cross(&lever));
+            jacobian
+                .fixed_view_mut::<3, 1>(0, j.get())
+                .copy_from(&z.cross(&lever));
             jacobian.fixed_view_mut::<3, 1>(3, j.get()).copy_from(&z);
         }
         Ok(())
@@ -208,7 +238,10 @@ impl Robot {
     }
 
     /// Whole-body centre of mass from poses computed by [`Robot::forward_kinematics_into`].
-    pub fn center_of_mass_from_poses(&self, poses: &FramePoses) -> Result<Point3<f64>, KinematicsError> {
+    pub fn center_of_mass_from_poses(
+        &self,
+        poses: &FramePoses,
+    ) -> Result<Point3<f64>, KinematicsError> {
         self.check_poses(poses)?;
         if self.total_mass_kg <= 0.0 {
             return Err(KinematicsError::NoMass);
@@ -224,7 +257,10 @@ impl Robot {
 
     /// The 3xN Jacobian of the whole-body centre of mass (root frame), from poses computed by
     /// [`Robot::forward_kinematics_into`].
-    pub fn center_of_mass_jacobian_from_poses(&self, poses: &FramePoses) -> Result<Matrix3xX<f64>, KinematicsError> {
+    pub fn center_of_mass_jacobian_from_poses(
+        &self,
+        poses: &FramePoses,
+    ) -> Result<Matrix3xX<f64>, KinematicsError> {
         self.check_poses(poses)?;
         if self.total_mass_kg <= 0.0 {
             return Err(KinematicsError::NoMass);
@@ -236,7 +272,8 @@ impl Robot {
         for i in (0..n).rev() {
             let frame = &self.frames[i];
             subtree_mass[i] += frame.mass_kg;
-            subtree_moment[i] += world_com(&poses.poses[i], &frame.com_local).coords * frame.mass_kg;
+            subtree_moment[i] +=
+                world_com(&poses.poses[i], &frame.com_local).coords * frame.mass_kg;
             if i > 0 {
                 let parent = self.bodies[i].parent;
                 subtree_mass[parent] += subtree_mass[i];
@@ -267,14 +304,18 @@ impl Robot {
         if poses.poses.len() == self.bodies.len() {
             Ok(())
         } else {
-            Err(KinematicsError::PosesLength { expected: self.bodies.len(), actual: poses.poses.len() })
+            Err(KinematicsError::PosesLength {
+                expected: self.bodies.len(),
+                actual: poses.poses.len(),
+            })
         }
     }
 }
 
 fn prepare(jacobian: &mut Matrix6xX<f64>, dof: usize) {
     if jacobian.ncols() == dof {
-        jacobian.fill(0.0);
+        // A slice fill is a memset; nalgebra's element-wise fill is several times slower here.
+        jacobian.as_mut_slice().fill(0.0);
     } else {
         *jacobian = Matrix6xX::zeros(dof);
     }

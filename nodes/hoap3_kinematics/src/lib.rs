@@ -19,6 +19,8 @@ pub mod names;
 
 pub use error::{KinematicsError, LinkRole, ModelError};
 pub use kinematics::FramePoses;
-pub use model::{Frame, FrameIndex, Joint, JointIndex, JointLimits, Robot, HOAP3_URDF, HOAP3_URDF_SOURCE};
+pub use model::{
+    Frame, FrameIndex, Joint, JointIndex, JointLimits, Robot, HOAP3_URDF, HOAP3_URDF_SOURCE,
+};
 /// The nalgebra version the public types come from, so that callers need not pin their own.
 pub use nalgebra;

@@ -193,14 +193,17 @@ impl Robot {
     /// Builds a model from a URDF file; errors name the file.
     pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ModelError::Read { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_urdf_str_named(&text, &path.display().to_string())
     }
 
     /// Builds a model from URDF text; errors name the source as `source_name`.
     pub fn from_urdf_str_named(text: &str, source_name: &str) -> Result<Self, ModelError> {
-        let urdf = urdf_rs::read_from_string(text).map_err(|e| parse_error(text, source_name, &e))?;
+        let urdf =
+            urdf_rs::read_from_string(text).map_err(|e| parse_error(text, source_name, &e))?;
         build(&urdf, source_name)
     }
 
@@ -233,11 +236,16 @@ impl Robot {
         self.joint_by_name
             .get(name)
             .copied()
-            .ok_or_else(|| KinematicsError::UnknownJoint { name: name.to_owned() })
+            .ok_or_else(|| KinematicsError::UnknownJoint {
+                name: name.to_owned(),
+            })
     }
 
     /// Looks up several joints at once, e.g. `robot.joint_indices(&names::LEFT_LEG)`.
-    pub fn joint_indices<const N: usize>(&self, names: &[&str; N]) -> Result<[JointIndex; N], KinematicsError> {
+    pub fn joint_indices<const N: usize>(
+        &self,
+        names: &[&str; N],
+    ) -> Result<[JointIndex; N], KinematicsError> {
         let mut out = [JointIndex(0); N];
         for (slot, name) in out.iter_mut().zip(names) {
             *slot = self.joint_index(name)?;
@@ -259,7 +267,9 @@ impl Robot {
         self.frame_by_name
             .get(name)
             .copied()
-            .ok_or_else(|| KinematicsError::UnknownFrame { name: name.to_owned() })
+            .ok_or_else(|| KinematicsError::UnknownFrame {
+                name: name.to_owned(),
+            })
     }
 
     /// The root link's frame (index 0), the frame every pose and Jacobian is expressed in.
@@ -272,7 +282,10 @@ impl Robot {
         self.chains
             .get(frame.0)
             .map(Vec::as_slice)
-            .ok_or(KinematicsError::FrameIndex { index: frame.0, count: self.frames.len() })
+            .ok_or(KinematicsError::FrameIndex {
+                index: frame.0,
+                count: self.frames.len(),
+            })
     }
 
     /// Sum of all link masses.
@@ -290,7 +303,10 @@ impl Robot {
         self.check_len(q)?;
         for (joint, &position_rad) in self.joints.iter().zip(q) {
             if !position_rad.is_finite() {
-                return Err(KinematicsError::NonFinite { joint: joint.name.clone(), position_rad });
+                return Err(KinematicsError::NonFinite {
+                    joint: joint.name.clone(),
+                    position_rad,
+                });
             }
             if !joint.limits.contains(position_rad) {
                 return Err(KinematicsError::JointLimit {
@@ -308,7 +324,10 @@ impl Robot {
         if q.len() == self.joints.len() {
             Ok(())
         } else {
-            Err(KinematicsError::ConfigurationLength { expected: self.joints.len(), actual: q.len() })
+            Err(KinematicsError::ConfigurationLength {
+                expected: self.joints.len(),
+                actual: q.len(),
+            })
         }
     }
 
@@ -316,7 +335,10 @@ impl Robot {
         if frame.0 < self.frames.len() {
             Ok(())
         } else {
-            Err(KinematicsError::FrameIndex { index: frame.0, count: self.frames.len() })
+            Err(KinematicsError::FrameIndex {
+                index: frame.0,
+                count: self.frames.len(),
+            })
         }
     }
 }
@@ -324,7 +346,15 @@ impl Robot {
 /// urdf-rs reports an unknown joint type as a generic deserialisation error; when that is the cause, say so with
 /// the joint's name.
 fn parse_error(text: &str, source_name: &str, error: &urdf_rs::UrdfError) -> ModelError {
-    const KNOWN: [&str; 7] = ["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "spherical"];
+    const KNOWN: [&str; 7] = [
+        "revolute",
+        "continuous",
+        "prismatic",
+        "fixed",
+        "floating",
+        "planar",
+        "spherical",
+    ];
     // The patterns are constants; failing to compile them would be a bug caught by the unknown-type test.
     if let (Ok(tag), Ok(name_attr), Ok(type_attr)) = (
         Regex::new(r"<joint\b([^>]*)>"),
@@ -334,9 +364,14 @@ fn parse_error(text: &str, source_name: &str, error: &urdf_rs::UrdfError) -> Mod
         for attrs in tag.captures_iter(text).filter_map(|c| c.get(1)) {
             let attrs = attrs.as_str();
             // Joints inside <transmission> have no type attribute and are skipped.
-            let Some(joint_type) = type_attr.captures(attrs).and_then(|c| c.get(1)) else { continue };
+            let Some(joint_type) = type_attr.captures(attrs).and_then(|c| c.get(1)) else {
+                continue;
+            };
             if !KNOWN.contains(&joint_type.as_str()) {
-                let joint = name_attr.captures(attrs).and_then(|c| c.get(1)).map_or("", |m| m.as_str());
+                let joint = name_attr
+                    .captures(attrs)
+                    .and_then(|c| c.get(1))
+                    .map_or("", |m| m.as_str());
                 return ModelError::UnknownJointType {
                     source_name: source_name.to_owned(),
                     joint: joint.to_owned(),
@@ -345,7 +380,10 @@ fn parse_error(text: &str, source_name: &str, error: &urdf_rs::UrdfError) -> Mod
             }
         }
     }
-    ModelError::Parse { source_name: source_name.to_owned(), message: error.to_string() }
+    ModelError::Parse {
+        source_name: source_name.to_owned(),
+        message: error.to_string(),
+    }
 }
 
 fn finite3(v: &[f64; 3]) -> bool {
@@ -355,7 +393,10 @@ fn finite3(v: &[f64; 3]) -> bool {
 fn pose_to_isometry(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = *pose.xyz;
     let [roll, pitch, yaw] = *pose.rpy;
-    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw))
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+    )
 }
 
 /// A validated URDF joint, before the tree is ordered.
@@ -368,10 +409,17 @@ struct ParsedJoint<'a> {
     revolute: Option<(Unit<Vector3<f64>>, JointLimits)>,
 }
 
-fn validate_joint<'a>(joint: &'a urdf_rs::Joint, source_name: &str) -> Result<ParsedJoint<'a>, ModelError> {
+fn validate_joint<'a>(
+    joint: &'a urdf_rs::Joint,
+    source_name: &str,
+) -> Result<ParsedJoint<'a>, ModelError> {
     let src = || source_name.to_owned();
     let name = joint.name.as_str();
-    let unsupported = |joint_type| ModelError::UnsupportedJointType { source_name: src(), joint: name.to_owned(), joint_type };
+    let unsupported = |joint_type| ModelError::UnsupportedJointType {
+        source_name: src(),
+        joint: name.to_owned(),
+        joint_type,
+    };
     let revolute = match joint.joint_type {
         urdf_rs::JointType::Fixed => false,
         urdf_rs::JointType::Revolute => true,
@@ -382,23 +430,36 @@ fn validate_joint<'a>(joint: &'a urdf_rs::Joint, source_name: &str) -> Result<Pa
         urdf_rs::JointType::Spherical => return Err(unsupported("spherical")),
     };
     if joint.mimic.is_some() {
-        return Err(ModelError::MimicJoint { source_name: src(), joint: name.to_owned() });
+        return Err(ModelError::MimicJoint {
+            source_name: src(),
+            joint: name.to_owned(),
+        });
     }
     if !finite3(&joint.origin.xyz) || !finite3(&joint.origin.rpy) {
-        return Err(ModelError::InvalidOrigin { source_name: src(), joint: name.to_owned() });
+        return Err(ModelError::InvalidOrigin {
+            source_name: src(),
+            joint: name.to_owned(),
+        });
     }
     let revolute = if revolute {
         let axis = *joint.axis.xyz;
         let v = Vector3::from(axis);
         let norm = v.norm();
         if !norm.is_finite() || norm < 1e-9 {
-            return Err(ModelError::InvalidAxis { source_name: src(), joint: name.to_owned(), axis });
+            return Err(ModelError::InvalidAxis {
+                source_name: src(),
+                joint: name.to_owned(),
+                axis,
+            });
         }
         let l = &joint.limit;
         // urdf-rs fills an absent <limit> with zeros (URDF 1.0) or infinities (URDF 1.2).
         let absent = l.lower == 0.0 && l.upper == 0.0 && l.effort == 0.0 && l.velocity == 0.0;
         if absent || !l.lower.is_finite() || !l.upper.is_finite() {
-            return Err(ModelError::MissingLimits { source_name: src(), joint: name.to_owned() });
+            return Err(ModelError::MissingLimits {
+                source_name: src(),
+                joint: name.to_owned(),
+            });
         }
         let invalid = |reason| ModelError::InvalidLimits {
             source_name: src(),
@@ -418,8 +479,12 @@ fn validate_joint<'a>(joint: &'a urdf_rs::Joint, source_name: &str) -> Result<Pa
         if !(l.effort.is_finite() && l.effort >= 0.0) {
             return Err(invalid("effort must be non-negative and finite"));
         }
-        let limits =
-            JointLimits { lower_rad: l.lower, upper_rad: l.upper, effort_nm: l.effort, velocity_rad_s: l.velocity };
+        let limits = JointLimits {
+            lower_rad: l.lower,
+            upper_rad: l.upper,
+            effort_nm: l.effort,
+            velocity_rad_s: l.velocity,
+        };
         Some((Unit::new_normalize(v), limits))
     } else {
         None
@@ -439,10 +504,17 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
     let mut link_index: HashMap<&str, usize> = HashMap::new();
     for (i, link) in urdf.links.iter().enumerate() {
         if link_index.insert(link.name.as_str(), i).is_some() {
-            return Err(ModelError::DuplicateLink { source_name: src(), name: link.name.clone() });
+            return Err(ModelError::DuplicateLink {
+                source_name: src(),
+                name: link.name.clone(),
+            });
         }
         let inertial = &link.inertial;
-        let bad = |reason| ModelError::InvalidInertial { source_name: src(), link: link.name.clone(), reason };
+        let bad = |reason| ModelError::InvalidInertial {
+            source_name: src(),
+            link: link.name.clone(),
+            reason,
+        };
         if !(inertial.mass.value.is_finite() && inertial.mass.value >= 0.0) {
             return Err(bad("mass must be non-negative and finite"));
         }
@@ -455,7 +527,10 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
     let mut parsed = Vec::with_capacity(urdf.joints.len());
     for joint in &urdf.joints {
         if !joint_names.insert(joint.name.as_str()) {
-            return Err(ModelError::DuplicateJoint { source_name: src(), name: joint.name.clone() });
+            return Err(ModelError::DuplicateJoint {
+                source_name: src(),
+                name: joint.name.clone(),
+            });
         }
         let p = validate_joint(joint, source_name)?;
         for (role, link) in [(LinkRole::Parent, p.parent), (LinkRole::Child, p.child)] {
@@ -487,13 +562,18 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
         parent_joint[child] = Some(j);
         children[link_index[p.parent]].push(j);
     }
-    let roots: Vec<usize> = (0..urdf.links.len()).filter(|&l| parent_joint[l].is_none()).collect();
+    let roots: Vec<usize> = (0..urdf.links.len())
+        .filter(|&l| parent_joint[l].is_none())
+        .collect();
     let root = match roots.as_slice() {
         [root] => *root,
         // Every link has a parent: following parents from any link must loop.
         [] => {
             let link = urdf.links.first().map_or(String::new(), |l| l.name.clone());
-            return Err(ModelError::Cycle { source_name: src(), link });
+            return Err(ModelError::Cycle {
+                source_name: src(),
+                link,
+            });
         }
         _ => {
             return Err(ModelError::RootCount {
@@ -526,8 +606,13 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
     }
     if order.len() != urdf.links.len() {
         // A link with exactly one parent that the root cannot reach sits on a loop.
-        let link = (0..urdf.links.len()).find(|&l| body_of_link[l] == usize::MAX).map_or(0, |l| l);
-        return Err(ModelError::Cycle { source_name: src(), link: urdf.links[link].name.clone() });
+        let link = (0..urdf.links.len())
+            .find(|&l| body_of_link[l] == usize::MAX)
+            .map_or(0, |l| l);
+        return Err(ModelError::Cycle {
+            source_name: src(),
+            link: urdf.links[link].name.clone(),
+        });
     }
 
     let mut joints: Vec<Option<Joint>> = vec![None; dof];
@@ -543,7 +628,14 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
         let com_local = Vector3::from(*l.inertial.origin.xyz);
         match parent_joint[link] {
             None => {
-                frames.push(Frame { name: l.name.clone(), parent: None, parent_joint_name: None, joint: None, mass_kg, com_local });
+                frames.push(Frame {
+                    name: l.name.clone(),
+                    parent: None,
+                    parent_joint_name: None,
+                    joint: None,
+                    mass_kg,
+                    com_local,
+                });
                 bodies.push(Body {
                     parent: usize::MAX,
                     origin_translation: Vector3::zeros(),
@@ -596,8 +688,16 @@ fn build(urdf: &urdf_rs::Robot, source_name: &str) -> Result<Robot, ModelError> 
     // Every revolute joint has a child link, and every link was visited, so every slot is filled.
     let joints: Vec<Joint> = joints.into_iter().flatten().collect();
 
-    let joint_by_name = joints.iter().enumerate().map(|(i, j)| (j.name.clone(), JointIndex(i))).collect();
-    let frame_by_name = frames.iter().enumerate().map(|(i, f)| (f.name.clone(), FrameIndex(i))).collect();
+    let joint_by_name = joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| (j.name.clone(), JointIndex(i)))
+        .collect();
+    let frame_by_name = frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.name.clone(), FrameIndex(i)))
+        .collect();
     Ok(Robot {
         name: urdf.name.clone(),
         joints,

@@ -33,13 +33,39 @@ pub const HEAD_TILT: &str = "head_tilt";
 pub const HEAD_ROLL: &str = "head_roll";
 
 /// Left leg, hip to ankle.
-pub const LEFT_LEG: [&str; 6] = [L_HIP_YAW, L_HIP_ROLL, L_HIP_PITCH, L_KNEE, L_ANKLE_PITCH, L_ANKLE_ROLL];
+pub const LEFT_LEG: [&str; 6] = [
+    L_HIP_YAW,
+    L_HIP_ROLL,
+    L_HIP_PITCH,
+    L_KNEE,
+    L_ANKLE_PITCH,
+    L_ANKLE_ROLL,
+];
 /// Right leg, hip to ankle.
-pub const RIGHT_LEG: [&str; 6] = [R_HIP_YAW, R_HIP_ROLL, R_HIP_PITCH, R_KNEE, R_ANKLE_PITCH, R_ANKLE_ROLL];
+pub const RIGHT_LEG: [&str; 6] = [
+    R_HIP_YAW,
+    R_HIP_ROLL,
+    R_HIP_PITCH,
+    R_KNEE,
+    R_ANKLE_PITCH,
+    R_ANKLE_ROLL,
+];
 /// Left arm, shoulder to wrist, without the gripper.
-pub const LEFT_ARM: [&str; 5] = [L_SHOULDER_PITCH, L_SHOULDER_ROLL, L_SHOULDER_YAW, L_ELBOW, L_WRIST];
+pub const LEFT_ARM: [&str; 5] = [
+    L_SHOULDER_PITCH,
+    L_SHOULDER_ROLL,
+    L_SHOULDER_YAW,
+    L_ELBOW,
+    L_WRIST,
+];
 /// Right arm, shoulder to wrist, without the gripper.
-pub const RIGHT_ARM: [&str; 5] = [R_SHOULDER_PITCH, R_SHOULDER_ROLL, R_SHOULDER_YAW, R_ELBOW, R_WRIST];
+pub const RIGHT_ARM: [&str; 5] = [
+    R_SHOULDER_PITCH,
+    R_SHOULDER_ROLL,
+    R_SHOULDER_YAW,
+    R_ELBOW,
+    R_WRIST,
+];
 /// Both grippers, left first.
 pub const GRIPPERS: [&str; 2] = [L_GRIPPER, R_GRIPPER];
 /// Head pan, tilt, roll.

@@ -10,7 +10,11 @@ pub(crate) fn rng(seed: u64) -> StdRng {
 
 /// A configuration drawn uniformly within every joint's limits.
 pub(crate) fn random_q(robot: &Robot, rng: &mut StdRng) -> Vec<f64> {
-    robot.joints().iter().map(|j| rng.random_range(j.limits().lower_rad..=j.limits().upper_rad)).collect()
+    robot
+        .joints()
+        .iter()
+        .map(|j| rng.random_range(j.limits().lower_rad..=j.limits().upper_rad))
+        .collect()
 }
 
 /// Central-difference Jacobian of a frame (linear velocity of its origin, angular velocity, root frame).

@@ -27,7 +27,10 @@ fn err(text: &str) -> ModelError {
     match Robot::from_urdf_str_named(text, "test.urdf") {
         Ok(_) => panic!("expected an error for:\n{text}"),
         Err(e) => {
-            assert!(e.to_string().starts_with("test.urdf: "), "the message names the source: {e}");
+            assert!(
+                e.to_string().starts_with("test.urdf: "),
+                "the message names the source: {e}"
+            );
             e
         }
     }
@@ -43,22 +46,31 @@ fn unreadable_file_names_the_path() {
 #[test]
 fn malformed_file_names_the_path() {
     let mut file = tempfile::NamedTempFile::new().expect("temp file");
-    file.write_all(b"<robot name='x'><link name='a'></robot>").expect("write");
+    file.write_all(b"<robot name='x'><link name='a'></robot>")
+        .expect("write");
     let e = Robot::from_urdf_file(file.path()).expect_err("malformed");
     assert!(matches!(e, ModelError::Parse { .. }), "{e:?}");
-    assert!(e.to_string().contains(&file.path().display().to_string()), "{e}");
+    assert!(
+        e.to_string().contains(&file.path().display().to_string()),
+        "{e}"
+    );
 }
 
 #[test]
 fn not_xml() {
-    assert!(matches!(err("this is not a robot"), ModelError::Parse { .. }));
+    assert!(matches!(
+        err("this is not a robot"),
+        ModelError::Parse { .. }
+    ));
 }
 
 #[test]
 fn unknown_joint_type() {
     let e = err(&robot("", &["a", "b"], &[("j", "hinge", "a", "b", LIMIT)]));
     match e {
-        ModelError::UnknownJointType { joint, joint_type, .. } => assert_eq!((joint.as_str(), joint_type.as_str()), ("j", "hinge")),
+        ModelError::UnknownJointType {
+            joint, joint_type, ..
+        } => assert_eq!((joint.as_str(), joint_type.as_str()), ("j", "hinge")),
         other => panic!("{other:?}"),
     }
 }
@@ -67,7 +79,9 @@ fn unknown_joint_type() {
 fn continuous_and_other_unsupported_types() {
     for kind in ["continuous", "prismatic", "floating", "planar"] {
         match err(&robot("", &["a", "b"], &[("j", kind, "a", "b", LIMIT)])) {
-            ModelError::UnsupportedJointType { joint, joint_type, .. } => {
+            ModelError::UnsupportedJointType {
+                joint, joint_type, ..
+            } => {
                 assert_eq!(joint, "j");
                 assert_eq!(joint_type, kind);
             }
@@ -79,28 +93,58 @@ fn continuous_and_other_unsupported_types() {
 #[test]
 fn mimic_joint() {
     let mimic = format!(r#"{LIMIT}<mimic joint="j1"/>"#);
-    let e = err(&robot("", &["a", "b", "c"], &[("j1", "revolute", "a", "b", LIMIT), ("j2", "revolute", "b", "c", &mimic)]));
-    assert!(matches!(e, ModelError::MimicJoint { ref joint, .. } if joint == "j2"), "{e:?}");
+    let e = err(&robot(
+        "",
+        &["a", "b", "c"],
+        &[
+            ("j1", "revolute", "a", "b", LIMIT),
+            ("j2", "revolute", "b", "c", &mimic),
+        ],
+    ));
+    assert!(
+        matches!(e, ModelError::MimicJoint { ref joint, .. } if joint == "j2"),
+        "{e:?}"
+    );
 }
 
 #[test]
 fn missing_limits() {
     let e = err(&robot("", &["a", "b"], &[("j", "revolute", "a", "b", "")]));
-    assert!(matches!(e, ModelError::MissingLimits { ref joint, .. } if joint == "j"), "{e:?}");
+    assert!(
+        matches!(e, ModelError::MissingLimits { ref joint, .. } if joint == "j"),
+        "{e:?}"
+    );
     // URDF 1.2 reads an absent lower bound as minus infinity: still no usable limits.
     let only_upper = r#"<limit upper="1" effort="1" velocity="1"/>"#;
-    let e = err(&robot(r#" version="1.2""#, &["a", "b"], &[("j", "revolute", "a", "b", only_upper)]));
+    let e = err(&robot(
+        r#" version="1.2""#,
+        &["a", "b"],
+        &[("j", "revolute", "a", "b", only_upper)],
+    ));
     assert!(matches!(e, ModelError::MissingLimits { .. }), "{e:?}");
 }
 
 #[test]
 fn invalid_limits() {
     for (limit, reason) in [
-        (r#"<limit lower="1" upper="-1" effort="1" velocity="1"/>"#, "lower is above upper"),
-        (r#"<limit lower="-1" upper="1" effort="1" velocity="0"/>"#, "velocity must be positive and finite"),
-        (r#"<limit lower="-1" upper="1" effort="-1" velocity="1"/>"#, "effort must be non-negative and finite"),
+        (
+            r#"<limit lower="1" upper="-1" effort="1" velocity="1"/>"#,
+            "lower is above upper",
+        ),
+        (
+            r#"<limit lower="-1" upper="1" effort="1" velocity="0"/>"#,
+            "velocity must be positive and finite",
+        ),
+        (
+            r#"<limit lower="-1" upper="1" effort="-1" velocity="1"/>"#,
+            "effort must be non-negative and finite",
+        ),
     ] {
-        match err(&robot("", &["a", "b"], &[("j", "revolute", "a", "b", limit)])) {
+        match err(&robot(
+            "",
+            &["a", "b"],
+            &[("j", "revolute", "a", "b", limit)],
+        )) {
             ModelError::InvalidLimits { reason: r, .. } => assert_eq!(r, reason),
             other => panic!("{limit}: {other:?}"),
         }
@@ -109,39 +153,92 @@ fn invalid_limits() {
 
 #[test]
 fn zero_axis() {
-    let text = robot("", &["a", "b"], &[("j", "revolute", "a", "b", LIMIT)]).replace(r#"xyz="0 0 1""#, r#"xyz="0 0 0""#);
+    let text = robot("", &["a", "b"], &[("j", "revolute", "a", "b", LIMIT)])
+        .replace(r#"xyz="0 0 1""#, r#"xyz="0 0 0""#);
     assert!(matches!(err(&text), ModelError::InvalidAxis { .. }));
 }
 
 #[test]
 fn negative_mass() {
-    let text = robot("", &["a", "b"], &[("j", "revolute", "a", "b", LIMIT)]).replacen(r#"value="1""#, r#"value="-1""#, 1);
+    let text = robot("", &["a", "b"], &[("j", "revolute", "a", "b", LIMIT)]).replacen(
+        r#"value="1""#,
+        r#"value="-1""#,
+        1,
+    );
     assert!(matches!(err(&text), ModelError::InvalidInertial { ref link, .. } if link == "a"));
 }
 
 #[test]
 fn missing_parent_and_child_links() {
-    let e = err(&robot("", &["a", "b"], &[("j", "revolute", "ghost", "b", LIMIT)]));
-    assert!(matches!(e, ModelError::MissingLink { role: LinkRole::Parent, ref link, .. } if link == "ghost"), "{e:?}");
+    let e = err(&robot(
+        "",
+        &["a", "b"],
+        &[("j", "revolute", "ghost", "b", LIMIT)],
+    ));
+    assert!(
+        matches!(e, ModelError::MissingLink { role: LinkRole::Parent, ref link, .. } if link == "ghost"),
+        "{e:?}"
+    );
     assert!(e.to_string().contains("parent link `ghost`"), "{e}");
-    let e = err(&robot("", &["a", "b"], &[("j", "revolute", "a", "ghost", LIMIT)]));
-    assert!(matches!(e, ModelError::MissingLink { role: LinkRole::Child, .. }), "{e:?}");
+    let e = err(&robot(
+        "",
+        &["a", "b"],
+        &[("j", "revolute", "a", "ghost", LIMIT)],
+    ));
+    assert!(
+        matches!(
+            e,
+            ModelError::MissingLink {
+                role: LinkRole::Child,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
 }
 
 #[test]
 fn duplicates() {
     let e = err(&robot("", &["a", "a"], &[]));
-    assert!(matches!(e, ModelError::DuplicateLink { ref name, .. } if name == "a"), "{e:?}");
-    let e = err(&robot("", &["a", "b", "c"], &[("j", "revolute", "a", "b", LIMIT), ("j", "revolute", "a", "c", LIMIT)]));
-    assert!(matches!(e, ModelError::DuplicateJoint { ref name, .. } if name == "j"), "{e:?}");
+    assert!(
+        matches!(e, ModelError::DuplicateLink { ref name, .. } if name == "a"),
+        "{e:?}"
+    );
+    let e = err(&robot(
+        "",
+        &["a", "b", "c"],
+        &[
+            ("j", "revolute", "a", "b", LIMIT),
+            ("j", "revolute", "a", "c", LIMIT),
+        ],
+    ));
+    assert!(
+        matches!(e, ModelError::DuplicateJoint { ref name, .. } if name == "j"),
+        "{e:?}"
+    );
 }
 
 #[test]
 fn two_parents() {
-    let e = err(&robot("", &["a", "b", "c"], &[("j1", "revolute", "a", "c", LIMIT), ("j2", "fixed", "b", "c", "")]));
+    let e = err(&robot(
+        "",
+        &["a", "b", "c"],
+        &[
+            ("j1", "revolute", "a", "c", LIMIT),
+            ("j2", "fixed", "b", "c", ""),
+        ],
+    ));
     match e {
-        ModelError::MultipleParents { link, first_joint, second_joint, .. } => {
-            assert_eq!((link.as_str(), first_joint.as_str(), second_joint.as_str()), ("c", "j1", "j2"))
+        ModelError::MultipleParents {
+            link,
+            first_joint,
+            second_joint,
+            ..
+        } => {
+            assert_eq!(
+                (link.as_str(), first_joint.as_str(), second_joint.as_str()),
+                ("c", "j1", "j2")
+            )
         }
         other => panic!("{other:?}"),
     }
@@ -150,20 +247,48 @@ fn two_parents() {
 #[test]
 fn cycles() {
     // A loop hanging off nowhere beside a proper root.
-    let e = err(&robot("", &["root", "a", "b"], &[("j1", "revolute", "a", "b", LIMIT), ("j2", "revolute", "b", "a", LIMIT)]));
+    let e = err(&robot(
+        "",
+        &["root", "a", "b"],
+        &[
+            ("j1", "revolute", "a", "b", LIMIT),
+            ("j2", "revolute", "b", "a", LIMIT),
+        ],
+    ));
     assert!(matches!(e, ModelError::Cycle { .. }), "{e:?}");
     // Every link has a parent.
-    let e = err(&robot("", &["a", "b"], &[("j1", "revolute", "a", "b", LIMIT), ("j2", "revolute", "b", "a", LIMIT)]));
+    let e = err(&robot(
+        "",
+        &["a", "b"],
+        &[
+            ("j1", "revolute", "a", "b", LIMIT),
+            ("j2", "revolute", "b", "a", LIMIT),
+        ],
+    ));
     assert!(matches!(e, ModelError::Cycle { .. }), "{e:?}");
     // A joint from a link to itself.
-    let e = err(&robot("", &["root", "a"], &[("j1", "revolute", "a", "a", LIMIT)]));
-    assert!(matches!(e, ModelError::Cycle { ref link, .. } if link == "a"), "{e:?}");
+    let e = err(&robot(
+        "",
+        &["root", "a"],
+        &[("j1", "revolute", "a", "a", LIMIT)],
+    ));
+    assert!(
+        matches!(e, ModelError::Cycle { ref link, .. } if link == "a"),
+        "{e:?}"
+    );
 }
 
 #[test]
 fn several_roots() {
-    let e = err(&robot("", &["a", "b", "c"], &[("j", "revolute", "a", "b", LIMIT)]));
-    assert!(matches!(e, ModelError::RootCount { ref roots, .. } if roots == &["a".to_owned(), "c".to_owned()]), "{e:?}");
+    let e = err(&robot(
+        "",
+        &["a", "b", "c"],
+        &[("j", "revolute", "a", "b", LIMIT)],
+    ));
+    assert!(
+        matches!(e, ModelError::RootCount { ref roots, .. } if roots == &["a".to_owned(), "c".to_owned()]),
+        "{e:?}"
+    );
 }
 
 #[test]
@@ -172,26 +297,70 @@ fn query_errors() {
     let hoap3 = Robot::hoap3().expect("hoap3");
     assert_eq!(
         toy.forward_kinematics(&[0.0, 0.0]).expect_err("length"),
-        KinematicsError::ConfigurationLength { expected: 1, actual: 2 }
+        KinematicsError::ConfigurationLength {
+            expected: 1,
+            actual: 2
+        }
     );
-    assert!(matches!(toy.frame_jacobian(&[], toy.root_frame()), Err(KinematicsError::ConfigurationLength { .. })));
+    assert!(matches!(
+        toy.frame_jacobian(&[], toy.root_frame()),
+        Err(KinematicsError::ConfigurationLength { .. })
+    ));
     let foreign: FrameIndex = hoap3.frame_index("head_camera").expect("camera");
-    assert!(matches!(toy.frame_pose(&[0.0], foreign), Err(KinematicsError::FrameIndex { count: 3, .. })));
-    assert!(matches!(toy.chain(foreign), Err(KinematicsError::FrameIndex { .. })));
-    assert!(toy.joint(hoap3.joint_index("head_roll").expect("roll")).is_none());
-    assert_eq!(toy.joint_index("elbow"), Err(KinematicsError::UnknownJoint { name: "elbow".into() }));
-    assert_eq!(toy.frame_index("hand"), Err(KinematicsError::UnknownFrame { name: "hand".into() }));
-    let hoap3_poses = hoap3.forward_kinematics(&hoap3.zero_configuration()).expect("fk");
-    assert!(matches!(toy.center_of_mass_from_poses(&hoap3_poses), Err(KinematicsError::PosesLength { expected: 3, .. })));
+    assert!(matches!(
+        toy.frame_pose(&[0.0], foreign),
+        Err(KinematicsError::FrameIndex { count: 3, .. })
+    ));
+    assert!(matches!(
+        toy.chain(foreign),
+        Err(KinematicsError::FrameIndex { .. })
+    ));
+    assert!(toy
+        .joint(hoap3.joint_index("head_roll").expect("roll"))
+        .is_none());
+    assert_eq!(
+        toy.joint_index("elbow"),
+        Err(KinematicsError::UnknownJoint {
+            name: "elbow".into()
+        })
+    );
+    assert_eq!(
+        toy.frame_index("hand"),
+        Err(KinematicsError::UnknownFrame {
+            name: "hand".into()
+        })
+    );
+    let hoap3_poses = hoap3
+        .forward_kinematics(&hoap3.zero_configuration())
+        .expect("fk");
+    assert!(matches!(
+        toy.center_of_mass_from_poses(&hoap3_poses),
+        Err(KinematicsError::PosesLength { expected: 3, .. })
+    ));
     let mut jacobian = hoap3_kinematics::nalgebra::Matrix6xX::zeros(1);
-    assert!(matches!(toy.frame_jacobian_from_poses(&hoap3_poses, toy.root_frame(), &mut jacobian), Err(KinematicsError::PosesLength { .. })));
+    assert!(matches!(
+        toy.frame_jacobian_from_poses(&hoap3_poses, toy.root_frame(), &mut jacobian),
+        Err(KinematicsError::PosesLength { .. })
+    ));
     match toy.check_limits(&[2.5]) {
-        Err(KinematicsError::JointLimit { joint, position_rad, upper_rad, .. }) => {
-            assert_eq!((joint.as_str(), position_rad, upper_rad), ("pitch", 2.5, 2.0))
+        Err(KinematicsError::JointLimit {
+            joint,
+            position_rad,
+            upper_rad,
+            ..
+        }) => {
+            assert_eq!(
+                (joint.as_str(), position_rad, upper_rad),
+                ("pitch", 2.5, 2.0)
+            )
         }
         other => panic!("{other:?}"),
     }
-    assert!(matches!(toy.check_limits(&[f64::NAN]), Err(KinematicsError::NonFinite { .. })));
-    let massless = Robot::from_urdf_str(r#"<robot name="m"><link name="a"/></robot>"#).expect("massless");
+    assert!(matches!(
+        toy.check_limits(&[f64::NAN]),
+        Err(KinematicsError::NonFinite { .. })
+    ));
+    let massless =
+        Robot::from_urdf_str(r#"<robot name="m"><link name="a"/></robot>"#).expect("massless");
     assert_eq!(massless.center_of_mass(&[]), Err(KinematicsError::NoMass));
 }

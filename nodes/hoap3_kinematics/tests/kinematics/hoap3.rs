@@ -11,7 +11,10 @@ fn hoap3() -> Robot {
 
 fn assert_close(actual: Vector3<f64>, expected: [f64; 3], what: &str) {
     let expected = Vector3::from(expected);
-    assert!((actual - expected).norm() < 1e-12, "{what}: got {actual:?}, expected {expected:?}");
+    assert!(
+        (actual - expected).norm() < 1e-12,
+        "{what}: got {actual:?}, expected {expected:?}"
+    );
 }
 
 #[test]
@@ -60,17 +63,35 @@ fn named_frames_exist_and_the_root_is_the_pelvis() {
 #[test]
 fn masses_sum_as_the_reference_says() {
     let robot = hoap3();
-    assert!((robot.total_mass_kg() - 8.804).abs() < 1e-9, "{}", robot.total_mass_kg());
+    assert!(
+        (robot.total_mass_kg() - 8.804).abs() < 1e-9,
+        "{}",
+        robot.total_mass_kg()
+    );
     let group = |prefix: &str| -> f64 {
-        robot.frames().iter().filter(|f| f.name().starts_with(prefix)).map(|f| f.mass_kg()).sum()
+        robot
+            .frames()
+            .iter()
+            .filter(|f| f.name().starts_with(prefix))
+            .map(|f| f.mass_kg())
+            .sum()
     };
-    for (side, leg_prefix) in [("l_", ["l_hip", "l_thigh", "l_shin", "l_ankle", "l_foot"]), ("r_", ["r_hip", "r_thigh", "r_shin", "r_ankle", "r_foot"])] {
+    for (side, leg_prefix) in [
+        ("l_", ["l_hip", "l_thigh", "l_shin", "l_ankle", "l_foot"]),
+        ("r_", ["r_hip", "r_thigh", "r_shin", "r_ankle", "r_foot"]),
+    ] {
         let leg: f64 = leg_prefix.iter().map(|p| group(p)).sum();
         assert!((leg - 1.465).abs() < 1e-9, "{side} leg {leg}");
-        let arm: f64 = [&format!("{side}shoulder"), &format!("{side}upper_arm"), &format!("{side}forearm"), &format!("{side}hand"), &format!("{side}gripper")]
-            .iter()
-            .map(|p| group(p))
-            .sum();
+        let arm: f64 = [
+            &format!("{side}shoulder"),
+            &format!("{side}upper_arm"),
+            &format!("{side}forearm"),
+            &format!("{side}hand"),
+            &format!("{side}gripper"),
+        ]
+        .iter()
+        .map(|p| group(p))
+        .sum();
         assert!((arm - 0.857).abs() < 1e-9, "{side} arm {arm}");
     }
 }
@@ -78,10 +99,16 @@ fn masses_sum_as_the_reference_says() {
 #[test]
 fn zero_is_within_every_limit_and_the_knee_uses_the_wider_column() {
     let robot = hoap3();
-    robot.check_limits(&robot.zero_configuration()).expect("q = 0 in limits");
+    robot
+        .check_limits(&robot.zero_configuration())
+        .expect("q = 0 in limits");
     for joint in robot.joints() {
         let l = joint.limits();
-        assert!(l.lower_rad < 0.0 && l.upper_rad > 0.0, "{} has 0 on or outside its limits", joint.name());
+        assert!(
+            l.lower_rad < 0.0 && l.upper_rad > 0.0,
+            "{} has 0 on or outside its limits",
+            joint.name()
+        );
         assert!((l.velocity_rad_s - 5.8).abs() < 1e-12);
         assert!(l.effort_nm > 0.0);
     }
@@ -96,15 +123,42 @@ fn poses_at_zero_match_the_reference_dimensions() {
     let q = robot.zero_configuration();
     let poses = robot.forward_kinematics(&q).expect("fk");
     let at = |name: &str| poses[robot.frame_index(name).expect(name)];
-    assert_close(at(names::L_SOLE).translation.vector, [-0.021, 0.044, -0.305], "l_sole");
-    assert_close(at(names::R_SOLE).translation.vector, [-0.021, -0.044, -0.305], "r_sole");
+    assert_close(
+        at(names::L_SOLE).translation.vector,
+        [-0.021, 0.044, -0.305],
+        "l_sole",
+    );
+    assert_close(
+        at(names::R_SOLE).translation.vector,
+        [-0.021, -0.044, -0.305],
+        "r_sole",
+    );
     // Shoulder (-0.035, +-0.111, 0.125), grasp point 0.111 + 0.171 below it.
-    assert_close(at(names::L_GRASP).translation.vector, [-0.035, 0.111, -0.157], "l_grasp");
-    assert_close(at(names::R_GRASP).translation.vector, [-0.035, -0.111, -0.157], "r_grasp");
-    assert_close(at(names::HEAD_CAMERA).translation.vector, [0.035, 0.0, 0.273], "head_camera");
-    assert_close(at(names::IMU_LINK).translation.vector, [-0.0325, 0.0, 0.1095], "imu_link");
+    assert_close(
+        at(names::L_GRASP).translation.vector,
+        [-0.035, 0.111, -0.157],
+        "l_grasp",
+    );
+    assert_close(
+        at(names::R_GRASP).translation.vector,
+        [-0.035, -0.111, -0.157],
+        "r_grasp",
+    );
+    assert_close(
+        at(names::HEAD_CAMERA).translation.vector,
+        [0.035, 0.0, 0.273],
+        "head_camera",
+    );
+    assert_close(
+        at(names::IMU_LINK).translation.vector,
+        [-0.0325, 0.0, 0.1095],
+        "imu_link",
+    );
     for pose in poses.as_slice() {
-        assert!(pose.rotation.angle() < 1e-15, "every frame is aligned with the base at q = 0");
+        assert!(
+            pose.rotation.angle() < 1e-15,
+            "every frame is aligned with the base at q = 0"
+        );
     }
 }
 
@@ -121,21 +175,49 @@ fn hand_derived_poses_away_from_zero() {
     // Knee flexed 90 deg: the shin points backward from the knee at (-0.035, 0.039, -0.160), the sole offset
     // (0.014, 0.005, -0.040) turns into (-0.040, 0.005, -0.014).
     let q = set(&[(names::L_KNEE, 90.0)]);
-    let sole = robot.frame_pose(&q, robot.frame_index(names::L_SOLE).expect("sole")).expect("pose");
-    assert_close(sole.translation.vector, [-0.035 - 0.105 - 0.040, 0.044, -0.160 - 0.014], "l_sole, knee 90");
+    let sole = robot
+        .frame_pose(&q, robot.frame_index(names::L_SOLE).expect("sole"))
+        .expect("pose");
+    assert_close(
+        sole.translation.vector,
+        [-0.035 - 0.105 - 0.040, 0.044, -0.160 - 0.014],
+        "l_sole, knee 90",
+    );
     // Elbow flexed 90 deg: the forearm points forward from the elbow at (-0.035, 0.111, 0.014).
     let q = set(&[(names::L_ELBOW, -90.0)]);
-    let grasp = robot.frame_pose(&q, robot.frame_index(names::L_GRASP).expect("grasp")).expect("pose");
-    assert_close(grasp.translation.vector, [-0.035 + 0.171, 0.111, 0.014], "l_grasp, elbow -90");
+    let grasp = robot
+        .frame_pose(&q, robot.frame_index(names::L_GRASP).expect("grasp"))
+        .expect("pose");
+    assert_close(
+        grasp.translation.vector,
+        [-0.035 + 0.171, 0.111, 0.014],
+        "l_grasp, elbow -90",
+    );
     // Head panned 90 deg left: the camera's forward offset (0.070) now points along +y.
     let q = set(&[(names::HEAD_PAN, 90.0)]);
-    let camera = robot.frame_pose(&q, robot.frame_index(names::HEAD_CAMERA).expect("camera")).expect("pose");
-    assert_close(camera.translation.vector, [-0.035, 0.070, 0.273], "head_camera, pan 90");
-    assert_close(camera.rotation * Vector3::x(), [0.0, 1.0, 0.0], "camera x axis, pan 90");
+    let camera = robot
+        .frame_pose(&q, robot.frame_index(names::HEAD_CAMERA).expect("camera"))
+        .expect("pose");
+    assert_close(
+        camera.translation.vector,
+        [-0.035, 0.070, 0.273],
+        "head_camera, pan 90",
+    );
+    assert_close(
+        camera.rotation * Vector3::x(),
+        [0.0, 1.0, 0.0],
+        "camera x axis, pan 90",
+    );
     // Waist bent 90 deg forward: the head points along +x.
     let q = set(&[(names::WAIST_PITCH, 90.0)]);
-    let camera = robot.frame_pose(&q, robot.frame_index(names::HEAD_CAMERA).expect("camera")).expect("pose");
-    assert_close(camera.translation.vector, [0.273, 0.0, -0.035], "head_camera, waist 90");
+    let camera = robot
+        .frame_pose(&q, robot.frame_index(names::HEAD_CAMERA).expect("camera"))
+        .expect("pose");
+    assert_close(
+        camera.translation.vector,
+        [0.273, 0.0, -0.035],
+        "head_camera, waist 90",
+    );
 }
 
 #[test]
@@ -169,13 +251,30 @@ fn jacobians_match_finite_differences_for_every_frame() {
         robot.forward_kinematics_into(&q, &mut poses).expect("fk");
         for (i, frame) in robot.frames().iter().enumerate() {
             let index = robot.frame_index(frame.name()).expect("frame");
-            robot.frame_jacobian_into(&q, index, &mut from_q).expect("jacobian");
-            robot.frame_jacobian_from_poses(&poses, index, &mut from_poses).expect("jacobian");
+            robot
+                .frame_jacobian_into(&q, index, &mut from_q)
+                .expect("jacobian");
+            robot
+                .frame_jacobian_from_poses(&poses, index, &mut from_poses)
+                .expect("jacobian");
             let numeric = numeric_jacobian(&robot, &q, index);
-            assert!((&from_q - &numeric).amax() < 1e-8, "frame {i} {}:\n{from_q}\n{numeric}", frame.name());
-            assert!((&from_q - &from_poses).amax() < 1e-14, "frame {}", frame.name());
+            assert!(
+                (&from_q - &numeric).amax() < 1e-8,
+                "frame {i} {}:\n{from_q}\n{numeric}",
+                frame.name()
+            );
+            assert!(
+                (&from_q - &from_poses).amax() < 1e-14,
+                "frame {}",
+                frame.name()
+            );
             // Columns outside the chain are zero, and the chain lists exactly the non-zero ones.
-            let chain: Vec<usize> = robot.chain(index).expect("chain").iter().map(|j| j.get()).collect();
+            let chain: Vec<usize> = robot
+                .chain(index)
+                .expect("chain")
+                .iter()
+                .map(|j| j.get())
+                .collect();
             for c in 0..robot.dof() {
                 if !chain.contains(&c) {
                     assert_eq!(from_q.column(c).amax(), 0.0);
@@ -189,14 +288,27 @@ fn jacobians_match_finite_differences_for_every_frame() {
 fn chains_run_from_the_root_to_the_frame() {
     let robot = hoap3();
     let sole = robot.frame_index(names::L_SOLE).expect("sole");
-    let chain: Vec<&str> = robot.chain(sole).expect("chain").iter().map(|&j| robot.joint(j).expect("joint").name()).collect();
+    let chain: Vec<&str> = robot
+        .chain(sole)
+        .expect("chain")
+        .iter()
+        .map(|&j| robot.joint(j).expect("joint").name())
+        .collect();
     assert_eq!(chain, names::LEFT_LEG);
     let grasp = robot.frame_index(names::R_GRASP).expect("grasp");
-    let chain: Vec<&str> = robot.chain(grasp).expect("chain").iter().map(|&j| robot.joint(j).expect("joint").name()).collect();
+    let chain: Vec<&str> = robot
+        .chain(grasp)
+        .expect("chain")
+        .iter()
+        .map(|&j| robot.joint(j).expect("joint").name())
+        .collect();
     let mut expected = vec![names::WAIST_PITCH];
     expected.extend(names::RIGHT_ARM);
     assert_eq!(chain, expected);
-    assert!(robot.chain(robot.frame_index(names::IMU_LINK).expect("imu")).expect("chain").is_empty());
+    assert!(robot
+        .chain(robot.frame_index(names::IMU_LINK).expect("imu"))
+        .expect("chain")
+        .is_empty());
 }
 
 #[test]
@@ -211,14 +323,17 @@ fn centre_of_mass_is_plausible_and_its_jacobian_matches_finite_differences() {
     for _ in 0..10 {
         let q = random_q(&robot, &mut rng);
         let poses = robot.forward_kinematics(&q).expect("fk");
-        let jacobian = robot.center_of_mass_jacobian_from_poses(&poses).expect("com jacobian");
+        let jacobian = robot
+            .center_of_mass_jacobian_from_poses(&poses)
+            .expect("com jacobian");
         let h = 1e-6;
         for i in 0..q.len() {
             let (mut plus, mut minus) = (q.clone(), q.clone());
             plus[i] += h;
             minus[i] -= h;
             let d: Point3<f64> = Point3::from(
-                (robot.center_of_mass(&plus).expect("com").coords - robot.center_of_mass(&minus).expect("com").coords)
+                (robot.center_of_mass(&plus).expect("com").coords
+                    - robot.center_of_mass(&minus).expect("com").coords)
                     / (2.0 * h),
             );
             assert!((jacobian.column(i) - d.coords).amax() < 1e-8, "column {i}");

@@ -34,14 +34,29 @@ fn centre_of_mass_of_two_links() {
     assert!(close(robot.total_mass_kg(), 3.0));
     let upright = robot.center_of_mass(&[0.0]).expect("com");
     // (2 * 0.1 + 1 * (0.2 + 0.3)) / 3
-    assert!(close(upright.x, 0.0) && close(upright.z, 0.7 / 3.0), "{upright:?}");
-    let bent = robot.center_of_mass(&[std::f64::consts::FRAC_PI_2]).expect("com");
+    assert!(
+        close(upright.x, 0.0) && close(upright.z, 0.7 / 3.0),
+        "{upright:?}"
+    );
+    let bent = robot
+        .center_of_mass(&[std::f64::consts::FRAC_PI_2])
+        .expect("com");
     // The arm's CoM swings to (0.3, 0, 0.2): (2 * (0, 0, 0.1) + (0.3, 0, 0.2)) / 3.
-    assert!(close(bent.x, 0.1) && close(bent.y, 0.0) && close(bent.z, 0.4 / 3.0), "{bent:?}");
-    let poses = robot.forward_kinematics(&[std::f64::consts::FRAC_PI_2]).expect("fk");
-    let jacobian = robot.center_of_mass_jacobian_from_poses(&poses).expect("com jacobian");
+    assert!(
+        close(bent.x, 0.1) && close(bent.y, 0.0) && close(bent.z, 0.4 / 3.0),
+        "{bent:?}"
+    );
+    let poses = robot
+        .forward_kinematics(&[std::f64::consts::FRAC_PI_2])
+        .expect("fk");
+    let jacobian = robot
+        .center_of_mass_jacobian_from_poses(&poses)
+        .expect("com jacobian");
     // d/dq of (0.3 sin q, 0, 0.2 + 0.3 cos q) / 3 at q = pi/2.
-    assert!(close(jacobian[(0, 0)], 0.0) && close(jacobian[(2, 0)], -0.1), "{jacobian}");
+    assert!(
+        close(jacobian[(0, 0)], 0.0) && close(jacobian[(2, 0)], -0.1),
+        "{jacobian}"
+    );
 }
 
 #[test]
@@ -50,7 +65,10 @@ fn tip_pose_and_jacobian_of_two_links() {
     let tip = robot.frame_index("tip").expect("tip");
     let q = [0.5];
     let pose = robot.frame_pose(&q, tip).expect("pose");
-    assert!(close(pose.translation.x, 0.5 * 0.5f64.sin()) && close(pose.translation.z, 0.2 + 0.5 * 0.5f64.cos()));
+    assert!(
+        close(pose.translation.x, 0.5 * 0.5f64.sin())
+            && close(pose.translation.z, 0.2 + 0.5 * 0.5f64.cos())
+    );
     let jacobian = robot.frame_jacobian(&q, tip).expect("jacobian");
     let expected = [0.5 * 0.5f64.cos(), 0.0, -0.5 * 0.5f64.sin(), 0.0, 1.0, 0.0];
     for (row, e) in expected.iter().enumerate() {
