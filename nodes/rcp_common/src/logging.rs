@@ -19,7 +19,11 @@ pub const DEFAULT_FILTER: &str = "info,rustdds=warn,ros2_client=warn";
 /// Calling it twice is harmless (the second call does nothing).
 pub fn init() {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_FILTER));
-    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false);
+    use std::io::IsTerminal;
+    let fmt = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_ansi(std::io::stderr().is_terminal());
     let _ = tracing_subscriber::registry().with(filter).with(fmt).with(RosoutLayer).try_init();
 }
 
