@@ -65,13 +65,13 @@
   </link>
 
   <!-- ===================== left leg (1.465 kg) ===================== -->
-  <!-- hip yaw: URDF column (-30..90 deg); MATLAB's is 1 deg wider, both hold 0. -->
+  <!-- hip yaw: URDF column (-30..90 deg; MATLAB's is 1 deg wider), holds 0; positive turns the left toes outward. -->
   <joint name="l_hip_yaw" type="revolute">
     <parent link="base_link"/>
     <child link="l_hip_yaw_link"/>
     <origin xyz="-0.035 0.039 -0.055" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.523599" upper="1.570796" effort="4" velocity="5.8"/>
+    <limit lower="-0.523598776" upper="1.570796327" effort="4" velocity="5.8"/>
   </joint>
   <link name="l_hip_yaw_link">
     <inertial>
@@ -95,7 +95,7 @@
     <child link="l_hip_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.349066" upper="0.523599" effort="4" velocity="5.8"/>
+    <limit lower="-0.349065850" upper="0.523598776" effort="4" velocity="5.8"/>
   </joint>
   <link name="l_hip_roll_link">
     <inertial>
@@ -119,7 +119,7 @@
     <child link="l_thigh_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.396263" upper="1.221730" effort="4" velocity="5.8"/>
+    <limit lower="-1.396263402" upper="1.221730476" effort="4" velocity="5.8"/>
   </joint>
   <link name="l_thigh_link">
     <inertial>
@@ -143,7 +143,7 @@
     <child link="l_shin_link"/>
     <origin xyz="0 0 -0.105" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.017453" upper="2.268928" effort="4" velocity="5.8"/>
+    <limit lower="-0.017453293" upper="2.268928028" effort="4" velocity="5.8"/>
   </joint>
   <link name="l_shin_link">
     <inertial>
@@ -167,7 +167,7 @@
     <child link="l_ankle_pitch_link"/>
     <origin xyz="0 0 -0.105" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.047198" upper="1.047198" effort="4" velocity="5.8"/>
+    <limit lower="-1.047197551" upper="1.047197551" effort="4" velocity="5.8"/>
   </joint>
   <link name="l_ankle_pitch_link">
     <inertial>
@@ -191,7 +191,7 @@
     <child link="l_foot_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.436332" upper="0.436332" effort="4" velocity="5.8"/>
+    <limit lower="-0.436332313" upper="0.436332313" effort="4" velocity="5.8"/>
   </joint>
   <!-- Foot: sole plate 0.108 x 0.073, x -0.040..+0.068 from the ankle axis, its bottom 0.040 below it. -->
   <link name="l_foot_link">
@@ -219,13 +219,13 @@
   </joint>
 
   <!-- ===================== right leg (1.465 kg) ===================== -->
-  <!-- hip yaw: URDF column (-90..30 deg); MATLAB's is 1 deg wider, both hold 0. -->
+  <!-- hip yaw: URDF column (-90..30 deg; MATLAB's is 1 deg wider), holds 0; negative turns the right toes outward. -->
   <joint name="r_hip_yaw" type="revolute">
     <parent link="base_link"/>
     <child link="r_hip_yaw_link"/>
     <origin xyz="-0.035 -0.039 -0.055" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.570796" upper="0.523599" effort="4" velocity="5.8"/>
+    <limit lower="-1.570796327" upper="0.523598776" effort="4" velocity="5.8"/>
   </joint>
   <link name="r_hip_yaw_link">
     <inertial>
@@ -243,13 +243,13 @@
       <geometry><cylinder radius="0.018" length="0.03"/></geometry>
     </collision>
   </link>
-  <!-- hip roll: URDF column (-30..20 deg), holds 0; positive rolls the right leg inward. -->
+  <!-- hip roll: URDF column (-30..20 deg), holds 0; negative rolls the right leg outward. -->
   <joint name="r_hip_roll" type="revolute">
     <parent link="r_hip_yaw_link"/>
     <child link="r_hip_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.523599" upper="0.349066" effort="4" velocity="5.8"/>
+    <limit lower="-0.523598776" upper="0.349065850" effort="4" velocity="5.8"/>
   </joint>
   <link name="r_hip_roll_link">
     <inertial>
@@ -273,7 +273,7 @@
     <child link="r_thigh_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.396263" upper="1.221730" effort="4" velocity="5.8"/>
+    <limit lower="-1.396263402" upper="1.221730476" effort="4" velocity="5.8"/>
   </joint>
   <link name="r_thigh_link">
     <inertial>
@@ -297,7 +297,7 @@
     <child link="r_shin_link"/>
     <origin xyz="0 0 -0.105" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.017453" upper="2.268928" effort="4" velocity="5.8"/>
+    <limit lower="-0.017453293" upper="2.268928028" effort="4" velocity="5.8"/>
   </joint>
   <link name="r_shin_link">
     <inertial>
@@ -321,7 +321,7 @@
     <child link="r_ankle_pitch_link"/>
     <origin xyz="0 0 -0.105" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.047198" upper="1.047198" effort="4" velocity="5.8"/>
+    <limit lower="-1.047197551" upper="1.047197551" effort="4" velocity="5.8"/>
   </joint>
   <link name="r_ankle_pitch_link">
     <inertial>
@@ -345,7 +345,7 @@
     <child link="r_foot_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.436332" upper="0.436332" effort="4" velocity="5.8"/>
+    <limit lower="-0.436332313" upper="0.436332313" effort="4" velocity="5.8"/>
   </joint>
   <!-- Foot: sole plate 0.108 x 0.073, x -0.040..+0.068 from the ankle axis, its bottom 0.040 below it. -->
   <link name="r_foot_link">
@@ -379,7 +379,7 @@
     <child link="chest_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.017453" upper="1.570796" effort="4" velocity="5.8"/>
+    <limit lower="-0.017453293" upper="1.570796327" effort="4" velocity="5.8"/>
   </joint>
 
   <!-- ===================== left arm (0.857 kg) ===================== -->
@@ -389,7 +389,7 @@
     <child link="l_shoulder_pitch_link"/>
     <origin xyz="-0.035 0.111 0.125" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.570796" upper="2.443461" effort="2" velocity="5.8"/>
+    <limit lower="-1.570796327" upper="2.443460953" effort="2" velocity="5.8"/>
   </joint>
   <link name="l_shoulder_pitch_link">
     <inertial>
@@ -413,7 +413,7 @@
     <child link="l_shoulder_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.017453" upper="1.675516" effort="2" velocity="5.8"/>
+    <limit lower="-0.017453293" upper="1.675516082" effort="2" velocity="5.8"/>
   </joint>
   <link name="l_shoulder_roll_link">
     <inertial>
@@ -437,7 +437,7 @@
     <child link="l_upper_arm_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.570796" upper="1.570796" effort="2" velocity="5.8"/>
+    <limit lower="-1.570796327" upper="1.570796327" effort="2" velocity="5.8"/>
   </joint>
   <link name="l_upper_arm_link">
     <inertial>
@@ -461,7 +461,7 @@
     <child link="l_forearm_link"/>
     <origin xyz="0 0 -0.111" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.007129" upper="0.017453" effort="2" velocity="5.8"/>
+    <limit lower="-2.007128640" upper="0.017453293" effort="2" velocity="5.8"/>
   </joint>
   <link name="l_forearm_link">
     <inertial>
@@ -485,7 +485,7 @@
     <child link="l_hand_link"/>
     <origin xyz="0 0 -0.133" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047198" upper="1.047198" effort="2" velocity="5.8"/>
+    <limit lower="-1.047197551" upper="1.047197551" effort="2" velocity="5.8"/>
   </joint>
   <link name="l_hand_link">
     <inertial>
@@ -509,7 +509,7 @@
     <child link="l_gripper_link"/>
     <origin xyz="0.015 0 -0.025" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-0.087266" upper="1.047198" effort="0.5" velocity="5.8"/>
+    <limit lower="-0.087266463" upper="1.047197551" effort="0.5" velocity="5.8"/>
   </joint>
   <link name="l_gripper_link">
     <inertial>
@@ -542,7 +542,7 @@
     <child link="r_shoulder_pitch_link"/>
     <origin xyz="-0.035 -0.111 0.125" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.570796" upper="2.443461" effort="2" velocity="5.8"/>
+    <limit lower="-1.570796327" upper="2.443460953" effort="2" velocity="5.8"/>
   </joint>
   <link name="r_shoulder_pitch_link">
     <inertial>
@@ -560,13 +560,13 @@
       <geometry><box size="0.04 0.03 0.04"/></geometry>
     </collision>
   </link>
-  <!-- shoulder roll: MATLAB column (-96..1 deg), because the URDF's -90..0 puts q = 0 on its edge; positive lifts the right arm inward. -->
+  <!-- shoulder roll: MATLAB column (-96..1 deg), because the URDF's -90..0 puts q = 0 on its edge; negative lifts the right arm sideways. -->
   <joint name="r_shoulder_roll" type="revolute">
     <parent link="r_shoulder_pitch_link"/>
     <child link="r_shoulder_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1.675516" upper="0.017453" effort="2" velocity="5.8"/>
+    <limit lower="-1.675516082" upper="0.017453293" effort="2" velocity="5.8"/>
   </joint>
   <link name="r_shoulder_roll_link">
     <inertial>
@@ -590,7 +590,7 @@
     <child link="r_upper_arm_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.570796" upper="1.570796" effort="2" velocity="5.8"/>
+    <limit lower="-1.570796327" upper="1.570796327" effort="2" velocity="5.8"/>
   </joint>
   <link name="r_upper_arm_link">
     <inertial>
@@ -614,7 +614,7 @@
     <child link="r_forearm_link"/>
     <origin xyz="0 0 -0.111" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.007129" upper="0.017453" effort="2" velocity="5.8"/>
+    <limit lower="-2.007128640" upper="0.017453293" effort="2" velocity="5.8"/>
   </joint>
   <link name="r_forearm_link">
     <inertial>
@@ -638,7 +638,7 @@
     <child link="r_hand_link"/>
     <origin xyz="0 0 -0.133" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047198" upper="1.047198" effort="2" velocity="5.8"/>
+    <limit lower="-1.047197551" upper="1.047197551" effort="2" velocity="5.8"/>
   </joint>
   <link name="r_hand_link">
     <inertial>
@@ -662,7 +662,7 @@
     <child link="r_gripper_link"/>
     <origin xyz="0.015 0 -0.025" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-0.087266" upper="1.047198" effort="0.5" velocity="5.8"/>
+    <limit lower="-0.087266463" upper="1.047197551" effort="0.5" velocity="5.8"/>
   </joint>
   <link name="r_gripper_link">
     <inertial>
@@ -695,7 +695,7 @@
     <child link="head_pan_link"/>
     <origin xyz="-0.035 0 0.16" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047198" upper="1.047198" effort="1" velocity="5.8"/>
+    <limit lower="-1.047197551" upper="1.047197551" effort="1" velocity="5.8"/>
   </joint>
   <!-- Neck. -->
   <link name="head_pan_link">
@@ -720,7 +720,7 @@
     <child link="head_tilt_link"/>
     <origin xyz="0.015 0 0.103" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.785398" upper="0.261799" effort="1" velocity="5.8"/>
+    <limit lower="-0.785398163" upper="0.261799388" effort="1" velocity="5.8"/>
   </joint>
   <!-- Tilt-to-roll bracket: 0.020 kg of the head's 0.412 kg, the rest is on head_link. -->
   <link name="head_tilt_link">
@@ -745,7 +745,7 @@
     <child link="head_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.261799" upper="0.261799" effort="1" velocity="5.8"/>
+    <limit lower="-0.261799388" upper="0.261799388" effort="1" velocity="5.8"/>
   </joint>
   <!-- Head with the stereo cameras. -->
   <link name="head_link">
