@@ -14,6 +14,7 @@ pub mod lipm;
 pub mod params;
 pub mod plan;
 pub mod preview;
+pub mod robot_model;
 pub mod swing;
 
 pub use error::PlanError;

@@ -58,7 +58,7 @@ impl Default for GaitParams {
             step_height_m: 0.04,
             step_period_s: 0.6,
             double_support_ratio: 0.2,
-            com_height_m: 0.21,
+            com_height_m: 0.26,
             pelvis_height_m: 0.265,
             foot_spacing_m: 0.11,
             max_turn_per_step_rad: 0.17,
@@ -68,11 +68,11 @@ impl Default for GaitParams {
             preview_input_weight: 1e-6,
             sample_rate_hz: 200.0,
             start_double_support_s: 0.5,
-            end_double_support_s: 0.6,
+            end_double_support_s: 0.8,
             zmp_margin_m: 0.01,
             joint_limit_margin_rad: 0.01,
             velocity_limit_fraction: 0.9,
-            com_offset_x_m: 0.0,
+            com_offset_x_m: -0.022,
             com_offset_y_m: 0.0,
         }
     }

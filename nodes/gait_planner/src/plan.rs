@@ -155,7 +155,7 @@ impl Plan {
 }
 
 /// Part of the starting double support during which the ZMP reference stays under the CoM.
-const START_HOLD_FRACTION: f64 = 0.3;
+const START_HOLD_FRACTION: f64 = 0.6;
 
 /// Sample counts of the phases.
 #[derive(Debug, Clone, Copy, PartialEq)]

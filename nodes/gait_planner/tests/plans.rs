@@ -41,7 +41,8 @@ fn assert_sound(plan: &Plan) {
     assert_eq!(last.support, Support::Double);
     assert_eq!(last.left_sole.z_m, 0.0);
     assert_eq!(last.right_sole.z_m, 0.0);
-    assert!(last.com_velocity_m_s[0].hypot(last.com_velocity_m_s[1]) < 2e-3, "CoM still moving at the end");
+    let speed = last.com_velocity_m_s[0].hypot(last.com_velocity_m_s[1]);
+    assert!(speed < 2e-3, "CoM still moving at {speed} m/s at the end");
 }
 
 /// The pelvis pose at the end of a plan as the simulator sees it, relative to the start.
@@ -85,7 +86,13 @@ fn turns_of_ninety_degrees_left_and_right() {
         assert_eq!(plan.requested_steps, (degrees.abs().to_radians() / cap).ceil() as usize);
         let (x, y, yaw) = simulated_end(&plan);
         assert!(wrap_angle(yaw - degrees.to_radians()).abs() < YAW_TOLERANCE_RAD, "{degrees}: yaw {yaw}");
-        assert!(x.hypot(y) < PELVIS_TOLERANCE_M, "{degrees}: turned in place? ({x}, {y})");
+        // The turn is about the CoM, above the feet centre: the pelvis, offset from the CoM,
+        // swings round it.
+        let centre = plan.final_feet().centre();
+        assert!(centre.distance_to(&plan.start.feet.centre()) < 1e-9, "{degrees}: feet centre moved");
+        let p = &plan.params;
+        let expected = centre.transform_point([-p.com_offset_x_m, -p.com_offset_y_m]);
+        assert!((x - expected[0]).hypot(y - expected[1]) < PELVIS_TOLERANCE_M, "{degrees}: pelvis at ({x}, {y})");
     }
 }
 
