@@ -65,7 +65,8 @@ pub fn check_plan(plan: &Plan, limits: &JointLimits, geometry: &LegGeometry) -> 
             polygon_key = key;
         }
         let clearance = signed_distance_inside(&polygon, s.zmp_m);
-        if !(clearance >= p.zmp_margin_m) {
+        // NaN clearance (a NaN ZMP) must fail too.
+        if clearance.is_nan() || clearance < p.zmp_margin_m {
             return Err(PlanError::ZmpOutsideSupport {
                 sample: i,
                 x_m: s.zmp_m[0],

@@ -83,3 +83,39 @@ fn whole_body_com_of_the_walking_posture() {
     // The model's CoM must be above the support: within the sole length of the feet centre.
     assert!(c[0].abs() < 0.05 && c[1].abs() < 1e-6);
 }
+
+/// The ZMP of the model's own whole-body CoM (cart-table with the CoM's real height, from
+/// second differences), not the planner's point-mass CoM, inside the support polygon.
+#[test]
+fn model_com_zmp_stays_inside_the_support() {
+    use gait_planner::check::support_polygon;
+    use gait_planner::geometry::signed_distance_inside;
+    let robot = robot();
+    let params = GaitParams::default();
+    let planner = planner(params.clone(), &robot).expect("planner");
+    for motion in [Motion::forward(10, &params), Motion::turn_degrees(90.0)] {
+        let plan = planner.plan(&motion, &StartState::nominal(&params), &common::hold()).expect("plan");
+        let com: Vec<[f64; 3]> = plan
+            .samples
+            .iter()
+            .map(|s| {
+                let c = com_in_pelvis(&robot, &s.positions_rad).expect("com");
+                let p = Transform::from_flat(&s.pelvis);
+                let w = p.rotation * hoap3_kinematics::nalgebra::Vector3::new(c[0], c[1], c[2]) + p.translation;
+                [w.x, w.y, w.z]
+            })
+            .collect();
+        let dt = plan.dt_s();
+        let mut worst_gap: f64 = 0.0;
+        let mut worst_clearance = f64::INFINITY;
+        for i in 1..com.len() - 1 {
+            let s = &plan.samples[i];
+            worst_gap = worst_gap.max((com[i][0] - s.com_m[0]).hypot(com[i][1] - s.com_m[1]));
+            let acc = |k: usize| (com[i + 1][k] - 2.0 * com[i][k] + com[i - 1][k]) / (dt * dt);
+            let zmp = [com[i][0] - com[i][2] / 9.81 * acc(0), com[i][1] - com[i][2] / 9.81 * acc(1)];
+            worst_clearance = worst_clearance.min(signed_distance_inside(&support_polygon(s, planner.geometry()), zmp));
+        }
+        println!("{motion:?}: model CoM off the planned one by up to {worst_gap:.4} m; model ZMP clearance {worst_clearance:.4} m");
+        assert!(worst_clearance >= params.zmp_margin_m, "model ZMP only {worst_clearance} m inside the support polygon");
+    }
+}

@@ -116,9 +116,9 @@ fn joint_samples_respect_limits_and_velocities() {
         let dt = plan.dt_s();
         let mut worst_speed: f64 = 0.0;
         for pair in plan.samples.windows(2) {
-            for j in 0..JOINT_NAMES.len() {
+            for (j, name) in JOINT_NAMES.iter().enumerate() {
                 let q = pair[1].positions_rad[j];
-                assert!(q > limits.joints[j].lower_rad && q < limits.joints[j].upper_rad, "{}", JOINT_NAMES[j]);
+                assert!(q > limits.joints[j].lower_rad && q < limits.joints[j].upper_rad, "{name}");
                 worst_speed = worst_speed.max(((q - pair[0].positions_rad[j]) / dt).abs());
             }
         }
