@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::chain::{ArmChain, ArmVector};
 use crate::clik::{project_into_limits, solve, track_step, ClikConfig, Twist};
 use crate::error::{ConfigError, IkError, PlanError};
-use crate::hoap3::Hoap3Arm;
+use crate::hoap3::{Hoap3Arm, Side};
 use crate::task::{task_error, TaskError, TaskSpace};
 use crate::trajectory::{intervals, min_jerk, min_jerk_rate, JointTrajectory};
 
@@ -21,7 +21,7 @@ use crate::trajectory::{intervals, min_jerk, min_jerk_rate, JointTrajectory};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GraspType {
-    /// Approach horizontally, from the shoulder's side towards the object (for an upright object).
+    /// Approach horizontally towards the body's midline, palm facing inward (for an upright object).
     Side,
     /// Approach from above, the approach axis pointing down.
     Top,
@@ -44,6 +44,9 @@ impl GraspType {
 pub struct GraspConfig {
     /// Approach axis of the hand in the tool (grasp) frame: the side the gripper opens to.
     pub approach_axis_tool: [f64; 3],
+    /// Side-grasp approach directions tried, as yaws in the root frame for the left arm (mirrored for the right),
+    /// most natural first; the feasible one with the highest manipulability wins.
+    pub side_approach_yaws_deg: Vec<f64>,
     /// Pre-grasp pose this far back along the approach axis.
     pub approach_distance_m: f64,
     /// Lift after closing.
@@ -74,6 +77,7 @@ impl Default for GraspConfig {
     fn default() -> Self {
         Self {
             approach_axis_tool: [1.0, 0.0, 0.0],
+            side_approach_yaws_deg: vec![-90.0, -120.0, -60.0, -150.0],
             approach_distance_m: 0.04,
             lift_height_m: 0.03,
             retreat_distance_m: 0.04,
@@ -100,6 +104,13 @@ impl GraspConfig {
         let axis = Vector3::from(self.approach_axis_tool);
         if !(axis.norm() > 0.5 && axis.norm().is_finite()) {
             return Err(ConfigError { field: "approach_axis_tool", value: axis.norm(), reason: "must be a unit vector" });
+        }
+        if self.side_approach_yaws_deg.is_empty() || !self.side_approach_yaws_deg.iter().all(|y| y.is_finite()) {
+            return Err(ConfigError {
+                field: "side_approach_yaws_deg",
+                value: self.side_approach_yaws_deg.len() as f64,
+                reason: "needs at least one finite yaw",
+            });
         }
         for (field, value) in [
             ("approach_distance_m", self.approach_distance_m),
@@ -184,20 +195,26 @@ impl MotionPlan {
     }
 }
 
-/// Approach direction (unit, root frame) for a grasp of the point `object` by an arm whose shoulder is at
-/// `shoulder`.
+/// Candidate approach directions (unit, root frame) of `grasp` with the arm on `side`, most natural first.
+///
+/// HOAP-3's elbow bends one way only (forward, negative) and its wrist turns at most 60 degrees, so with the
+/// gripper opening towards the hand's +x the side grasps that solve in front of the chest have the palm facing
+/// the body's midline and somewhat backwards: for the left arm, horizontal directions at the yaws listed in
+/// [`GraspConfig::side_approach_yaws_deg`] (-90 degrees is straight inward, along -y); the right arm mirrors them.
+/// A top grasp (approach straight down) is offered for completeness; in front of the robot it rarely solves.
 #[must_use]
-pub fn approach_direction(grasp: GraspType, shoulder: &Vector3<f64>, object: &Vector3<f64>) -> Vector3<f64> {
+pub fn approach_directions(grasp: GraspType, side: Side, cfg: &GraspConfig) -> Vec<Vector3<f64>> {
     match grasp {
-        GraspType::Top => -Vector3::z(),
+        GraspType::Top => vec![-Vector3::z()],
         GraspType::Side => {
-            let d = Vector3::new(object.x - shoulder.x, object.y - shoulder.y, 0.0);
-            // Straight above or below the shoulder there is no horizontal direction to speak of: go forward.
-            if d.norm() < 1e-6 {
-                Vector3::x()
-            } else {
-                d.normalize()
-            }
+            let mirror = if side == Side::Left { 1.0 } else { -1.0 };
+            cfg.side_approach_yaws_deg
+                .iter()
+                .map(|yaw| {
+                    let y = (mirror * yaw).to_radians();
+                    Vector3::new(y.cos(), y.sin(), 0.0)
+                })
+                .collect()
         }
     }
 }
@@ -346,10 +363,58 @@ pub fn plan_grasp(
     gripper_rad: f64,
     cfg: &GraspConfig,
 ) -> Result<MotionPlan, PlanError> {
+    best_over_directions(arm, grasp, cfg, |a| plan_grasp_along(arm, &a, object, q_start, gripper_rad, cfg))
+}
+
+/// Tries every candidate direction, keeps the feasible plan with the highest manipulability at contact, or the
+/// first direction's error when none works.
+fn best_over_directions(
+    arm: &Hoap3Arm,
+    grasp: GraspType,
+    cfg: &GraspConfig,
+    mut plan: impl FnMut(Vector3<f64>) -> Result<MotionPlan, PlanError>,
+) -> Result<MotionPlan, PlanError> {
+    let task = cfg.task();
+    let mut best: Option<(f64, MotionPlan)> = None;
+    let mut first_error = None;
+    for a in approach_directions(grasp, arm.side, cfg) {
+        match plan(a) {
+            Ok(p) => {
+                let w = crate::manipulability::manipulability(&arm.chain, &p.contact_q, &task);
+                if best.as_ref().is_none_or(|(bw, _)| w > *bw) {
+                    best = Some((w, p));
+                }
+            }
+            Err(e) => {
+                if first_error.is_none() {
+                    first_error = Some(e);
+                }
+            }
+        }
+    }
+    match (best, first_error) {
+        (Some((_, p)), _) => Ok(p),
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(PlanError::BadInput { what: "approach directions" }),
+    }
+}
+
+/// Plans a grasp of `object` with the hand approaching along the unit direction `a` (root frame).
+///
+/// # Errors
+/// As [`plan_grasp`].
+pub fn plan_grasp_along(
+    arm: &Hoap3Arm,
+    a: &Vector3<f64>,
+    object: &Vector3<f64>,
+    q_start: &ArmVector,
+    gripper_rad: f64,
+    cfg: &GraspConfig,
+) -> Result<MotionPlan, PlanError> {
     check_start(q_start, gripper_rad)?;
     let task = cfg.task();
     let tool_axis = Vector3::from(cfg.approach_axis_tool).normalize();
-    let a = approach_direction(grasp, &arm.chain.shoulder(), object);
+    let a = a.normalize();
     let grasp_pose = axis_target(object, &tool_axis, &a);
     let pre_pose = axis_target(&(object - a * cfg.approach_distance_m), &tool_axis, &a);
     let side = arm.side.as_str();
@@ -403,10 +468,25 @@ pub fn plan_drop(
     gripper_rad: f64,
     cfg: &GraspConfig,
 ) -> Result<MotionPlan, PlanError> {
+    best_over_directions(arm, grasp, cfg, |a| plan_drop_along(arm, &a, place, q_start, gripper_rad, cfg))
+}
+
+/// Plans a drop at `place` with the approach axis along the unit direction `a` (root frame).
+///
+/// # Errors
+/// As [`plan_grasp`].
+pub fn plan_drop_along(
+    arm: &Hoap3Arm,
+    a: &Vector3<f64>,
+    place: &Vector3<f64>,
+    q_start: &ArmVector,
+    gripper_rad: f64,
+    cfg: &GraspConfig,
+) -> Result<MotionPlan, PlanError> {
     check_start(q_start, gripper_rad)?;
     let task = cfg.task();
     let tool_axis = Vector3::from(cfg.approach_axis_tool).normalize();
-    let a = approach_direction(grasp, &arm.chain.shoulder(), place);
+    let a = a.normalize();
     let place_pose = axis_target(place, &tool_axis, &a);
     let above_pose = axis_target(&(place + Vector3::z() * cfg.lift_height_m), &tool_axis, &a);
     let side = arm.side.as_str();
