@@ -25,7 +25,7 @@ const SEQUENCE_LEN: usize = 2;
 /// A value of `T` whose fields all differ; `seed` shifts every value, so two seeds give two
 /// different samples.
 pub fn sample<T: DeserializeOwned>(seed: u32) -> Result<T, SampleError> {
-    let mut sampler = Sampler { counter: seed.wrapping_mul(1000).wrapping_add(1) };
+    let mut sampler = Sampler { counter: seed.wrapping_mul(1009).wrapping_add(1) };
     T::deserialize(&mut sampler)
 }
 
@@ -63,13 +63,15 @@ impl<'de> SeqAccess<'de> for Elements<'_> {
     }
 }
 
+/// Integer samples fill the upper bytes of their width too, so that a field declared narrower or
+/// wider than its definition cannot pass as the right value followed by alignment padding.
 macro_rules! sample_int {
-    ($($method:ident => $visit:ident($ty:ty, $modulo:expr)),* $(,)?) => {
+    ($($method:ident => $visit:ident($ty:ty, $value:expr)),* $(,)?) => {
         $(
             fn $method<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
-                // Small values stay valid for every width and sign; the modulo keeps them in range.
-                let n = self.next() % $modulo;
-                visitor.$visit(n as $ty)
+                let n = self.next();
+                let value: $ty = $value(n);
+                visitor.$visit(value)
             }
         )*
     };
@@ -78,15 +80,16 @@ macro_rules! sample_int {
 impl<'de> Deserializer<'de> for &mut Sampler {
     type Error = SampleError;
 
+    // Every value stays positive and in range for its type: `n % k + 1` keeps the top part non-zero.
     sample_int! {
-        deserialize_i8 => visit_i8(i8, 127),
-        deserialize_i16 => visit_i16(i16, 32_767),
-        deserialize_i32 => visit_i32(i32, 2_147_483_647),
-        deserialize_i64 => visit_i64(i64, u32::MAX),
-        deserialize_u8 => visit_u8(u8, 255),
-        deserialize_u16 => visit_u16(u16, 65_535),
-        deserialize_u32 => visit_u32(u32, u32::MAX),
-        deserialize_u64 => visit_u64(u64, u32::MAX),
+        deserialize_i8 => visit_i8(i8, |n: u32| (n % 100 + 1) as i8),
+        deserialize_u8 => visit_u8(u8, |n: u32| (n % 250 + 1) as u8),
+        deserialize_i16 => visit_i16(i16, |n: u32| (((n % 100 + 1) << 8) | (n & 0xff)) as i16),
+        deserialize_u16 => visit_u16(u16, |n: u32| (((n % 250 + 1) << 8) | (n & 0xff)) as u16),
+        deserialize_i32 => visit_i32(i32, |n: u32| (((n % 30_000 + 1) << 16) | (n & 0xffff)) as i32),
+        deserialize_u32 => visit_u32(u32, |n: u32| ((n % 65_000 + 1) << 16) | (n & 0xffff)),
+        deserialize_i64 => visit_i64(i64, |n: u32| (i64::from(n % 30_000 + 1) << 32) | i64::from(n)),
+        deserialize_u64 => visit_u64(u64, |n: u32| (u64::from(n % 65_000 + 1) << 48) | u64::from(n)),
     }
 
     fn deserialize_any<V: Visitor<'de>>(self, _visitor: V) -> Result<V::Value, SampleError> {
@@ -195,34 +198,206 @@ impl<'de> Deserializer<'de> for &mut Sampler {
     }
 }
 
-/// The serde field names of a struct type, in declaration order (what the CDR layout follows).
-pub fn serde_field_names<T: DeserializeOwned>() -> Result<Vec<&'static str>, SampleError> {
-    struct FieldNames(Option<&'static [&'static str]>, Sampler);
+/// The fields of a struct type in declaration order (the order CDR follows), each with its type in
+/// `.msg` spelling as the serde data model shows it: `uint32`, `string`, `float64[]`, `uint8[16]`;
+/// nested messages are `struct` (with `[]` or `[N]` when in arrays).
+pub fn serde_fields<T: DeserializeOwned>() -> Result<Vec<(&'static str, String)>, SampleError> {
+    let mut sampler = Sampler { counter: 1 };
+    let mut top = TopLevel { sampler: &mut sampler, fields: None };
+    T::deserialize(&mut top)?;
+    top.fields.ok_or_else(|| SampleError::Unsupported { reason: "not a struct".into() })
+}
 
-    impl<'de> Deserializer<'de> for &mut FieldNames {
-        type Error = SampleError;
+/// Deserializes the outer struct, probing each field's shape.
+struct TopLevel<'a> {
+    sampler: &'a mut Sampler,
+    fields: Option<Vec<(&'static str, String)>>,
+}
 
-        fn deserialize_struct<V: Visitor<'de>>(
-            self,
-            name: &'static str,
-            fields: &'static [&'static str],
-            visitor: V,
-        ) -> Result<V::Value, SampleError> {
-            self.0 = Some(fields);
-            (&mut self.1).deserialize_struct(name, fields, visitor)
-        }
+impl<'de> Deserializer<'de> for &mut TopLevel<'_> {
+    type Error = SampleError;
 
-        fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
-            (&mut self.1).deserialize_any(visitor)
-        }
-
-        serde::forward_to_deserialize_any! {
-            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf option
-            unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier ignored_any
-        }
+    fn deserialize_struct<V: Visitor<'de>>(
+        self,
+        _name: &'static str,
+        fields: &'static [&'static str],
+        visitor: V,
+    ) -> Result<V::Value, SampleError> {
+        let mut shapes = Vec::new();
+        let value = visitor.visit_seq(ProbedFields { sampler: self.sampler, names: fields, shapes: &mut shapes })?;
+        self.fields = Some(shapes);
+        Ok(value)
     }
 
-    let mut names = FieldNames(None, Sampler { counter: 1 });
-    T::deserialize(&mut names)?;
-    names.0.map(<[_]>::to_vec).ok_or_else(|| SampleError::Unsupported { reason: "not a struct".into() })
+    fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+        (&mut *self.sampler).deserialize_any(visitor)
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf option
+        unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier ignored_any
+    }
+}
+
+struct ProbedFields<'a, 'b> {
+    sampler: &'a mut Sampler,
+    names: &'static [&'static str],
+    shapes: &'b mut Vec<(&'static str, String)>,
+}
+
+impl<'de> SeqAccess<'de> for ProbedFields<'_, '_> {
+    type Error = SampleError;
+
+    fn next_element_seed<S: DeserializeSeed<'de>>(&mut self, seed: S) -> Result<Option<S::Value>, SampleError> {
+        let Some(name) = self.names.get(self.shapes.len()) else {
+            return Ok(None);
+        };
+        let mut shape = String::new();
+        let value = seed.deserialize(&mut Probe { sampler: self.sampler, shape: &mut shape })?;
+        self.shapes.push((name, shape));
+        Ok(Some(value))
+    }
+}
+
+/// Records the shape of one value while the sampler produces it.
+struct Probe<'a, 'b> {
+    sampler: &'a mut Sampler,
+    shape: &'b mut String,
+}
+
+macro_rules! probe_primitive {
+    ($($method:ident => $ros:literal),* $(,)?) => {
+        $(
+            fn $method<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+                self.shape.push_str($ros);
+                (&mut *self.sampler).$method(visitor)
+            }
+        )*
+    };
+}
+
+impl<'de> Deserializer<'de> for &mut Probe<'_, '_> {
+    type Error = SampleError;
+
+    probe_primitive! {
+        deserialize_bool => "bool",
+        deserialize_i8 => "int8",
+        deserialize_i16 => "int16",
+        deserialize_i32 => "int32",
+        deserialize_i64 => "int64",
+        deserialize_u8 => "uint8",
+        deserialize_u16 => "uint16",
+        deserialize_u32 => "uint32",
+        deserialize_u64 => "uint64",
+        deserialize_f32 => "float32",
+        deserialize_f64 => "float64",
+        deserialize_char => "char",
+        deserialize_str => "string",
+        deserialize_string => "string",
+        deserialize_bytes => "uint8[]",
+        deserialize_byte_buf => "uint8[]",
+    }
+
+    fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+        (&mut *self.sampler).deserialize_any(visitor)
+    }
+
+    fn deserialize_option<V: Visitor<'de>>(self, _visitor: V) -> Result<V::Value, SampleError> {
+        Err(SampleError::Unsupported { reason: "optional fields have no ROS 2 equivalent".into() })
+    }
+
+    fn deserialize_unit<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+        (&mut *self.sampler).deserialize_unit(visitor)
+    }
+
+    fn deserialize_unit_struct<V: Visitor<'de>>(self, name: &'static str, visitor: V) -> Result<V::Value, SampleError> {
+        self.shape.push_str("struct");
+        (&mut *self.sampler).deserialize_unit_struct(name, visitor)
+    }
+
+    fn deserialize_newtype_struct<V: Visitor<'de>>(self, _name: &'static str, visitor: V) -> Result<V::Value, SampleError> {
+        visitor.visit_newtype_struct(self)
+    }
+
+    fn deserialize_seq<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+        self.array(SEQUENCE_LEN, "[]", visitor)
+    }
+
+    fn deserialize_tuple<V: Visitor<'de>>(self, len: usize, visitor: V) -> Result<V::Value, SampleError> {
+        self.array(len, &format!("[{len}]"), visitor)
+    }
+
+    fn deserialize_tuple_struct<V: Visitor<'de>>(
+        self,
+        _name: &'static str,
+        len: usize,
+        visitor: V,
+    ) -> Result<V::Value, SampleError> {
+        self.array(len, &format!("[{len}]"), visitor)
+    }
+
+    fn deserialize_map<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+        (&mut *self.sampler).deserialize_map(visitor)
+    }
+
+    fn deserialize_struct<V: Visitor<'de>>(
+        self,
+        name: &'static str,
+        fields: &'static [&'static str],
+        visitor: V,
+    ) -> Result<V::Value, SampleError> {
+        self.shape.push_str("struct");
+        (&mut *self.sampler).deserialize_struct(name, fields, visitor)
+    }
+
+    fn deserialize_enum<V: Visitor<'de>>(
+        self,
+        name: &'static str,
+        variants: &'static [&'static str],
+        visitor: V,
+    ) -> Result<V::Value, SampleError> {
+        (&mut *self.sampler).deserialize_enum(name, variants, visitor)
+    }
+
+    fn deserialize_identifier<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+        (&mut *self.sampler).deserialize_identifier(visitor)
+    }
+
+    fn deserialize_ignored_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, SampleError> {
+        (&mut *self.sampler).deserialize_ignored_any(visitor)
+    }
+}
+
+impl Probe<'_, '_> {
+    /// Probes the first element's shape, then appends the array suffix.
+    fn array<'de, V: Visitor<'de>>(&mut self, len: usize, suffix: &str, visitor: V) -> Result<V::Value, SampleError> {
+        let mut element = String::new();
+        let value = visitor.visit_seq(ProbedElements { sampler: self.sampler, element: &mut element, remaining: len })?;
+        self.shape.push_str(&element);
+        self.shape.push_str(suffix);
+        Ok(value)
+    }
+}
+
+/// Hands out array elements, probing the shape of the first.
+struct ProbedElements<'a, 'b> {
+    sampler: &'a mut Sampler,
+    element: &'b mut String,
+    remaining: usize,
+}
+
+impl<'de> SeqAccess<'de> for ProbedElements<'_, '_> {
+    type Error = SampleError;
+
+    fn next_element_seed<S: DeserializeSeed<'de>>(&mut self, seed: S) -> Result<Option<S::Value>, SampleError> {
+        if self.remaining == 0 {
+            return Ok(None);
+        }
+        self.remaining -= 1;
+        if self.element.is_empty() {
+            seed.deserialize(&mut Probe { sampler: self.sampler, shape: self.element }).map(Some)
+        } else {
+            seed.deserialize(&mut *self.sampler).map(Some)
+        }
+    }
 }

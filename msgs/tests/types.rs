@@ -6,7 +6,7 @@ use std::collections::BTreeSet;
 use rcp_msgs::cdr;
 use rcp_msgs::geometry_msgs::Quaternion;
 use rcp_msgs::rcp::{self, RcpLine, TrajectoryStatus};
-use rcp_msgs::sample::{sample, serde_field_names};
+use rcp_msgs::sample::{sample, serde_fields};
 use rcp_msgs::sensor_msgs::JointState;
 use rcp_msgs::std_msgs::{Empty, Header};
 use rcp_msgs::{action_msgs::GoalStatus, builtin_interfaces::Time};
@@ -21,6 +21,27 @@ macro_rules! all_types {
     };
 }
 rcp_msgs::for_each_message_type!(all_types);
+
+/// A `.msg` field type as the serde data model can show it: bounds dropped (CDR does not carry
+/// them), `byte` as `uint8`, every nested message as `struct`.
+fn serde_shape(field_type: &str) -> String {
+    let (base, array) = match field_type.find('[') {
+        Some(i) => (&field_type[..i], &field_type[i..]),
+        None => (field_type, ""),
+    };
+    let array = if array.starts_with("[<=") { "[]" } else { array };
+    let base = base.split("<=").next().unwrap_or(base);
+    let primitives = [
+        "bool", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "float32", "float64",
+        "string",
+    ];
+    let base = match base {
+        "byte" | "char" => "uint8",
+        b if primitives.contains(&b) => b,
+        _ => "struct",
+    };
+    format!("{base}{array}")
+}
 
 fn check_type<T: RosMessage>() -> Result<(), String> {
     let name = T::TYPE_NAME;
@@ -39,11 +60,18 @@ fn check_type<T: RosMessage>() -> Result<(), String> {
     }
 
     let text = definition(name).ok_or_else(|| format!("{name}: no definition"))?;
-    let msg_fields: Vec<&str> = fields(name, text).map_err(|e| e.to_string())?.iter().map(|f| f.name).collect();
-    let rust_fields = serde_field_names::<T>().map_err(|e| format!("{name}: {e}"))?;
+    let msg_fields: Vec<(&str, String)> = fields(name, text)
+        .map_err(|e| e.to_string())?
+        .iter()
+        .map(|f| (f.name, serde_shape(f.field_type)))
+        .collect();
+    let rust_fields = serde_fields::<T>().map_err(|e| format!("{name}: {e}"))?;
     // An empty ROS structure is sent as one placeholder byte, which the Rust type writes itself.
-    let expected: Vec<&str> =
-        if msg_fields.is_empty() { vec!["structure_needs_at_least_one_member"] } else { msg_fields };
+    let expected = if msg_fields.is_empty() {
+        vec![("structure_needs_at_least_one_member", "uint8".to_owned())]
+    } else {
+        msg_fields
+    };
     if rust_fields != expected {
         return Err(format!("{name}: Rust fields {rust_fields:?} differ from the definition's {expected:?}"));
     }
