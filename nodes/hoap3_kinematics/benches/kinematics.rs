@@ -31,6 +31,7 @@ fn configurations(robot: &Robot) -> Vec<Vec<f64>> {
 struct Ops {
     robot: Robot,
     qs: Vec<Vec<f64>>,
+    frame: hoap3_kinematics::FrameIndex,
 }
 
 type Op = fn(&Ops, &[f64], &mut Scratch);
@@ -72,8 +73,7 @@ const OPS: [(&str, &str, Op); 5] = [
 
 impl Ops {
     fn frame(&self) -> hoap3_kinematics::FrameIndex {
-        // Looked up once per call on purpose: callers keep the index, but a lookup is what a careless one pays.
-        FRAME_INDEX.with(|f| *f)
+        self.frame
     }
     fn scratch(&self) -> Scratch {
         Scratch {
@@ -81,11 +81,6 @@ impl Ops {
             jacobian: Matrix6xX::zeros(self.robot.dof()),
         }
     }
-}
-
-thread_local! {
-    static FRAME_INDEX: hoap3_kinematics::FrameIndex =
-        Robot::hoap3().expect("hoap3").frame_index(FRAME).expect("frame");
 }
 
 /// Best of several batches, ns per call: the summary's own figure, comparable with the Python script's method.
@@ -128,7 +123,8 @@ fn pinocchio_figures() -> Result<serde_json::Value, String> {
 fn main() {
     let robot = Robot::hoap3().expect("the embedded URDF builds");
     let qs = configurations(&robot);
-    let ops = Ops { robot, qs };
+    let frame = robot.frame_index(FRAME).expect("the bench frame exists");
+    let ops = Ops { robot, qs, frame };
 
     let mut criterion = Criterion::default()
         .warm_up_time(Duration::from_millis(500))
