@@ -152,6 +152,35 @@ impl Plan {
     pub fn odometry(&self) -> Pose2 {
         self.start.feet.centre().relative(&self.final_feet().centre())
     }
+
+    /// Index of the sample due `elapsed_s` after the plan started (the last one past its end):
+    /// what a cancel at that moment continues from.
+    pub fn sample_index_at(&self, elapsed_s: f64) -> usize {
+        let last = self.samples.len().saturating_sub(1);
+        if elapsed_s.is_nan() || elapsed_s <= 0.0 {
+            return 0;
+        }
+        ((elapsed_s / self.dt_s()).round() as usize).min(last)
+    }
+
+    /// Pelvis displacement from the plan's start to its end, in the start pelvis frame: add it to
+    /// the estimated pose at the start to get the pose the plan ends at.
+    pub fn pelvis_displacement(&self) -> Pose2 {
+        let end = self.final_pelvis().unwrap_or(self.start.pelvis);
+        self.start.pelvis.to_pose2().relative(&end.to_pose2())
+    }
+
+    /// The state the plan ends in, as the start of the next plan (its frame under the final
+    /// pelvis): a plan made from it begins exactly where this one stops.
+    pub fn end_state(&self) -> StartState {
+        let pelvis = self.final_pelvis().unwrap_or(self.start.pelvis);
+        let frame = pelvis.to_pose2();
+        let feet = self.final_feet();
+        StartState {
+            feet: Feet { left: frame.relative(&feet.left), right: frame.relative(&feet.right) },
+            pelvis: FlatPose::new(0.0, 0.0, pelvis.z_m, 0.0),
+        }
+    }
 }
 
 /// Part of the starting double support during which the ZMP reference stays under the CoM.

@@ -269,3 +269,37 @@ fn an_unreachable_posture_is_an_ik_error() {
     let err = planner.plan(&Motion::forward(1, &params), &start, &hold()).err();
     assert!(matches!(err, Some(PlanError::Ik { sample: 0, .. })), "{err:?}");
 }
+
+#[test]
+fn a_walk_can_start_from_straight_legs() {
+    // The simulator may start with every joint at zero: knees straight, pelvis 0.305 m up.
+    let robot = hoap3_kinematics::Robot::hoap3().expect("model");
+    let planner = gait_planner::robot_model::planner(GaitParams::default(), &robot).expect("planner");
+    let mut q = hold();
+    for v in q.iter_mut().take(12) {
+        *v = 0.0;
+    }
+    let start = StartState::from_joints(planner.geometry(), &q).expect("standing");
+    assert!((start.pelvis.z_m - 0.305).abs() < 1e-9);
+    let plan = planner.plan(&Motion::forward(3, planner.params()), &start, &q).expect("plan from straight legs");
+    for (a, b) in plan.samples[0].positions_rad.iter().zip(&q) {
+        assert!((a - b).abs() < 1e-9, "first sample {a} instead of the current {b}");
+    }
+    assert_sound(&plan);
+}
+
+#[test]
+fn plans_chain_where_the_previous_one_stopped() {
+    let planner = planner();
+    let first = plan(Motion::forward(3, planner.params()));
+    let second = planner.plan(&Motion::turn_degrees(45.0), &first.end_state(), &hold()).expect("second plan");
+    let last = first.samples.last().expect("samples");
+    for (a, b) in second.samples[0].positions_rad.iter().zip(&last.positions_rad) {
+        assert!((a - b).abs() < 1e-9);
+    }
+    let d = first.pelvis_displacement();
+    assert!((d.x_m - 3.0 * planner.params().step_length_m).abs() < PELVIS_TOLERANCE_M && d.yaw_rad.abs() < 1e-9);
+    assert_eq!(first.sample_index_at(0.0), 0);
+    assert_eq!(first.sample_index_at(0.5), (0.5 / first.dt_s()).round() as usize);
+    assert_eq!(first.sample_index_at(1e6), first.samples.len() - 1);
+}
