@@ -1,0 +1,254 @@
+//! The delayed RCP port over real TCP: a fake gateway behind it, a client in front, tokio time paused
+//! (so release times are exact) except in the one real-time test.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use delay_relay::config::RcpPortConfig;
+use delay_relay::rcp_port::{serve, LinkSettings};
+use delay_relay::{LinkParams, OutageWindow};
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::watch;
+use tokio::time::{timeout, Instant};
+use tokio_util::sync::CancellationToken;
+
+/// Long enough for anything the tests wait for, in virtual or real time.
+const PATIENCE: Duration = Duration::from_secs(120);
+
+/// A gateway stand-in: greets, then answers every line with `OK COMMAND <n> COMPLETED <line>`.
+async fn fake_gateway() -> SocketAddr {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind gateway");
+    let addr = listener.local_addr().expect("gateway addr");
+    tokio::spawn(async move {
+        while let Ok((sock, _)) = listener.accept().await {
+            // No Nagle anywhere: with time paused, a kernel-held segment would let the clock jump.
+            let _ = sock.set_nodelay(true);
+            tokio::spawn(async move {
+                let (r, mut w) = sock.into_split();
+                let mut lines = BufReader::new(r).lines();
+                let _ = w.write_all(b"OK RCP fake gateway\n").await;
+                let mut n = 0;
+                while let Ok(Some(line)) = lines.next_line().await {
+                    n += 1;
+                    let _ = w.write_all(format!("OK COMMAND {n} COMPLETED {line}\n").as_bytes()).await;
+                }
+            });
+        }
+    });
+    addr
+}
+
+struct Port {
+    addr: SocketAddr,
+    uplink: watch::Sender<LinkParams>,
+    _downlink: watch::Sender<LinkParams>,
+    shutdown: CancellationToken,
+}
+
+async fn start_port(gateway: SocketAddr, up: LinkParams, down: LinkParams, tweak: impl FnOnce(&mut RcpPortConfig)) -> Port {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port");
+    let addr = listener.local_addr().expect("port addr");
+    let mut config = RcpPortConfig { listen: addr, gateway, ..RcpPortConfig::default() };
+    tweak(&mut config);
+    let (uplink, up_rx) = watch::channel(up);
+    let (downlink, down_rx) = watch::channel(down);
+    let shutdown = CancellationToken::new();
+    let links = LinkSettings { uplink: up_rx, downlink: down_rx, epoch: Instant::now(), seed: 1 };
+    tokio::spawn(serve(listener, config, links, shutdown.clone()));
+    Port { addr, uplink, _downlink: downlink, shutdown }
+}
+
+fn delay(s: f64) -> LinkParams {
+    LinkParams { delay_s: s, ..LinkParams::default() }
+}
+
+struct Client {
+    lines: tokio::io::Lines<BufReader<OwnedReadHalf>>,
+    w: OwnedWriteHalf,
+}
+
+impl Client {
+    async fn connect(addr: SocketAddr) -> Self {
+        let sock = TcpStream::connect(addr).await.expect("connect to the delayed port");
+        sock.set_nodelay(true).expect("nodelay");
+        let (r, w) = sock.into_split();
+        Self { lines: BufReader::new(r).lines(), w }
+    }
+
+    async fn send(&mut self, line: &str) {
+        self.w.write_all(format!("{line}\n").as_bytes()).await.expect("send");
+    }
+
+    async fn line(&mut self, what: &str) -> String {
+        match timeout(PATIENCE, self.lines.next_line()).await {
+            Ok(Ok(Some(l))) => l,
+            Ok(Ok(None)) => panic!("connection closed while waiting for {what}"),
+            Ok(Err(e)) => panic!("read error while waiting for {what}: {e}"),
+            Err(_) => panic!("timed out waiting for {what}"),
+        }
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn reply_to_a_query_takes_twice_the_delay() {
+    let port = start_port(fake_gateway().await, delay(2.0), delay(2.0), |_| {}).await;
+    let t0 = Instant::now();
+    let mut c = Client::connect(port.addr).await;
+    let greeting = c.line("the greeting").await;
+    assert!(greeting.starts_with("OK RCP"), "{greeting}");
+    // The greeting only crossed the downlink.
+    assert_eq!(t0.elapsed().as_millis(), 2000);
+    let sent = Instant::now();
+    c.send("QUERY POSITION").await;
+    let reply = c.line("the reply").await;
+    assert_eq!(reply, "OK COMMAND 1 COMPLETED QUERY POSITION");
+    let rtt = sent.elapsed();
+    assert!(rtt >= Duration::from_secs(4), "reply after {rtt:?}, before 2 x delay");
+    assert!(rtt < Duration::from_millis(4010), "reply after {rtt:?}");
+    port.shutdown.cancel();
+}
+
+/// When a message sent at `t` s comes out of a link with a 2 s delay that is down from 3 s to 8 s.
+fn through_link(t: f64) -> f64 {
+    if (3.0..8.0).contains(&t) {
+        8.0 + 2.0
+    } else {
+        t + 2.0
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn nothing_is_lost_across_an_outage() {
+    // Both directions down from 3 s to 8 s after start (5 s); a line every 0.5 s for 10 s.
+    let outage = OutageWindow { start_s: 3.0, duration_s: 5.0, period_s: None };
+    let p = LinkParams { delay_s: 2.0, outages: vec![outage], ..LinkParams::default() };
+    let epoch = Instant::now();
+    let port = start_port(fake_gateway().await, p.clone(), p, |_| {}).await;
+    let Client { mut lines, mut w } = Client::connect(port.addr).await;
+    let n = 20;
+    let greeting = timeout(PATIENCE, lines.next_line()).await.expect("greeting in time").expect("read");
+    assert!(greeting.is_some_and(|g| g.starts_with("OK RCP")));
+    let reader = tokio::spawn(async move {
+        let mut got = Vec::new();
+        for _ in 0..n {
+            match timeout(PATIENCE, lines.next_line()).await {
+                Ok(Ok(Some(l))) => got.push((epoch.elapsed().as_secs_f64(), l)),
+                _ => break,
+            }
+        }
+        got
+    });
+    let mut sent_at = Vec::new();
+    for i in 0..n {
+        sent_at.push(epoch.elapsed().as_secs_f64());
+        w.write_all(format!("LINE {i}\n").as_bytes()).await.expect("send");
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
+    let got = timeout(PATIENCE, reader).await.expect("replies in time").expect("reader task");
+    let texts: Vec<&str> = got.iter().map(|(_, l)| l.as_str()).collect();
+    let expected: Vec<String> = (0..n).map(|i| format!("OK COMMAND {} COMPLETED LINE {i}", i + 1)).collect();
+    assert_eq!(texts, expected, "every line answered, in order");
+    let mut held = 0;
+    for ((at, _), sent) in got.iter().zip(&sent_at) {
+        let want = through_link(through_link(*sent));
+        assert!((at - want).abs() < 0.005, "line sent at {sent:.3} s answered at {at:.3} s, expected {want:.3} s");
+        held += usize::from((3.0..8.0).contains(sent));
+    }
+    assert!(held >= 9, "only {held} lines were sent during the outage");
+    port.shutdown.cancel();
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_delay_change_applies_to_later_lines_and_keeps_order() {
+    let port = start_port(fake_gateway().await, delay(3.0), delay(0.0), |_| {}).await;
+    let mut c = Client::connect(port.addr).await;
+    let _ = c.line("the greeting").await;
+    let t0 = Instant::now();
+    c.send("FIRST").await;
+    // Let the relay take the line in before the change.
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    // Shorter uplink delay from now on: the second line may not overtake the first.
+    port.uplink.send_replace(delay(0.5));
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    c.send("SECOND").await;
+    assert_eq!(c.line("first reply").await, "OK COMMAND 1 COMPLETED FIRST");
+    assert_eq!(t0.elapsed().as_millis(), 3000);
+    assert_eq!(c.line("second reply").await, "OK COMMAND 2 COMPLETED SECOND");
+    assert_eq!(t0.elapsed().as_millis(), 3000, "released with the first, not before it");
+    let t1 = Instant::now();
+    c.send("THIRD").await;
+    assert_eq!(c.line("third reply").await, "OK COMMAND 3 COMPLETED THIRD");
+    assert_eq!(t1.elapsed().as_millis(), 500);
+    port.shutdown.cancel();
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_full_buffer_is_reported_to_the_client() {
+    let port = start_port(fake_gateway().await, delay(10.0), delay(0.0), |c| c.buffer_bytes = 100).await;
+    let mut c = Client::connect(port.addr).await;
+    let _ = c.line("the greeting").await;
+    for i in 0..6 {
+        c.send(&format!("MOVE WALKING FORWARD {i} STEPS")).await; // 27 bytes with the newline
+    }
+    // Three lines fit in 100 bytes; the others are refused at once, naming the line.
+    for i in 3..6 {
+        let l = c.line("a buffer error").await;
+        assert!(l.starts_with("KO LINK BUFFER_FULL uplink"), "{l}");
+        assert!(l.ends_with(&format!("MOVE WALKING FORWARD {i} STEPS")), "{l}");
+    }
+    for i in 0..3 {
+        assert_eq!(c.line("a reply").await, format!("OK COMMAND {} COMPLETED MOVE WALKING FORWARD {i} STEPS", i + 1));
+    }
+    port.shutdown.cancel();
+}
+
+#[tokio::test]
+async fn an_unreachable_gateway_is_reported_not_hung() {
+    // A port that was free a moment ago: nothing listens there.
+    let gateway = TcpListener::bind("127.0.0.1:0").await.expect("bind").local_addr().expect("addr");
+    let port = start_port(gateway, delay(1.0), delay(1.0), |_| {}).await;
+    let mut c = Client::connect(port.addr).await;
+    let l = timeout(Duration::from_secs(10), c.line("the error line")).await.expect("answered within 10 s");
+    assert!(l.starts_with("KO LINK GATEWAY_UNREACHABLE"), "{l}");
+    assert!(l.contains(&gateway.to_string()), "{l}");
+    let end = timeout(Duration::from_secs(10), c.lines.next_line()).await.expect("closed within 10 s");
+    assert!(matches!(end, Ok(None)), "connection closed after the error");
+    port.shutdown.cancel();
+}
+
+#[tokio::test]
+async fn real_time_round_trip_with_a_short_delay() {
+    let port = start_port(fake_gateway().await, delay(0.3), delay(0.3), |_| {}).await;
+    let mut c = Client::connect(port.addr).await;
+    let _ = c.line("the greeting").await;
+    for i in 0..3 {
+        let sent = std::time::Instant::now();
+        c.send(&format!("QUERY PARAM p{i}")).await;
+        assert_eq!(c.line("the reply").await, format!("OK COMMAND {} COMPLETED QUERY PARAM p{i}", i + 1));
+        let rtt = sent.elapsed();
+        assert!(rtt >= Duration::from_millis(600), "reply after {rtt:?}, before 2 x delay");
+        assert!(rtt < Duration::from_millis(750), "reply after {rtt:?}");
+    }
+    port.shutdown.cancel();
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_gateway_closing_reaches_the_client_after_the_delay() {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let gateway = listener.local_addr().expect("addr");
+    tokio::spawn(async move {
+        if let Ok((mut s, _)) = listener.accept().await {
+            let _ = s.write_all(b"OK RCP bye\n").await;
+        }
+    });
+    let port = start_port(gateway, delay(1.0), delay(1.5), |_| {}).await;
+    let t0 = Instant::now();
+    let mut c = Client::connect(port.addr).await;
+    assert_eq!(c.line("the greeting").await, "OK RCP bye");
+    let end = timeout(PATIENCE, c.lines.next_line()).await.expect("closed in time");
+    assert!(matches!(end, Ok(None)));
+    assert_eq!(t0.elapsed().as_millis(), 1500);
+    port.shutdown.cancel();
+}
