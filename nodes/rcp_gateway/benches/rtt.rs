@@ -1,2 +1,272 @@
-//! Round-trip benchmark of QUERY POSITION against a plain line-echo floor (filled in below).
-fn main() {}
+//! Round-trip benchmark: QUERY POSITION latency (p50, p99) and aggregate lines/s with 1, 100 and 1000 concurrent
+//! clients, beside a plain tokio line-echo server measured in the same run (the floor), and the gateway's memory
+//! per idle session (measured in a child process, so client-side memory is not counted).
+//!
+//! `cargo bench -p rcp_gateway --bench rtt` (options: `-- --seconds 2`).
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use rcp_gateway::{
+    motion_channel, Gateway, GatewayConfig, MotionGoal, MotionHandle, NoTranscript, ParamTarget, ParamValue,
+    PoseEstimate, RobotError, RobotEvent, RobotPort, RobotView,
+};
+use rcp_protocol::ObjectId;
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::broadcast;
+
+/// A robot with a fixed pose; the benchmark only queries.
+struct BenchRobot {
+    events: broadcast::Sender<RobotEvent>,
+}
+
+impl RobotView for BenchRobot {
+    fn pose_estimate(&self) -> Option<PoseEstimate> {
+        Some(PoseEstimate { x_m: 12.345, y_m: -0.5, confidence: 0.75 })
+    }
+    fn sensor_labels(&self) -> Vec<String> {
+        Vec::new()
+    }
+    fn sensor_value(&self, _label: &str) -> Option<String> {
+        None
+    }
+}
+
+impl RobotPort for BenchRobot {
+    async fn start_motion(&self, _goal: MotionGoal) -> Result<MotionHandle, RobotError> {
+        let (handle, driver) = motion_channel(1);
+        driver.finish(Ok(None));
+        Ok(handle)
+    }
+    async fn grab_strategies(&self, _object: ObjectId) -> Result<Vec<String>, RobotError> {
+        Ok(Vec::new())
+    }
+    async fn get_param(&self, target: ParamTarget) -> Result<ParamValue, RobotError> {
+        Err(RobotError::Unavailable { service: target.node, timeout_s: 0.0 })
+    }
+    async fn set_param(&self, _target: ParamTarget, _value: ParamValue) -> Result<(), RobotError> {
+        Ok(())
+    }
+    async fn set_pose(&self, _fix: PoseEstimate) -> Result<(), RobotError> {
+        Ok(())
+    }
+    fn events(&self) -> broadcast::Receiver<RobotEvent> {
+        self.events.subscribe()
+    }
+}
+
+fn bench_config() -> GatewayConfig {
+    GatewayConfig { listen: SocketAddr::from(([127, 0, 0, 1], 0)), max_sessions: 1100, ..GatewayConfig::default() }
+}
+
+async fn start_gateway() -> (SocketAddr, tokio::sync::oneshot::Sender<()>) {
+    let robot = Arc::new(BenchRobot { events: broadcast::channel(4).0 });
+    let gateway = Gateway::bind(bench_config(), robot, Arc::new(NoTranscript)).await.expect("bind gateway");
+    let addr = gateway.local_addr();
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    tokio::spawn(gateway.run(async move {
+        let _ = stopped.await;
+    }));
+    (addr, stop)
+}
+
+/// The floor: the least a tokio line server can do per line.
+async fn start_echo() -> SocketAddr {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind echo");
+    let addr = listener.local_addr().expect("echo addr");
+    tokio::spawn(async move {
+        while let Ok((stream, _)) = listener.accept().await {
+            let _ = stream.set_nodelay(true);
+            tokio::spawn(async move {
+                let (r, mut w) = stream.into_split();
+                let mut r = BufReader::new(r);
+                let mut line = String::new();
+                while matches!(r.read_line(&mut line).await, Ok(n) if n > 0) {
+                    if w.write_all(line.as_bytes()).await.is_err() {
+                        break;
+                    }
+                    line.clear();
+                }
+            });
+        }
+    });
+    addr
+}
+
+struct Conn {
+    reader: BufReader<tokio::net::tcp::OwnedReadHalf>,
+    writer: tokio::net::tcp::OwnedWriteHalf,
+    line: String,
+}
+
+impl Conn {
+    async fn open(addr: SocketAddr, gateway: bool) -> Conn {
+        let stream = TcpStream::connect(addr).await.expect("connect");
+        let _ = stream.set_nodelay(true);
+        let (r, w) = stream.into_split();
+        let mut conn = Conn { reader: BufReader::new(r), writer: w, line: String::new() };
+        if gateway {
+            conn.read().await; // greeting
+            conn.round_trip(b"CONNECT observer\n").await;
+        }
+        conn
+    }
+
+    async fn read(&mut self) {
+        self.line.clear();
+        let n = self.reader.read_line(&mut self.line).await.expect("read");
+        assert!(n > 0, "server closed the connection");
+    }
+
+    async fn round_trip(&mut self, request: &[u8]) {
+        self.writer.write_all(request).await.expect("write");
+        self.read().await;
+    }
+}
+
+struct Figures {
+    p50_us: f64,
+    p99_us: f64,
+    lines_per_s: f64,
+}
+
+/// Closed loop (`pace: None`): every client sends its next line as soon as the reply arrives, which measures
+/// saturation throughput. Paced: every client sends one line per `pace`, phases spread, which measures latency at a
+/// given aggregate load.
+async fn measure(addr: SocketAddr, gateway: bool, clients: usize, seconds: f64, pace: Option<Duration>) -> Figures {
+    let mut conns = Vec::with_capacity(clients);
+    for _ in 0..clients {
+        conns.push(Conn::open(addr, gateway).await);
+    }
+    let request: &'static [u8] = b"QUERY POSITION\n";
+    let warmup = Duration::from_millis(300);
+    let measure = Duration::from_secs_f64(seconds);
+    let start = Instant::now() + Duration::from_millis(50);
+    let mut tasks = Vec::with_capacity(clients);
+    for (index, mut conn) in conns.into_iter().enumerate() {
+        tasks.push(tokio::spawn(async move {
+            let phase = pace.map_or(Duration::ZERO, |p| p.mul_f64(index as f64 / clients as f64));
+            tokio::time::sleep_until((start + phase).into()).await;
+            let mut next = start + phase;
+            let begin = start + warmup;
+            let end = begin + measure;
+            let mut latencies = Vec::new();
+            loop {
+                let sent = Instant::now();
+                if sent >= end {
+                    break;
+                }
+                conn.round_trip(request).await;
+                if sent >= begin {
+                    latencies.push(sent.elapsed());
+                }
+                if let Some(pace) = pace {
+                    next += pace;
+                    tokio::time::sleep_until(next.into()).await;
+                }
+            }
+            if gateway {
+                assert!(conn.line.contains("COMPLETED POSITION"), "unexpected reply {:?}", conn.line);
+            }
+            latencies
+        }));
+    }
+    let mut all = Vec::new();
+    for task in tasks {
+        all.extend(task.await.expect("client task"));
+    }
+    all.sort();
+    let pick = |q: f64| all[((all.len() as f64 - 1.0) * q).round() as usize].as_secs_f64() * 1e6;
+    Figures { p50_us: pick(0.5), p99_us: pick(0.99), lines_per_s: all.len() as f64 / measure.as_secs_f64() }
+}
+
+fn vm_rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or(0)
+}
+
+/// Child mode: serve a gateway, print its port, run until stdin closes.
+fn child() {
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
+    let (addr, _stop) = runtime.block_on(start_gateway());
+    println!("{}", addr.port());
+    // The runtime's workers serve while this thread waits for the parent to close stdin.
+    let mut line = String::new();
+    let _ = std::io::stdin().read_line(&mut line);
+}
+
+async fn memory_per_idle_session(sessions: usize) -> f64 {
+    let exe = std::env::current_exe().expect("own path");
+    let mut child = tokio::process::Command::new(exe)
+        .env("RCP_BENCH_CHILD", "1")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .expect("spawn child gateway");
+    let pid = child.id().expect("child pid");
+    let mut out = BufReader::new(child.stdout.take().expect("child stdout"));
+    let mut port = String::new();
+    out.read_line(&mut port).await.expect("child port");
+    let addr = SocketAddr::from(([127, 0, 0, 1], port.trim().parse().expect("port number")));
+    // Warm the allocator and the runtime with a few sessions first, so their one-off cost is not counted.
+    let mut warm = Vec::new();
+    for _ in 0..20 {
+        warm.push(Conn::open(addr, true).await);
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let before = vm_rss_kib(pid);
+    let mut conns = Vec::with_capacity(sessions);
+    for _ in 0..sessions {
+        conns.push(Conn::open(addr, true).await);
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let after = vm_rss_kib(pid);
+    drop(conns);
+    drop(child.stdin.take());
+    let _ = child.wait().await;
+    (after.saturating_sub(before)) as f64 * 1024.0 / sessions as f64
+}
+
+fn main() {
+    if std::env::var_os("RCP_BENCH_CHILD").is_some() {
+        child();
+        return;
+    }
+    let args: Vec<String> = std::env::args().collect();
+    let seconds = args
+        .iter()
+        .position(|a| a == "--seconds")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2.0);
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
+    runtime.block_on(async {
+        let (gateway, _stop) = start_gateway().await;
+        let echo = start_echo().await;
+        println!("QUERY POSITION round trip, {seconds} s per run, gateway and echo floor in one process (2 workers)");
+        println!("{:>8} | {:>10} {:>10} {:>12} | {:>10} {:>10} {:>12} | {:>9} {:>9}", "clients", "gw p50 us", "gw p99 us", "gw lines/s", "echo p50", "echo p99", "echo lines/s", "p99 ratio", "rate ratio");
+        let rate: f64 = 10_000.0;
+        for (label, paced) in [("closed loop (saturation)", false), ("paced, 10000 lines/s in aggregate", true)] {
+        println!("-- {label}");
+        for clients in [1usize, 100, 1000] {
+            let pace = paced.then(|| Duration::from_secs_f64(clients as f64 / rate));
+            let gw = measure(gateway, true, clients, seconds, pace).await;
+            let floor = measure(echo, false, clients, seconds, pace).await;
+            println!(
+                "{clients:>8} | {:>10.0} {:>10.0} {:>12.0} | {:>10.0} {:>10.0} {:>12.0} | {:>9.2} {:>9.2}",
+                gw.p50_us, gw.p99_us, gw.lines_per_s, floor.p50_us, floor.p99_us, floor.lines_per_s,
+                gw.p99_us / floor.p99_us, floor.lines_per_s / gw.lines_per_s,
+            );
+        }
+        }
+        let per_session = memory_per_idle_session(1000).await;
+        println!("memory per idle connected session (gateway process RSS growth / 1000): {:.1} KiB", per_session / 1024.0);
+    });
+}
