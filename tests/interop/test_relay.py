@@ -1,0 +1,248 @@
+"""delay_relay between two DDS domains, against real rclpy nodes (Kilted, Fast DDS) on both sides.
+
+Publishers in one domain, subscribers in the other, both ways; the payload carries its send time (same process,
+same monotonic clock), so each sample's latency through the relay is measured and compared with the configured
+delay. Float64MultiArray and Twist are types the relay has no Rust struct for: it forwards raw CDR.
+"""
+import threading
+import time
+
+import pytest
+from conftest import free_domain, wait_for
+
+UPLINK_DELAY_S = 0.5
+DOWNLINK_DELAY_S = 1.0
+# The relay's own error is well under a millisecond; the rest is rclpy callback and DDS delivery.
+EARLY_TOLERANCE_S = 0.002
+LATE_TOLERANCE_S = 0.1
+
+
+class Peer:
+    """An rclpy node in its own context and domain, spun on a background thread."""
+
+    def __init__(self, domain: int, name: str):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self.ctx.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.02)
+            except Exception:  # the context is shut down under us at teardown
+                return
+
+    def close(self):
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+        self.thread.join(timeout=5)
+
+
+@pytest.fixture
+def domains(domain_id):
+    return domain_id, free_domain()
+
+
+@pytest.fixture
+def peers(domains):
+    robot, ground = domains
+    r, g = Peer(robot, "robot_probe"), Peer(ground, "ground_probe")
+    yield r, g
+    r.close()
+    g.close()
+
+
+def relay_config(tmp_path, robot: int, ground: int) -> str:
+    path = tmp_path / "relay.yaml"
+    path.write_text(f"""
+robot_domain_id: {robot}
+ground_domain_id: {ground}
+uplink:
+  delay_s: {UPLINK_DELAY_S}
+  topics: [/probe/cmd, /probe/twist]
+downlink:
+  delay_s: {DOWNLINK_DELAY_S}
+  topics: ['/probe/telemetry.*']
+rcp:
+  enabled: false
+store:
+  memory_bytes: 1048576
+  max_messages: 100000
+discovery_interval_s: 0.2
+link_state_rate_hz: 5.0
+rng_seed: 1
+""")
+    return str(path)
+
+
+class Stream:
+    """Publishes stamped samples on one side and records their latency on the other."""
+
+    def __init__(self, pub_peer: Peer, sub_peer: Peer, msg_type, topic: str, stamp, read_stamp):
+        self.latencies: list[float] = []
+        self.samples: list[tuple[float, float]] = []  # (send time, latency)
+        self.received = 0
+        self.pub_peer, self.stamp, self.read_stamp = pub_peer, stamp, read_stamp
+        self.msg_type = msg_type
+        self.pub = pub_peer.node.create_publisher(msg_type, topic, 10)
+        sub_peer.node.create_subscription(msg_type, topic, self._on_sample, 100)
+
+    def _on_sample(self, msg):
+        now = time.monotonic()
+        sent = self.read_stamp(msg)
+        self.latencies.append(now - sent)
+        self.samples.append((sent, now - sent))
+        self.received += 1
+
+    def publish(self):
+        msg = self.msg_type()
+        self.stamp(msg, time.monotonic())
+        self.pub.publish(msg)
+
+
+def float_array_stream(pub_peer, sub_peer, topic):
+    from std_msgs.msg import Float64MultiArray
+
+    def stamp(m, t):
+        m.data = [t, 1.0, 2.0, 3.0]
+
+    return Stream(pub_peer, sub_peer, Float64MultiArray, topic, stamp, lambda m: m.data[0])
+
+
+def twist_stream(pub_peer, sub_peer, topic):
+    from geometry_msgs.msg import Twist
+
+    def stamp(m, t):
+        m.linear.x = t
+        m.angular.z = 0.25
+
+    return Stream(pub_peer, sub_peer, Twist, topic, stamp, lambda m: m.linear.x)
+
+
+def run_streams(streams, rate_hz: float, settle_s: float, measure_s: float):
+    """Publishes on every stream until each has delivered once (discovery), then for `measure_s` more."""
+    period = 1.0 / rate_hz
+    deadline = time.monotonic() + settle_s
+    while not all(s.received for s in streams):
+        assert time.monotonic() < deadline, f"no sample crossed the relay within {settle_s} s: " + \
+            ", ".join(f"{s.pub.topic_name}={s.received}" for s in streams)
+        for s in streams:
+            s.publish()
+        time.sleep(period)
+    for s in streams:
+        s.latencies.clear()
+    end = time.monotonic() + measure_s
+    sent = 0
+    while time.monotonic() < end:
+        for s in streams:
+            s.publish()
+        sent += 1
+        time.sleep(period)
+    return sent
+
+
+def assert_delayed(stream: Stream, delay_s: float, sent: int, what: str):
+    lat = sorted(stream.latencies)
+    assert len(lat) >= 0.9 * sent, f"{what}: only {len(lat)} of {sent} samples measured"
+    assert lat[0] >= delay_s - EARLY_TOLERANCE_S, f"{what}: a sample arrived after {lat[0]:.4f} s < {delay_s} s"
+    p99 = lat[int(0.99 * (len(lat) - 1))]
+    print(f"{what}: {len(lat)} samples, latency - delay: min {1e3 * (lat[0] - delay_s):.2f} ms, "
+          f"p50 {1e3 * (lat[len(lat) // 2] - delay_s):.2f} ms, p99 {1e3 * (p99 - delay_s):.2f} ms")
+    assert p99 <= delay_s + LATE_TOLERANCE_S, f"{what}: p99 latency {p99:.4f} s for a {delay_s} s delay"
+
+
+def test_relay_delays_both_ways_with_types_it_has_no_struct_for(procs, domains, peers, tmp_path):
+    robot_domain, ground_domain = domains
+    robot, ground = peers
+    relay = procs.start("delay_relay", "--config", relay_config(tmp_path, robot_domain, ground_domain))
+    down = float_array_stream(robot, ground, "/probe/telemetry")
+    up = float_array_stream(ground, robot, "/probe/cmd")
+    twist_up = twist_stream(ground, robot, "/probe/twist")
+    sent = run_streams([down, up, twist_up], rate_hz=50, settle_s=30, measure_s=3.0)
+    assert relay.poll() is None, procs.log_of(relay)
+    assert_delayed(down, DOWNLINK_DELAY_S, sent, "downlink Float64MultiArray")
+    assert_delayed(up, UPLINK_DELAY_S, sent, "uplink Float64MultiArray")
+    assert_delayed(twist_up, UPLINK_DELAY_S, sent, "uplink Twist")
+
+
+def test_topics_not_selected_do_not_cross(procs, domains, peers, tmp_path):
+    robot_domain, ground_domain = domains
+    robot, ground = peers
+    procs.start("delay_relay", "--config", relay_config(tmp_path, robot_domain, ground_domain))
+    selected = float_array_stream(robot, ground, "/probe/telemetry_ok")
+    other = float_array_stream(robot, ground, "/probe/other")
+    # /probe/cmd is an uplink topic: published on the robot side it must not go down.
+    wrong_way = float_array_stream(robot, ground, "/probe/cmd")
+    run_streams([selected], rate_hz=20, settle_s=30, measure_s=2.0 + DOWNLINK_DELAY_S)
+    for _ in range(40):
+        other.publish()
+        wrong_way.publish()
+        time.sleep(0.05)
+    time.sleep(DOWNLINK_DELAY_S + 0.5)  # what would have crossed has had the delay to do so
+    assert selected.received > 0
+    assert other.received == 0, "a topic no pattern selects crossed the link"
+    # Ground peer's own /probe/cmd subscription sees nothing from the robot side.
+    assert wrong_way.received == 0, "an uplink topic was carried down"
+
+
+def test_delay_changes_through_ros_parameters_and_link_state_is_published(procs, domains, peers, tmp_path):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    robot_domain, ground_domain = domains
+    robot, ground = peers
+    procs.start("delay_relay", "--config", relay_config(tmp_path, robot_domain, ground_domain))
+    down = float_array_stream(robot, ground, "/probe/telemetry")
+    run_streams([down], rate_hz=50, settle_s=30, measure_s=1.0)
+
+    client = robot.node.create_client(SetParameters, "/delay_relay/set_parameters")
+    assert client.wait_for_service(timeout_sec=20), "/delay_relay/set_parameters never appeared"
+
+    def set_param(name, value):
+        req = SetParameters.Request()
+        req.parameters = [Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                    double_value=value))]
+        fut = client.call_async(req)
+        wait_for(fut.done, 10, f"answer to setting {name}")
+        return fut.result().results[0]
+
+    refused = set_param("downlink_loss", 1.5)
+    assert not refused.successful and "loss" in refused.reason
+    new_delay = 2.0
+    assert set_param("downlink_delay_s", new_delay).successful
+    # Messages sent after the change take the new delay (those in flight keep the old one). The change reaches
+    # the link a moment after the service answers: samples of the first 50 ms are not judged.
+    changed_at = time.monotonic() + 0.05
+    end = changed_at + 2.0
+    sent = 0
+    while time.monotonic() < end:
+        down.publish()
+        sent += 1
+        time.sleep(0.02)
+
+    def after_change():
+        return [lat for t, lat in down.samples if t >= changed_at]
+    wait_for(lambda: len(after_change()) >= 0.8 * sent, new_delay + 10, "samples sent after the change")
+    late = sorted(after_change())
+    assert late[0] >= new_delay - EARLY_TOLERANCE_S, f"after the change a sample took only {late[0]:.3f} s"
+    assert late[int(0.99 * (len(late) - 1))] <= new_delay + LATE_TOLERANCE_S
+    # Order was kept across the change: send times arrive increasing.
+    sends = [t for t, _ in down.samples]
+    assert sends == sorted(sends), "the delay change reordered the stream"
+
+    # /link_state is published on both domains with the project's type.
+    for peer in (robot, ground):
+        wait_for(lambda: "rcp_msgs/msg/LinkState" in dict(peer.node.get_topic_names_and_types()).get("/link_state", []),
+                 15, "/link_state with its type in the graph")
