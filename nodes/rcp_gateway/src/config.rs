@@ -282,7 +282,8 @@ impl GatewayConfig {
                 return invalid(&format!("params.{name}"), "names are lower-case letters, digits, '_' and '.'");
             }
             if let (Some(min), Some(max)) = (spec.min, spec.max) {
-                if !(min <= max) {
+                // NaN bounds compare false both ways, so they are refused too.
+                if min.partial_cmp(&max).is_none_or(|o| o == std::cmp::Ordering::Greater) {
                     return invalid(&format!("params.{name}"), "min must not exceed max");
                 }
             }

@@ -171,7 +171,7 @@ fn connect_profiles_and_secrets() {
     assert_eq!(ko_code(&h.line(s, "CONNECT observer"), s), KoCode::AlreadyConnected);
     let out = h.line(s, "DISCONNECT");
     assert_eq!(replies(&out, s)[0].1, ReplyBody::Completed(None));
-    assert!(out.iter().any(|a| *a == Action::Close { session: s }));
+    assert!(out.contains(&Action::Close { session: s }));
     assert_eq!(h.core.session_count(), 0);
 }
 
