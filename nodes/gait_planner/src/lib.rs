@@ -2,6 +2,23 @@
 //!
 //! Everything here is sans-IO: plans are pure functions of parameters, robot geometry, limits
 //! and the start state. The node streams [`plan::Plan`] samples to the simulator.
+//!
+//! ```
+//! use gait_planner::{robot_model, GaitParams, Motion, StartState};
+//! let robot = hoap3_kinematics::Robot::hoap3()?;
+//! let params = GaitParams::default();
+//! let planner = robot_model::planner(params.clone(), &robot)?;
+//! // The current joint positions (canonical order); legs bent as in the walking posture here.
+//! let current = planner.plan(&Motion::forward(1, &params), &StartState::nominal(&params), &[0.0; 28])?
+//!     .samples[0].positions_rad;
+//! let start = StartState::from_joints(planner.geometry(), &current)?;
+//! let plan = planner.plan(&Motion::forward(4, &params), &start, &current)?;
+//! assert!((plan.pelvis_displacement().x_m - 4.0 * params.step_length_m).abs() < 2e-3);
+//! // Stop 1.3 s in: finish the swing, close the feet, settle.
+//! let stop = planner.cancel(&plan, plan.sample_index_at(1.3))?;
+//! assert_eq!(stop.samples.last().map(|s| s.support), Some(gait_planner::Support::Double));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod check;
 pub mod error;
