@@ -12,6 +12,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 /// One target: the arm, the posture it came from, and the tool pose there.
+#[derive(Debug)]
 pub struct Target {
     pub side: Side,
     pub q_true: ArmVector,
@@ -38,6 +39,7 @@ pub fn grasp_task() -> TaskSpace {
 }
 
 /// Timing of a batch of solves.
+#[derive(Debug)]
 pub struct Stats {
     pub n: usize,
     pub success: usize,

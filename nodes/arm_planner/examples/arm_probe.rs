@@ -35,12 +35,13 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
             "w_position_axis": manipulability(chain, &q, &task),
         }));
     }
+    // Points in the side-grasp workspace: straight ahead of the chest (both arms), far left, far right.
     let objects = [
-        Vector3::new(0.15, 0.12, -0.05),
-        Vector3::new(0.15, -0.12, -0.05),
-        Vector3::new(0.18, 0.0, -0.02),
-        Vector3::new(0.12, 0.25, 0.0),
-        Vector3::new(0.12, -0.25, 0.0),
+        Vector3::new(0.09, 0.0, 0.09),
+        Vector3::new(0.06, 0.24, 0.06),
+        Vector3::new(0.06, -0.24, 0.06),
+        Vector3::new(0.15, 0.08, 0.12),
+        Vector3::new(0.6, 0.0, 0.0),
     ];
     let mut rankings = Vec::new();
     for o in objects {

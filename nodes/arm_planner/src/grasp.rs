@@ -117,7 +117,7 @@ impl GraspConfig {
             ("lift_height_m", self.lift_height_m),
             ("retreat_distance_m", self.retreat_distance_m),
         ] {
-            if !(value >= 0.0 && value < 0.2) {
+            if !(0.0..0.2).contains(&value) {
                 return Err(ConfigError { field, value, reason: "must lie in [0, 0.2)" });
             }
         }
