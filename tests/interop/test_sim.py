@@ -165,3 +165,14 @@ def test_parameters_can_be_read_and_set_over_the_parameter_services(sim, rclpy_n
     wrong_type = Parameter(name="rate_hz", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="x"))
     res = call(rclpy_node, setp, SetParameters.Request(parameters=[wrong_type]), "set_parameters").results[0]
     assert not res.successful
+
+
+def test_sigint_takes_the_node_off_the_graph_at_once(procs, sim, rclpy_node):
+    import signal
+    spin_until(rclpy_node, lambda: ("joint_state_sim", "/") in rclpy_node.get_node_names_and_namespaces(), 20,
+               "/joint_state_sim in the graph")
+    sim.send_signal(signal.SIGINT)
+    assert sim.wait(timeout=15) == 0, procs.log_of(sim)
+    # A node that dies silently lingers until its DDS lease runs out (20 s and more); a clean exit says goodbye.
+    spin_until(rclpy_node, lambda: ("joint_state_sim", "/") not in rclpy_node.get_node_names_and_namespaces(), 8,
+               "/joint_state_sim gone from the graph")
