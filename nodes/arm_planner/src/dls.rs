@@ -12,7 +12,7 @@ pub type TaskVector = SVector<f64, 6>;
 
 /// When and how much to damp.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct DlsConfig {
     /// Damping starts when the smallest relevant singular value drops below this.
     pub singular_value_threshold: f64,
