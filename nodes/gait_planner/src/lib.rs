@@ -32,6 +32,7 @@ pub mod params;
 pub mod plan;
 pub mod preview;
 pub mod robot_model;
+pub mod session;
 pub mod swing;
 
 pub use error::PlanError;
