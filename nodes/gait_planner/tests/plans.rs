@@ -79,7 +79,7 @@ fn backward_five_steps() {
 
 #[test]
 fn turns_of_ninety_degrees_left_and_right() {
-    for degrees in [90.0f64, -90.0] {
+    for degrees in [90.0f64, -90.0, 180.0, 15.0] {
         let plan = plan(Motion::turn_degrees(degrees));
         assert_sound(&plan);
         let cap = plan.params.max_turn_per_step_rad;
