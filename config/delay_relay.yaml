@@ -40,7 +40,7 @@ rcp:
   max_connections: 64
 store:                       # per direction: RAM first, then disk, then drop (counted)
   memory_bytes: 67108864     # 64 MiB of payload in RAM
-  max_messages: 4000000      # index entries, about 64 B of RAM each
+  max_messages: 2000000      # index entries, about 80 B of RAM each (168 MiB at most)
   spill:
     dir: /tmp/delay_relay
     max_bytes: 8589934592    # 8 GiB on disk

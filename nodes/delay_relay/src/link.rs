@@ -600,4 +600,59 @@ mod tests {
         let mut l = link(LinkParams { outages: vec![a, b], ..Default::default() });
         assert_eq!(l.submit(ms(0), T, b"x"), Submitted::Dropped(DropReason::NeverUp));
     }
+
+    #[test]
+    fn twenty_minute_delay_at_telemetry_rate_stays_within_the_memory_bound() {
+        // 1 kHz x 1 kB for 30 s at a 20-minute delay: 30 MB in flight against 256 KiB of RAM and
+        // 16 MiB of disk. RAM never passes its budget, what does not fit is dropped and counted,
+        // and everything kept comes back byte for byte, in order, after the delay.
+        let dir = tempfile::tempdir().expect("tempdir");
+        let ram = 256 * 1024;
+        let disk = 16 << 20;
+        let store = StoreConfig {
+            memory_bytes: ram,
+            max_messages: 1_000_000,
+            spill: Some(crate::store::SpillConfig { dir: dir.path().to_path_buf(), max_bytes: disk, segment_bytes: 1 << 20 }),
+        };
+        let mut l = Link::new(LinkParams { delay_s: 1200.0, ..Default::default() }, store, 3).expect("link");
+        let n = 30_000u64;
+        let mut kept = Vec::new();
+        for i in 0..n {
+            let mut msg = vec![(i % 251) as u8; 1000];
+            msg[..8].copy_from_slice(&i.to_le_bytes());
+            if let Submitted::Scheduled { .. } = l.submit(ms(i), T, &msg) {
+                kept.push(i);
+            }
+            let s = l.stats();
+            assert!(s.memory_payload_bytes <= ram, "RAM payload {} > {ram}", s.memory_payload_bytes);
+            assert!(s.spilled_bytes <= disk, "disk {} > {disk}", s.spilled_bytes);
+        }
+        let s = l.stats();
+        let capacity = (ram / 1000 + disk / 1000) as usize;
+        assert_eq!(kept.len(), capacity);
+        assert_eq!(s.overflow_dropped, n - capacity as u64);
+        // Nothing is due before the delay; then all of it, intact and in order.
+        assert!(l.poll_due(ms(1_199_999)).is_empty());
+        let out = l.poll_due(ms(1_200_000 + n));
+        let got: Vec<u64> = out.iter().map(|d| u64::from_le_bytes(d.bytes[..8].try_into().expect("8 bytes"))).collect();
+        assert_eq!(got, kept);
+        assert!(out.iter().all(|d| d.bytes.len() == 1000 && d.bytes[8..].iter().all(|&b| u64::from(b) == (u64::from_le_bytes(d.bytes[..8].try_into().expect("8")) % 251))));
+        assert_eq!(l.stats().spilled_bytes, 0, "spill segments given back");
+    }
+
+    #[test]
+    fn without_spill_the_byte_bound_drops_and_counts() {
+        let mut l = Link::new(LinkParams { delay_s: 1200.0, ..Default::default() }, StoreConfig::memory_only(10_000, 1_000_000), 1)
+            .expect("link");
+        let results: Vec<_> = (0..50).map(|i| l.submit(ms(i), T, &[0; 1000])).collect();
+        assert_eq!(results.iter().filter(|r| matches!(r, Submitted::Scheduled { .. })).count(), 10);
+        assert_eq!(l.stats().overflow_dropped, 40);
+        assert_eq!(l.stats().memory_payload_bytes, 10_000);
+    }
+
+    #[test]
+    fn index_entry_fits_the_documented_80_bytes() {
+        // The RAM bound in store.rs counts 80 B per held message.
+        assert!(std::mem::size_of::<Held>() <= 80, "{} B", std::mem::size_of::<Held>());
+    }
 }

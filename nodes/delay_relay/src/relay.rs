@@ -208,8 +208,7 @@ fn publish_link_state(
         up: !current.0.in_outage(now) && !current.1.in_outage(now),
         uplink_delay_s: current.0.delay_s,
         downlink_delay_s: current.1.delay_s,
-        // Saturates if the message's counter is narrower than the link's.
-        queued: (up.link.held_messages + down.link.held_messages).try_into().unwrap_or_else(|_| u32::MAX.into()),
+        queued: up.link.held_messages + down.link.held_messages,
         dropped: dropped(&up) + dropped(&down),
     };
     for p in publishers {

@@ -1,10 +1,12 @@
 //! Where held payloads live: in RAM up to a byte budget, then in append-only segment files on disk.
 //!
 //! The bound is explicit: at most `memory_bytes` of payload in RAM, at most `max_messages` index
-//! entries (about 64 B each), at most `spill.max_bytes` on disk. A message that fits none of them
+//! entries (about 80 B each, the heap rounding its capacity up to a power of two), at most
+//! `spill.max_bytes` on disk. So RAM <= memory_bytes + 80 B x next_power_of_two(max_messages):
+//! with the defaults 64 MiB + 168 MiB. A message that fits none of them
 //! is refused and counted by the link as an overflow drop. A 20-minute delay at full telemetry rate
-//! (about 1 MB/s) holds about 1.2 GB: the default budgets keep 64 MiB of it in RAM and the rest on
-//! disk. A segment file is deleted as soon as every message in it was taken, so disk use follows
+//! (1 kHz x 1 kB) holds 1.2 GB in 1.2 M messages: the default budgets keep 64 MiB of it in RAM and
+//! the rest on disk. A segment file is deleted as soon as every message in it was taken, so disk use follows
 //! what is in flight, not what ever passed.
 
 use std::collections::BTreeMap;
@@ -53,7 +55,7 @@ impl Default for StoreConfig {
     fn default() -> Self {
         Self {
             memory_bytes: 64 << 20,
-            max_messages: 4_000_000,
+            max_messages: 2_000_000,
             spill: Some(SpillConfig {
                 dir: std::env::temp_dir().join("delay_relay"),
                 max_bytes: 8 << 30,
