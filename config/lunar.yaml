@@ -12,14 +12,16 @@ world:
     wall_height_m: 0.5
   start: { x_m: 0.0, y_m: 0.0, yaw_rad: 0.0 }
   objects:
-    # The "satellite dish": a dish on a mast, held at the mast 0.30 m above the floor (within a standing
-    # HOAP-3's reach, whose shoulders are about 0.42 m up).
+    # The "satellite dish": a dish on a mast, held at the mast 0.36 m above the floor. HOAP-3's one-way elbow and
+    # 60-degree wrists leave it a small grasping region in front of the chest: with the pelvis at its walking
+    # height (0.265 m) this grasp point is 0.095 m above the pelvis, where both arms reach when the robot stands
+    # about 0.1 m in front of it.
     - id: antenna
       kind: graspable
       position_m: [2.2, 0.10, 0.0]
       yaw_rad: 0.0
-      size_m: [0.05, 0.05, 0.40]
-      grasp_height_m: 0.30
+      size_m: [0.05, 0.05, 0.45]
+      grasp_height_m: 0.36
       colour_rgb: [230, 230, 240]
     # Where the antenna is to be set up: a marked patch of floor.
     - id: drop_site
