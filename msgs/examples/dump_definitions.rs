@@ -20,6 +20,7 @@ fn entry<T: RosMessage>() -> Result<Value, String> {
     Ok(json!({
         "definition": T::definition().ok_or_else(|| format!("{name}: no definition"))?,
         "schema": T::schema_text().map_err(|e| format!("{name}: {e}"))?,
+        "type_hash": T::type_hash().map_err(|e| format!("{name}: {e}"))?,
         "sample": serde_json::to_value(&value).map_err(|e| format!("{name}: {e}"))?,
         "sample_cdr": hex(&cdr::to_bytes(&value).map_err(|e| format!("{name}: {e}"))?),
         "default_cdr": hex(&cdr::to_bytes(&T::default()).map_err(|e| format!("{name}: {e}"))?),

@@ -6,7 +6,7 @@ use std::collections::HashSet;
 include!(concat!(env!("OUT_DIR"), "/definitions.rs"));
 
 /// Primitive field types of the ROS 2 interface language (no definition of their own).
-const PRIMITIVES: &[&str] = &[
+pub(crate) const PRIMITIVES: &[&str] = &[
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
     "int64", "uint64", "string", "wstring",
 ];
@@ -111,7 +111,7 @@ fn is_constant(line: &str) -> bool {
 }
 
 /// The base type of a field type: array brackets and string bounds removed.
-fn base_type(field_type: &str) -> &str {
+pub(crate) fn base_type(field_type: &str) -> &str {
     let no_array = field_type.split('[').next().unwrap_or(field_type);
     no_array.split("<=").next().unwrap_or(no_array)
 }

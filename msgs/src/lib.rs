@@ -25,6 +25,7 @@ pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;
 pub mod trajectory_msgs;
+mod type_hash;
 pub mod unique_identifier_msgs;
 
 use std::fmt::Debug;
@@ -34,6 +35,7 @@ use serde::{de::DeserializeOwned, Serialize};
 pub use definitions::{
     definition, dependencies, fields, known_types, schema_text, FieldDef, SchemaError, TypeName,
 };
+pub use type_hash::type_hash;
 
 /// A ROS 2 message type: serde in `.msg` field order, plus its full ROS type name. Every such type
 /// is also a ros2-client `Message`, so it can be published, subscribed and used in actions and
@@ -61,6 +63,11 @@ pub trait RosMessage:
     /// The rosbag2 / MCAP schema text (own definition, then every nested one).
     fn schema_text() -> Result<String, SchemaError> {
         schema_text(Self::TYPE_NAME)
+    }
+
+    /// The ROS 2 type hash, `RIHS01_<hex>`.
+    fn type_hash() -> Result<String, SchemaError> {
+        type_hash(Self::TYPE_NAME)
     }
 }
 

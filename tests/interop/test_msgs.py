@@ -374,3 +374,50 @@ def test_rosbags_decodes_every_type_from_its_schema(dump):
         decoded = store.deserialize_cdr(bytes.fromhex(entry["sample_cdr"]), root)
         _assert_same(decoded, entry["sample"], name)
         assert store.serialize_cdr(decoded, root).hex() == entry["sample_cdr"], f"{name}: rosbags re-encodes differently"
+
+
+# ---- type hashes equal rosidl's
+
+
+def _rosidl_type_hashes(tmp_path: Path) -> dict:
+    """Every type hash rosidl_generator_type_description computes for the project's package, plus
+    the ones the standard wheels ship."""
+    from rosidl_adapter import convert_to_idl
+    from rosidl_generator_type_description import generate_type_hash
+
+    hashes = {}
+    for json_file in WHEEL_SHARE.glob("*/*/*.json"):
+        try:
+            for h in json.loads(json_file.read_text()).get("type_hashes", []):
+                hashes[h["type_name"]] = h["hash_string"]
+        except (ValueError, AttributeError):
+            continue
+
+    idl_dir, out_dir = tmp_path / "idl", tmp_path / "out"
+    idls = [convert_to_idl(MSGS, "rcp_msgs", p.relative_to(MSGS), idl_dir) for p in interface_files()]
+    args = {
+        "package_name": "rcp_msgs",
+        "output_dir": str(out_dir),
+        "idl_tuples": [f"{idl_dir}:{p.relative_to(idl_dir)}" for p in idls],
+        "include_paths": [f"{d.name}:{d}" for d in WHEEL_SHARE.iterdir() if d.is_dir()],
+    }
+    args_file = tmp_path / "args.json"
+    args_file.write_text(json.dumps(args))
+    for generated in generate_type_hash(str(args_file)):
+        for h in json.loads(Path(generated).read_text())["type_hashes"]:
+            hashes[h["type_name"]] = h["hash_string"]
+    return hashes
+
+
+def test_type_hashes_equal_rosidl(dump, tmp_path):
+    expected = _rosidl_type_hashes(tmp_path)
+    compared, failures = [], []
+    for name, entry in dump.items():
+        if name not in expected:
+            continue
+        if entry["type_hash"] != expected[name]:
+            failures.append(f"{name}: ours {entry['type_hash']}, rosidl {expected[name]}")
+        compared.append(name)
+    assert not failures, "\n".join(failures)
+    # Only tf2_msgs has neither a wheel nor files here.
+    assert set(dump) - set(compared) == {"tf2_msgs/msg/TFMessage"}
