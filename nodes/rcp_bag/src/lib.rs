@@ -1,1 +1,285 @@
 //! rcp_bag: info, play, sessions and recover on rosbag2 MCAP bags.
+//!
+//! `main.rs` parses [`Cli`] and calls [`run`]; everything here is callable in-process by tests.
+//! Long operations print a progress line a second on stderr.
+pub mod dds;
+pub mod pacing;
+
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context as _, Result};
+use clap::{Parser, Subcommand};
+use rcp_bagfile::{Bag, MessageFilter, TopicInfo};
+
+use crate::pacing::{due_after, next_step, progress_due, Step};
+
+/// Topic and type of the simulated clock `--clock` publishes.
+pub const CLOCK_TOPIC: &str = "/clock";
+pub const CLOCK_TYPE: &str = "rosgraph_msgs/msg/Clock";
+/// Node name shown while playing.
+pub const PLAYER_NODE: &str = "/rcp_bag_player";
+/// How long the player may sleep before looking at a stop request again.
+const MAX_SLEEP: Duration = Duration::from_millis(20);
+const PROGRESS_EVERY: Duration = Duration::from_secs(1);
+
+#[derive(Debug, Parser)]
+#[command(name = "rcp_bag", about = "info, play, sessions and recover on rosbag2 MCAP bags")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Files, size, duration, start/end, message count, topics (like `ros2 bag info`).
+    Info { bag: PathBuf },
+    /// RCP sessions in the bag, numbered from 1, with times and profile.
+    Sessions {
+        bag: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rebuild the summary of unfinished files (a recorder killed hard) and metadata.yaml.
+    Recover { bag: PathBuf },
+    /// Publish the bag's messages with their original timing.
+    Play(PlayArgs),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlayArgs {
+    pub bag: PathBuf,
+    /// Speed factor (2 = twice as fast).
+    #[arg(short, long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Start again at the end, until stopped.
+    #[arg(short, long = "loop")]
+    pub loop_: bool,
+    /// Skip this many seconds from the start of the bag (or of the session).
+    #[arg(long, default_value_t = 0.0)]
+    pub start_offset: f64,
+    /// Only these topics.
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Publish rosgraph_msgs/Clock on /clock with the bag's time.
+    #[arg(long)]
+    pub clock: bool,
+    /// Only the time range of RCP session N (see `rcp_bag sessions`).
+    #[arg(long)]
+    pub session: Option<usize>,
+    /// DDS domain to play into (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    pub domain: Option<u16>,
+    /// Go through the bag with its timing but publish nothing (checks the bag end to end).
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Wait this long after creating the writers before the first message, so subscribers match.
+    #[arg(long, default_value_t = 1.5)]
+    pub wait_for_subscribers_s: f64,
+}
+
+/// Where played messages go.
+pub trait Sink {
+    fn publish(&mut self, topic: &TopicInfo, data: &[u8]) -> Result<()>;
+}
+
+/// Counts what would have been published.
+#[derive(Debug, Default)]
+pub struct CountingSink {
+    pub count: u64,
+}
+
+impl Sink for CountingSink {
+    fn publish(&mut self, _topic: &TopicInfo, _data: &[u8]) -> Result<()> {
+        self.count += 1;
+        Ok(())
+    }
+}
+
+/// Runs one command. `stop` ends playback (set from SIGINT/SIGTERM by `main`).
+pub fn run(cli: Cli, stop: Arc<AtomicBool>) -> Result<()> {
+    match cli.command {
+        Command::Info { bag } => {
+            let info = Bag::open(&bag)?.info().with_context(|| format!("reading {}", bag.display()))?;
+            print!("{info}");
+            Ok(())
+        }
+        Command::Sessions { bag, json } => sessions(&bag, json),
+        Command::Recover { bag } => recover(&bag),
+        Command::Play(args) => play(&args, &stop),
+    }
+}
+
+fn sessions(bag: &std::path::Path, json: bool) -> Result<()> {
+    let s = Bag::open(bag)?.sessions()?;
+    let mut out = std::io::stdout().lock();
+    if json {
+        let v: Vec<_> = s
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                serde_json::json!({"index": i + 1, "session_id": s.session_id, "profile": s.profile,
+                    "start_ns": s.start_ns, "end_ns": s.end_ns})
+            })
+            .collect();
+        writeln!(out, "{}", serde_json::Value::Array(v))?;
+        return Ok(());
+    }
+    writeln!(out, "{:>3}  {:>10}  {:<16} {:>20}  {:>12}", "N", "session id", "profile", "start (s)", "duration (s)")?;
+    for (i, s) in s.iter().enumerate() {
+        let dur = s.end_ns.map_or("open".to_string(), |e| format!("{:.3}", e.saturating_sub(s.start_ns) as f64 / 1e9));
+        writeln!(out, "{:>3}  {:>10}  {:<16} {:>20.3}  {:>12}", i + 1, s.session_id, s.profile, s.start_ns as f64 / 1e9, dur)?;
+    }
+    Ok(())
+}
+
+fn recover(bag: &std::path::Path) -> Result<()> {
+    let mut last = Instant::now();
+    let report = rcp_bagfile::recover_bag(bag, &mut |p| {
+        if progress_due(Duration::ZERO, last.elapsed(), PROGRESS_EVERY) || p.done_bytes == p.total_bytes {
+            last = Instant::now();
+            eprintln!("recover: {} {:.0}%", p.file.display(), 100.0 * p.done_bytes as f64 / p.total_bytes.max(1) as f64);
+        }
+    })?;
+    for f in &report.files {
+        match f {
+            rcp_bagfile::FileRecovery::Complete { path } => eprintln!("{}: complete, untouched", path.display()),
+            rcp_bagfile::FileRecovery::Rebuilt { path, messages, chunks, stopped_at } => {
+                eprintln!("{}: rebuilt, {messages} messages in {chunks} chunks", path.display());
+                if let Some(e) = stopped_at {
+                    eprintln!("  ended at: {e}");
+                }
+            }
+        }
+    }
+    println!("{} messages, metadata.yaml rebuilt", report.metadata.message_count);
+    Ok(())
+}
+
+/// The log-time window and timing origin of a play.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    pub origin_ns: u64,
+    pub end_ns: Option<u64>,
+}
+
+/// Works out which part of the bag to play. Pure apart from reading the bag's summary.
+pub fn play_window(bag: &Bag, args: &PlayArgs) -> Result<Window> {
+    let info = bag.info()?;
+    let (mut start, mut end) = (info.start_ns.unwrap_or(0), None);
+    if let Some(n) = args.session {
+        let sessions = bag.sessions()?;
+        let Some(s) = n.checked_sub(1).and_then(|i| sessions.get(i)) else {
+            bail!("no session {n}: the bag has {} (see `rcp_bag sessions`)", sessions.len());
+        };
+        start = s.start_ns;
+        end = Some(s.end_ns.map_or(info.end_ns.unwrap_or(u64::MAX), |e| e) + 1);
+    }
+    if !(args.start_offset.is_finite() && args.start_offset >= 0.0) {
+        bail!("--start-offset must be a non-negative number of seconds");
+    }
+    Ok(Window { origin_ns: start + (args.start_offset * 1e9) as u64, end_ns: end })
+}
+
+fn clock_cdr(ns: u64) -> Vec<u8> {
+    let mut v = vec![0x00, 0x01, 0x00, 0x00];
+    v.extend_from_slice(&i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX).to_le_bytes());
+    v.extend_from_slice(&((ns % 1_000_000_000) as u32).to_le_bytes());
+    v
+}
+
+fn play(args: &PlayArgs, stop: &AtomicBool) -> Result<()> {
+    let bag = Bag::open(&args.bag)?;
+    if args.rate <= 0.0 || !args.rate.is_finite() {
+        bail!("--rate must be positive");
+    }
+    let window = play_window(&bag, args)?;
+    let topics: Option<BTreeSet<String>> = (!args.topics.is_empty()).then(|| args.topics.iter().cloned().collect());
+    if args.dry_run {
+        let mut sink = CountingSink::default();
+        play_once(&bag, args, window, topics.clone(), &mut sink, stop)?;
+        eprintln!("dry run: {} messages", sink.count);
+        return Ok(());
+    }
+    let domain = match args.domain {
+        Some(d) => d,
+        None => std::env::var("ROS_DOMAIN_ID").ok().and_then(|v| v.trim().parse().ok()).unwrap_or(0),
+    };
+    let mut sink = dds::DdsSink::new(domain)?;
+    for t in bag.info()?.topics {
+        if topics.as_ref().is_none_or(|s| s.contains(&t.name)) {
+            sink.prepare(&TopicInfo {
+                name: t.name.clone(),
+                type_name: t.type_name.clone(),
+                message_encoding: t.serialization_format.clone(),
+                transient_local: false,
+                qos_yaml: t.qos_yaml.clone(),
+                type_hash: String::new(),
+            })?;
+        }
+    }
+    tracing::info!(node = PLAYER_NODE, domain, "writers created; waiting for subscribers to match");
+    let wait = Duration::from_secs_f64(args.wait_for_subscribers_s.max(0.0));
+    let t = Instant::now();
+    while t.elapsed() < wait && !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(MAX_SLEEP);
+    }
+    loop {
+        play_once(&bag, args, window, topics.clone(), &mut sink, stop)?;
+        if !args.loop_ || stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+    }
+}
+
+/// One pass over the window with the original timing. Returns the number of messages sent.
+pub fn play_once(
+    bag: &Bag,
+    args: &PlayArgs,
+    window: Window,
+    topics: Option<BTreeSet<String>>,
+    sink: &mut dyn Sink,
+    stop: &AtomicBool,
+) -> Result<u64> {
+    let filter = MessageFilter { topics, start_ns: Some(window.origin_ns), end_ns: window.end_ns, tolerate_truncation: false };
+    let clock_topic = TopicInfo {
+        name: CLOCK_TOPIC.into(),
+        type_name: CLOCK_TYPE.into(),
+        message_encoding: "cdr".into(),
+        transient_local: false,
+        qos_yaml: String::new(),
+        type_hash: String::new(),
+    };
+    let start = Instant::now();
+    let mut last_progress = Duration::ZERO;
+    let mut sent = 0u64;
+    for m in bag.messages(filter)? {
+        let m = m?;
+        let due = due_after(window.origin_ns, m.log_time_ns, args.rate);
+        loop {
+            let elapsed = start.elapsed();
+            if args.clock {
+                let now_ns = window.origin_ns + (elapsed.as_nanos() as f64 * args.rate) as u64;
+                sink.publish(&clock_topic, &clock_cdr(now_ns.min(m.log_time_ns)))?;
+            }
+            match next_step(due, elapsed, MAX_SLEEP, stop.load(Ordering::Relaxed)) {
+                Step::Send => break,
+                Step::Sleep(d) => std::thread::sleep(d),
+                Step::Stop => return Ok(sent),
+            }
+        }
+        sink.publish(&m.topic, &m.data)?;
+        sent += 1;
+        let now = start.elapsed();
+        if progress_due(last_progress, now, PROGRESS_EVERY) {
+            last_progress = now;
+            eprintln!("play: {sent} messages, bag time +{:.1}s", m.log_time_ns.saturating_sub(window.origin_ns) as f64 / 1e9);
+        }
+    }
+    Ok(sent)
+}

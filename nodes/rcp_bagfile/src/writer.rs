@@ -152,6 +152,7 @@ type McapOut = mcap::Writer<CountingWriter<BufWriter<File>>>;
 struct TopicState {
     spec: TopicSpec,
     sequence: u32,
+    /// Messages in the files, repeats at splits included.
     count: u64,
     /// Last messages of a transient-local topic, repeated at each split.
     latched: VecDeque<Latched>,
@@ -317,7 +318,6 @@ impl BagWriter {
         self.guard(|w| w.write_to_file(topic, log_time_ns, publish_time_ns, sequence, data))?;
         let t = &mut self.topics[topic.0];
         t.sequence = t.sequence.wrapping_add(1);
-        t.count += 1;
         if t.latched_depth > 0 {
             if t.latched.len() == t.latched_depth {
                 t.latched.pop_front();
@@ -447,6 +447,8 @@ impl BagWriter {
         file.end_ns = file.end_ns.max(log);
         file.message_count += 1;
         file.dirty = true;
+        // Counted per copy in a file (repeats at splits included), so metadata.yaml matches the files.
+        self.topics[topic.0].count += 1;
         Ok(())
     }
 

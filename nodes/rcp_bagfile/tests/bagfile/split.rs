@@ -41,6 +41,8 @@ fn size_split_makes_numbered_files_and_loses_or_doubles_nothing() {
     let total: u64 = meta.files.iter().map(|f| f.message_count).sum();
     assert_eq!(meta.message_count, total);
     assert_eq!(total, written.len() as u64 + bag.files.len() as u64 - 1);
+    let per_topic: u64 = meta.topics_with_message_count.iter().map(|t| t.message_count).sum();
+    assert_eq!(per_topic, total, "per-topic counts add up to the files' counts");
 }
 
 #[test]

@@ -1,0 +1,127 @@
+"""Bags written by the project's code, read by the tools ROS users have: rosbags (rosbag2 directory reader) and
+mcap / mcap-ros2-support (MCAP reader and ROS 2 CDR decoder), plus rcp_bag's own commands on the same bags."""
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import BIN_DIR, binary
+
+UNKNOWN_TOPIC = "/unknown_thing"
+
+
+def sample_bag(tmp_path: Path, n: int = 50, split_bytes: int | None = None) -> tuple[Path, dict]:
+    exe = BIN_DIR / "examples" / "sample_bag"
+    if not exe.exists():
+        pytest.fail(f"{exe} is missing: build it with `cargo build --release -p rcp_bagfile --example sample_bag`")
+    bag = tmp_path / "bag"
+    args = [str(exe), str(bag), str(n)] + ([str(split_bytes)] if split_bytes else [])
+    out = subprocess.run(args, check=True, capture_output=True, text=True, timeout=120)
+    return bag, json.loads(out.stdout)
+
+
+def mcap_files(bag: Path) -> list[Path]:
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return [bag / p for p in meta["relative_file_paths"]]
+
+
+@pytest.mark.parametrize("split_bytes", [None, 64 * 1024])
+def test_rosbags_opens_the_directory_and_counts_match(tmp_path, split_bytes):
+    from rosbags.rosbag2 import Reader
+
+    bag, written = sample_bag(tmp_path, 200, split_bytes)
+    if split_bytes:
+        assert len(mcap_files(bag)) > 1, "the split case must really split"
+    with Reader(bag) as reader:
+        per_topic = {c.topic: c.msgcount for c in reader.connections}
+        read = {}
+        for conn, _t, _raw in reader.messages():
+            read[conn.topic] = read.get(conn.topic, 0) + 1
+        types = {c.topic: c.msgtype for c in reader.connections}
+        durability = {c.topic: [q.durability.name for q in c.ext.offered_qos_profiles] for c in reader.connections}
+    assert types["/joint_states"] == "sensor_msgs/msg/JointState"
+    assert durability["/robot_description"] == ["TRANSIENT_LOCAL"]
+    assert read == per_topic, "metadata.yaml counts are what the files hold"
+    for topic, n in written["counts"].items():
+        # A latched message is repeated once at the start of every further split file, as rosbag2 does.
+        extra = (len(mcap_files(bag)) - 1) if topic in ("/robot_description", "/tf_static") else 0
+        assert read[topic] == n + extra, topic
+
+
+def test_mcap_ros2_decodes_every_message_of_every_known_topic(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag, written = sample_bag(tmp_path, 100)
+    decoded: dict[str, int] = {}
+    unknown = 0
+    for f in mcap_files(bag):
+        with open(f, "rb") as fh:
+            reader = make_reader(fh, validate_crcs=True)
+            header = reader.get_header()
+            assert header.profile == "ros2"
+            summary = reader.get_summary()
+            assert summary is not None and summary.statistics is not None
+            for ch in summary.channels.values():
+                assert ch.message_encoding == "cdr"
+                assert "offered_qos_profiles" in ch.metadata
+                schema = summary.schemas[ch.schema_id]
+                assert schema.encoding == "ros2msg"
+            factory = DecoderFactory()
+            for schema, channel, message in reader.iter_messages(log_time_order=True):
+                if channel.topic == UNKNOWN_TOPIC:
+                    assert schema.data == b"", "an unknown type gets an empty schema"
+                    unknown += 1
+                    continue
+                decoder = factory.decoder_for(channel.message_encoding, schema)
+                assert decoder is not None, channel.topic
+                msg = decoder(message.data)
+                if channel.topic == "/rcp/transcript":
+                    assert msg.profile == "operator"
+                decoded[channel.topic] = decoded.get(channel.topic, 0) + 1
+            metas = {m.name: m.metadata for m in reader.iter_metadata()}
+            assert "serialized_metadata" in metas["rosbag2"]
+            assert yaml.safe_load(metas["rosbag2"]["serialized_metadata"])["rosbag2_bagfile_information"]
+    expected = {t: n for t, n in written["counts"].items() if t != UNKNOWN_TOPIC}
+    assert decoded == expected
+    assert unknown == written["counts"][UNKNOWN_TOPIC]
+
+
+def test_rcp_bag_info_and_sessions_agree_with_the_python_readers(tmp_path):
+    from rosbags.rosbag2 import Reader
+
+    bag, written = sample_bag(tmp_path, 30)
+    info = subprocess.run([str(binary("rcp_bag")), "info", str(bag)], check=True, capture_output=True, text=True,
+                          timeout=60).stdout
+    with Reader(bag) as reader:
+        assert f"Messages:          {reader.message_count}" in info
+        for c in reader.connections:
+            assert f"Topic: {c.topic} | Type: {c.msgtype} | Count: {c.msgcount} | Serialization Format: cdr" in info
+    sessions = json.loads(subprocess.run([str(binary("rcp_bag")), "sessions", "--json", str(bag)], check=True,
+                                         capture_output=True, text=True, timeout=60).stdout)
+    assert len(sessions) == written["sessions"] == 1
+    assert sessions[0]["profile"] == "operator" and sessions[0]["end_ns"] > sessions[0]["start_ns"]
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert "operator" in custom["rcp_sessions"], "sessions are visible to rosbag2 tools through custom_data"
+
+
+def test_a_truncated_bag_is_refused_clearly_then_recovered(tmp_path):
+    from rosbags.rosbag2 import Reader
+
+    bag, written = sample_bag(tmp_path, 400, 256 * 1024)
+    files = mcap_files(bag)
+    last = files[-1]
+    data = last.read_bytes()
+    last.write_bytes(data[: len(data) * 2 // 3])
+    strict = subprocess.run([str(binary("rcp_bag")), "play", "--dry-run", str(bag)], capture_output=True, text=True,
+                            timeout=60)
+    assert strict.returncode != 0
+    assert "recover" in strict.stderr and "panicked" not in strict.stderr
+    rec = subprocess.run([str(binary("rcp_bag")), "recover", str(bag)], capture_output=True, text=True, timeout=120)
+    assert rec.returncode == 0, rec.stderr
+    with Reader(bag) as reader:
+        n = sum(1 for _ in reader.messages())
+        assert n == reader.message_count
+    assert 0 < n < sum(written["counts"].values()) + len(files)
