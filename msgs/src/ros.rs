@@ -3,6 +3,47 @@
 //!
 //! Services and actions use `ServiceMapping::Enhanced`, the mapping of rmw_fastrtps (the ROS 2
 //! default) that rclpy peers were checked against; call `Node` directly for another mapping.
+//!
+//! ```no_run
+//! use rcp_msgs::rcp::{WalkAction, ListGrabStrategiesService};
+//! use rcp_msgs::sensor_msgs::JointState;
+//! use ros2_client::action::ActionServerQosPolicies;
+//! use ros2_client::{AsyncActionServer, Context, Name, NodeName, NodeOptions, QosProfile};
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let context = Context::new()?;
+//! let mut node = context.new_node(NodeName::new("/", "gait_planner")?, NodeOptions::new())?;
+//! let qos = QosProfile::publisher_default();
+//!
+//! // A topic and a publisher: the type name comes from the message type.
+//! let topic = rcp_msgs::ros::create_topic::<JointState>(&node, &Name::new("/", "joint_states")?, &qos)?;
+//! let publisher = node.create_publisher::<JointState>(&topic, None)?;
+//!
+//! // An action server for rcp_msgs/action/Walk: goals are `WalkGoal`, results `WalkResult`, ...
+//! let server = rcp_msgs::ros::create_action_server::<WalkAction>(
+//!     &mut node,
+//!     &Name::new("/gait_planner", "walk")?,
+//!     ActionServerQosPolicies {
+//!         goal_service: qos.clone(),
+//!         result_service: qos.clone(),
+//!         cancel_service: qos.clone(),
+//!         feedback_publisher: qos.clone(),
+//!         status_publisher: qos.clone(),
+//!     },
+//! )?;
+//! let server = AsyncActionServer::new(server);
+//!
+//! // A service server for rcp_msgs/srv/ListGrabStrategies.
+//! let strategies = rcp_msgs::ros::create_server::<ListGrabStrategiesService>(
+//!     &mut node,
+//!     &Name::new("/arm_planner", "list_grab_strategies")?,
+//!     qos.clone(),
+//!     qos,
+//! )?;
+//! # let _ = (publisher, server, strategies);
+//! # Ok(())
+//! # }
+//! ```
 
 use ros2_client::action::{ActionClientQosPolicies, ActionServerQosPolicies};
 use ros2_client::{
