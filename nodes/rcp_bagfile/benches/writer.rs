@@ -71,7 +71,9 @@ fn python() -> Option<PathBuf> {
     if let Ok(p) = std::env::var("RCP_PYTHON") {
         return Some(PathBuf::from(p));
     }
-    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
+    // Canonical, so Python finds its pyvenv.cfg even when the checkout is reached through a symlink.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().ok()?;
+    let venv = root.join(".venv/bin/python");
     venv.exists().then_some(venv)
 }
 
