@@ -10,6 +10,7 @@
 //!   5 rows for 5 joints; [`manipulability`] scores on exactly those rows.
 //! - [`selection::rank_strategies`]: one named strategy per feasible arm, best manipulability first;
 //!   [`grasp::plan_grasp`] / [`grasp::plan_drop`] / [`head::plan_head`] produce joint trajectories.
+//! - [`node`] is the ROS 2 node `/arm_planner` built on them (the `arm_planner` binary calls [`node::run`]).
 pub mod chain;
 pub mod clik;
 pub mod dls;
@@ -18,6 +19,7 @@ pub mod grasp;
 pub mod head;
 pub mod hoap3;
 pub mod manipulability;
+pub mod node;
 pub mod quat_error;
 pub mod selection;
 pub mod task;

@@ -1,3 +1,29 @@
-//! Binary entry point of `arm_planner`. The ROS 2 node (action servers for grab, drop and head) is to be built on
-//! the library's sans-IO planners; until then the binary does nothing.
-fn main() {}
+//! `arm_planner`: the ROS 2 node `/arm_planner` (grab, drop and head actions, the grasp strategy service).
+use arm_planner::node::{run, ArmNodeConfig, ArmPlannerParams, NODE_NAME};
+use clap::Parser;
+use rcp_common::NodeArgs;
+
+/// Arm planner: /arm_planner/grab, /arm_planner/drop, /arm_planner/move_head, /arm_planner/list_grab_strategies.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    #[command(flatten)]
+    common: NodeArgs,
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    rcp_common::logging::init();
+    let args = Args::parse();
+    let scenario = args.common.scenario()?;
+    let node = args.common.node_builder(NODE_NAME, &scenario);
+    if args.common.print_params {
+        let (p, _) = node.resolve_params::<ArmPlannerParams>()?;
+        print!("{}", rcp_common::params::to_params_yaml(NODE_NAME, &p));
+        return Ok(());
+    }
+    let shutdown = rcp_common::Shutdown::new();
+    shutdown.on_signals()?;
+    run(ArmNodeConfig { scenario, node }, shutdown).await?;
+    Ok(())
+}
