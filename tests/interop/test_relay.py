@@ -166,7 +166,7 @@ def assert_delayed(stream: Stream, delay_s: float, sent: int, what: str):
 def test_relay_delays_both_ways_with_types_it_has_no_struct_for(procs, domains, peers, tmp_path):
     robot_domain, ground_domain = domains
     robot, ground = peers
-    relay = procs.start("delay_relay", "--config", relay_config(tmp_path, robot_domain, ground_domain))
+    relay = procs.start("delay_relay", "--relay-config", relay_config(tmp_path, robot_domain, ground_domain))
     down = float_array_stream(robot, ground, "/probe/telemetry")
     up = float_array_stream(ground, robot, "/probe/cmd")
     twist_up = twist_stream(ground, robot, "/probe/twist")
@@ -180,7 +180,7 @@ def test_relay_delays_both_ways_with_types_it_has_no_struct_for(procs, domains, 
 def test_topics_not_selected_do_not_cross(procs, domains, peers, tmp_path):
     robot_domain, ground_domain = domains
     robot, ground = peers
-    procs.start("delay_relay", "--config", relay_config(tmp_path, robot_domain, ground_domain))
+    procs.start("delay_relay", "--relay-config", relay_config(tmp_path, robot_domain, ground_domain))
     selected = float_array_stream(robot, ground, "/probe/telemetry_ok")
     other = float_array_stream(robot, ground, "/probe/other")
     # /probe/cmd is an uplink topic: published on the robot side it must not go down.
@@ -203,7 +203,7 @@ def test_delay_changes_through_ros_parameters_and_link_state_is_published(procs,
 
     robot_domain, ground_domain = domains
     robot, ground = peers
-    procs.start("delay_relay", "--config", relay_config(tmp_path, robot_domain, ground_domain))
+    procs.start("delay_relay", "--relay-config", relay_config(tmp_path, robot_domain, ground_domain))
     down = float_array_stream(robot, ground, "/probe/telemetry")
     run_streams([down], rate_hz=50, settle_s=30, measure_s=1.0)
 

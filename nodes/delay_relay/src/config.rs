@@ -204,6 +204,15 @@ impl Config {
 }
 
 impl DirectionConfig {
+    /// Takes over the link settings of `p` (the topics stay).
+    pub fn set_link(&mut self, p: LinkParams) {
+        self.delay_s = p.delay_s;
+        self.jitter_s = p.jitter_s;
+        self.loss = p.loss;
+        self.bandwidth_bps = p.bandwidth_bps;
+        self.outages = p.outages;
+    }
+
     /// The link model's settings of this direction.
     pub fn link(&self) -> LinkParams {
         LinkParams {

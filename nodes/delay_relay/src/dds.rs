@@ -131,6 +131,7 @@ pub(crate) struct Bridge {
     relayed: HashMap<String, TopicId>,
     next_id: u32,
     shutdown: CancellationToken,
+    readers: Vec<tokio::task::JoinHandle<()>>,
 }
 
 impl std::fmt::Debug for Bridge {
@@ -169,7 +170,15 @@ impl Bridge {
             relayed: HashMap::new(),
             next_id: 0,
             shutdown,
+            readers: Vec::new(),
         })
+    }
+
+    /// Waits until every reader task has ended (after shutdown), so readers go before their participant.
+    pub(crate) async fn join_readers(&mut self) {
+        for r in self.readers.drain(..) {
+            let _ = r.await;
+        }
     }
 
     /// Topics relayed so far (ROS names).
@@ -237,7 +246,7 @@ impl Bridge {
         let own = self.own;
         let shutdown = self.shutdown.clone();
         let topic_name = dds_topic.to_owned();
-        tokio::spawn(async move {
+        self.readers.push(tokio::spawn(async move {
             let mut samples = reader.async_sample_stream();
             loop {
                 let next = tokio::select! {
@@ -258,7 +267,7 @@ impl Bridge {
                     None => break,
                 }
             }
-        });
+        }));
         Ok(id)
     }
 }

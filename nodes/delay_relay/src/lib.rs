@@ -80,13 +80,12 @@ pub async fn run(config: Config, shutdown: CancellationToken) -> Result<(), RunE
             downlink: downlink.clone(),
             uplink_watch,
             downlink_watch,
+            threads: vec![up_thread, down_thread],
         };
         let result = relay::run(&config, parts, shutdown.clone()).await;
+        // On an early error the threads still run: stopping them here is harmless otherwise.
         uplink.stop();
         downlink.stop();
-        for t in [up_thread, down_thread] {
-            let _ = t.join();
-        }
         result?;
     } else {
         // Keep the senders alive: the RCP port follows them.

@@ -1,73 +1,63 @@
 //! Binary entry point of `delay_relay`: parses arguments, loads the config and calls [`delay_relay::run`].
+//!
+//! It takes the options every node of the system takes (`--config` scenario, `--params` params
+//! file, `--domain`, as the launcher passes them); the relay's own settings come from
+//! `--relay-config` (default `config/delay_relay.yaml`), and link parameters in the params file's
+//! `delay_relay:` section override the link settings there.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use clap::Parser;
+use rcp_common::{NodeArgs, ParamsFile};
 use tokio_util::sync::CancellationToken;
 
 /// The space link between the robot's DDS domain and the ground's, and the delayed RCP port.
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Args {
-    /// Config file: the relay's own (config/delay_relay.yaml) or one with a `delay_relay:` section.
-    #[arg(long, short)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    node: NodeArgs,
+    /// The relay's config file (its own, or one with a `delay_relay:` section).
+    #[arg(long, value_name = "FILE")]
+    relay_config: Option<PathBuf>,
     /// Ground DDS domain (overrides the config).
-    #[arg(long)]
-    ground_domain_id: Option<u16>,
-    /// Robot DDS domain (overrides the config and ROS_DOMAIN_ID).
-    #[arg(long)]
-    robot_domain_id: Option<u16>,
+    #[arg(long, value_name = "ID")]
+    ground_domain: Option<u16>,
     /// Delayed RCP port address (overrides the config).
     #[arg(long)]
     listen: Option<std::net::SocketAddr>,
     /// The gateway's address (overrides the config).
     #[arg(long)]
     gateway: Option<std::net::SocketAddr>,
-    /// One-way delay of both directions, seconds (overrides the config).
-    #[arg(long)]
-    delay_s: Option<f64>,
-    /// Print the default configuration as YAML and exit.
+    /// Print the default relay configuration as YAML and exit.
     #[arg(long)]
     print_default_config: bool,
 }
 
-const DEFAULT_CONFIG: &str = "config/delay_relay.yaml";
+const DEFAULT_RELAY_CONFIG: &str = "config/delay_relay.yaml";
+/// Set by the launcher: ground domain = robot domain + this.
+const GROUND_OFFSET_ENV: &str = "RCP_GROUND_DOMAIN_OFFSET";
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
+        .with_writer(std::io::stderr)
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .init();
     if args.print_default_config {
         print!("{}", serde_yaml::to_string(&delay_relay::Config::default())?);
         return Ok(());
     }
-    let mut config = match &args.config {
-        Some(path) => delay_relay::Config::load(path).with_context(|| format!("loading {}", path.display()))?,
-        None if std::path::Path::new(DEFAULT_CONFIG).exists() => {
-            delay_relay::Config::load(std::path::Path::new(DEFAULT_CONFIG)).context("loading the default config")?
+    let config = resolve_config(&args)?;
+    if args.node.print_params {
+        let decl = delay_relay::params::declarations(&config.uplink.link(), &config.downlink.link());
+        println!("{}:\n  ros__parameters:", delay_relay::NODE_NAME);
+        for (name, value) in decl {
+            // JSON scalars and arrays are valid YAML flow values.
+            println!("    {name}: {}", rcp_common::params::parameter_to_json(&value));
         }
-        None => delay_relay::Config::default(),
-    };
-    if let Some(d) = args.ground_domain_id {
-        config.ground_domain_id = Some(d);
-    }
-    if let Some(d) = args.robot_domain_id {
-        config.robot_domain_id = Some(d);
-    }
-    if let Some(a) = args.listen {
-        config.rcp.listen = a;
-    }
-    if let Some(a) = args.gateway {
-        config.rcp.gateway = a;
-    }
-    if let Some(d) = args.delay_s {
-        config.uplink.delay_s = d;
-        config.downlink.delay_s = d;
+        return Ok(());
     }
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async {
@@ -79,6 +69,46 @@ fn main() -> anyhow::Result<()> {
         });
         delay_relay::run(config, shutdown).await.context("delay relay")
     })
+}
+
+fn resolve_config(args: &Args) -> anyhow::Result<delay_relay::Config> {
+    let mut config = match &args.relay_config {
+        Some(path) => delay_relay::Config::load(path).with_context(|| format!("loading {}", path.display()))?,
+        None if Path::new(DEFAULT_RELAY_CONFIG).exists() => {
+            delay_relay::Config::load(Path::new(DEFAULT_RELAY_CONFIG)).context("loading the default relay config")?
+        }
+        None => delay_relay::Config::default(),
+    };
+    let scenario = args.node.scenario().context("loading the scenario")?;
+    if let Some(path) = args.node.params_path(&scenario) {
+        let file = ParamsFile::load(&path).with_context(|| format!("loading {}", path.display()))?;
+        let (mut up, mut down) = (config.uplink.link(), config.downlink.link());
+        delay_relay::params::overlay(&file.section(delay_relay::NODE_NAME), &mut up, &mut down)
+            .with_context(|| format!("{}: delay_relay parameters", path.display()))?;
+        config.uplink.set_link(up);
+        config.downlink.set_link(down);
+    }
+    if let Some(d) = args.node.domain {
+        config.robot_domain_id = Some(d);
+    }
+    if config.robot_domain_id.is_none() {
+        config.robot_domain_id = Some(rcp_common::domain_from_env()?);
+    }
+    if let Ok(offset) = std::env::var(GROUND_OFFSET_ENV) {
+        config.ground_domain_offset =
+            offset.trim().parse().with_context(|| format!("{GROUND_OFFSET_ENV}={offset:?} is not a domain offset"))?;
+    }
+    if let Some(d) = args.ground_domain {
+        config.ground_domain_id = Some(d);
+    }
+    if let Some(a) = args.listen {
+        config.rcp.listen = a;
+    }
+    if let Some(a) = args.gateway {
+        config.rcp.gateway = a;
+    }
+    config.validate()?;
+    Ok(config)
 }
 
 async fn wait_for_signal() {

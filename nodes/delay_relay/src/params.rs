@@ -131,6 +131,41 @@ pub fn apply(
     Ok((direction, p))
 }
 
+/// A value of a params file (`delay_relay: {ros__parameters: {uplink_delay_s: 3.0}}`) as a ROS 2
+/// parameter value: numbers stay integers when written as integers, lists of numbers become
+/// double arrays.
+pub fn from_json(value: &serde_json::Value) -> Option<ParameterValue> {
+    use serde_json::Value;
+    match value {
+        Value::Bool(b) => Some(ParameterValue::Boolean(*b)),
+        Value::Number(n) => n.as_i64().map(ParameterValue::Integer).or_else(|| n.as_f64().map(ParameterValue::Double)),
+        Value::String(s) => Some(ParameterValue::String(s.clone())),
+        Value::Array(a) => a.iter().map(Value::as_f64).collect::<Option<Vec<f64>>>().map(ParameterValue::DoubleArray),
+        Value::Null | Value::Object(_) => None,
+    }
+}
+
+/// Applies every parameter of a params-file section to both directions; the first bad one is the error.
+pub fn overlay(
+    section: &serde_json::Map<String, serde_json::Value>,
+    uplink: &mut LinkParams,
+    downlink: &mut LinkParams,
+) -> Result<(), ParamChangeError> {
+    for (name, value) in section {
+        if name == "use_sim_time" {
+            // The link runs on wall time: a light-time delay is physical, not simulated.
+            continue;
+        }
+        let v = from_json(value).ok_or_else(|| ParamChangeError::WrongType { name: name.clone(), expected: "number or list of numbers" })?;
+        let (direction, p) = apply(name, &v, uplink, downlink)?;
+        match direction {
+            Direction::Uplink => *uplink = p,
+            Direction::Downlink => *downlink = p,
+        }
+    }
+    Ok(())
+}
+
 /// A double, or an integer written without a decimal point (`ros2 param set ... 3`).
 fn number(v: &ParameterValue) -> Option<f64> {
     match v {
@@ -159,6 +194,20 @@ mod tests {
             let (d, p) = apply(name, value, &up, &down).expect("declared value applies");
             assert_eq!(&p, if d == Direction::Uplink { &up } else { &down }, "{name}");
         }
+    }
+
+    #[test]
+    fn params_file_section_overlays_both_directions() {
+        let section: serde_json::Map<String, serde_json::Value> = serde_json::from_str(
+            r#"{"use_sim_time": false, "uplink_delay_s": 3, "downlink_loss": 0.25, "downlink_outage_windows": [10, 5, 0]}"#,
+        )
+        .expect("json");
+        let (mut up, mut down) = (LinkParams::default(), LinkParams::default());
+        overlay(&section, &mut up, &mut down).expect("valid section");
+        assert_eq!((up.delay_s, down.loss), (3.0, 0.25));
+        assert_eq!(down.outages, vec![OutageWindow { start_s: 10.0, duration_s: 5.0, period_s: None }]);
+        let bad: serde_json::Map<String, serde_json::Value> = serde_json::from_str(r#"{"uplink_delay": 3}"#).expect("json");
+        assert!(matches!(overlay(&bad, &mut up, &mut down), Err(ParamChangeError::Unknown { .. })));
     }
 
     #[test]

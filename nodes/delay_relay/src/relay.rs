@@ -54,6 +54,8 @@ pub(crate) struct RelayParts {
     pub downlink: LinkHandle,
     pub uplink_watch: watch::Sender<LinkParams>,
     pub downlink_watch: watch::Sender<LinkParams>,
+    /// The link threads, joined once their writers may go.
+    pub threads: Vec<std::thread::JoinHandle<()>>,
 }
 
 type ParamChange = (String, ParameterValue);
@@ -138,6 +140,12 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
             Some((name, value)) = change_rx.recv() => {
                 match params::apply(&name, &value, &current.0, &current.1) {
                     Ok((direction, p)) => {
+                        // Declaring the parameters at start calls the set action with the values
+                        // already in force: nothing to change then.
+                        let old = match direction { Direction::Uplink => &current.0, Direction::Downlink => &current.1 };
+                        if *old == p {
+                            continue;
+                        }
                         apply_change(direction, p.clone(), &parts);
                         match direction {
                             Direction::Uplink => current.0 = p,
@@ -151,10 +159,19 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
             }
         }
     }
-    for b in &bridges {
+    // Endpoints go before the participants that own them: readers, then the writers (held by the
+    // link threads), then the nodes, whose drop stops their spinners and announces the departure.
+    for b in &mut bridges {
+        b.join_readers().await;
         info!(topics = ?b.relayed().collect::<Vec<_>>(), "bridge stopped");
     }
-    // Dropping the nodes stops their spinners and announces the departure.
+    parts.uplink.stop();
+    parts.downlink.stop();
+    for t in parts.threads {
+        let _ = tokio::task::spawn_blocking(move || t.join()).await;
+    }
+    drop(bridges);
+    drop(link_state);
     drop(robot_node);
     drop(ground_node);
     Ok(())

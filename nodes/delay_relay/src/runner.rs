@@ -20,7 +20,7 @@ use crate::link::{Delivery, Link, LinkParams, LinkStats, ParamError, TopicId};
 pub type Sink = Box<dyn FnMut(Delivery) + Send>;
 
 /// Bound of the channel into the link thread; a burst beyond it is dropped and counted.
-pub const DEFAULT_CHANNEL_CAPACITY: usize = 65_536;
+pub const DEFAULT_CHANNEL_CAPACITY: usize = 8192;
 
 /// How long the thread sleeps when nothing is held (it wakes at once on a new command).
 const IDLE_WAIT: Duration = Duration::from_secs(3600);
