@@ -252,3 +252,35 @@ async fn the_gateway_closing_reaches_the_client_after_the_delay() {
     assert_eq!(t0.elapsed().as_millis(), 1500);
     port.shutdown.cancel();
 }
+
+#[tokio::test]
+async fn run_serves_the_port_in_process_and_stops_on_shutdown() {
+    let gateway = fake_gateway().await;
+    // A port that was free a moment ago.
+    let listen = TcpListener::bind("127.0.0.1:0").await.expect("bind").local_addr().expect("addr");
+    let mut config = delay_relay::Config { dds_enabled: false, ..delay_relay::Config::default() };
+    config.rcp.listen = listen;
+    config.rcp.gateway = gateway;
+    config.uplink.delay_s = 0.1;
+    config.downlink.delay_s = 0.1;
+    let shutdown = CancellationToken::new();
+    let relay = tokio::spawn(delay_relay::run(config, shutdown.clone()));
+    let sock = timeout(Duration::from_secs(10), async {
+        loop {
+            match TcpStream::connect(listen).await {
+                Ok(s) => break s,
+                Err(_) => tokio::time::sleep(Duration::from_millis(20)).await,
+            }
+        }
+    })
+    .await
+    .expect("the delayed port accepts within 10 s");
+    let (r, w) = sock.into_split();
+    let mut c = Client { lines: BufReader::new(r).lines(), w };
+    assert!(c.line("the greeting").await.starts_with("OK RCP"));
+    c.send("QUERY POSITION").await;
+    assert_eq!(c.line("the reply").await, "OK COMMAND 1 COMPLETED QUERY POSITION");
+    shutdown.cancel();
+    let result = timeout(Duration::from_secs(10), relay).await.expect("run returns after shutdown");
+    assert!(matches!(result, Ok(Ok(()))), "{result:?}");
+}
