@@ -1,0 +1,90 @@
+//! Interactive mode: a line editor with history; gateway lines are printed above the input line as they come,
+//! so a notification arriving while the operator types does not break what is being typed.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+
+use rustyline::error::ReadlineError;
+use rustyline::history::FileHistory;
+use rustyline::{Editor, ExternalPrinter};
+
+use crate::conn::{Connection, ServerEvent};
+use crate::style;
+use crate::CliError;
+
+pub const PROMPT: &str = "rcp> ";
+const HELP: &str = "Type RCP commands (CONNECT operator <secret>, CONTROL BEGIN, MOVE WALKING FORWARD 2 STEPS, ...). \
+Up/down: history. /quit or Ctrl-D: leave. Ctrl-C: clear the line.";
+
+/// Runs the console until the operator leaves or the connection ends.
+pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lines: &[String], colour: bool, history: Option<std::path::PathBuf>) -> Result<(), CliError> {
+    let config = rustyline::Config::builder().auto_add_history(false).max_history_size(1000).map_err(|e| CliError::Terminal { reason: e.to_string() })?.build();
+    let mut rl: Editor<(), FileHistory> = Editor::with_config(config).map_err(|e| CliError::Terminal { reason: e.to_string() })?;
+    if let Some(h) = &history {
+        let _ = rl.load_history(h);
+    }
+    let mut printer = rl.create_external_printer().map_err(|e| CliError::Terminal { reason: e.to_string() })?;
+    let closed = Arc::new(AtomicBool::new(false));
+    let closed_flag = closed.clone();
+    std::thread::Builder::new()
+        .name("rcp-printer".into())
+        .spawn(move || {
+            for ev in events {
+                let text = match ev {
+                    ServerEvent::Line(line) => {
+                        let mut text = style::render(&style::sanitise(&line), colour);
+                        if let Ok(rcp_protocol::ServerLine::SelectStrategy(s)) = rcp_protocol::decode_server_line(&line) {
+                            if let Some(best) = s.strategies.first() {
+                                text.push_str(&format!("\n  answer with: USE STRATEGY FOR {} {best}", s.command.0));
+                            }
+                        }
+                        text
+                    }
+                    ServerEvent::Overlong => "(a gateway line too long to show was dropped)".to_owned(),
+                    ServerEvent::Closed(reason) => {
+                        closed_flag.store(true, Ordering::SeqCst);
+                        let why = reason.unwrap_or_else(|| "closed by the gateway".into());
+                        let _ = printer.print(style::render(&format!("KO connection ended: {why}; press Enter to leave"), colour));
+                        return;
+                    }
+                };
+                if printer.print(text).is_err() {
+                    return;
+                }
+            }
+        })
+        .map_err(|e| CliError::Terminal { reason: e.to_string() })?;
+    println!("{HELP}");
+    for l in first_lines {
+        conn.send_line(l)?;
+    }
+    loop {
+        if closed.load(Ordering::SeqCst) {
+            break;
+        }
+        match rl.readline(PROMPT) {
+            Ok(line) => {
+                if closed.load(Ordering::SeqCst) {
+                    break;
+                }
+                let line = line.trim_end();
+                if line.trim().is_empty() {
+                    continue;
+                }
+                if line == "/quit" || line == "/exit" {
+                    break;
+                }
+                let _ = rl.add_history_entry(line);
+                conn.send_line(line)?;
+            }
+            Err(ReadlineError::Interrupted) => continue,
+            Err(ReadlineError::Eof) => break,
+            Err(e) => return Err(CliError::Terminal { reason: e.to_string() }),
+        }
+    }
+    if let Some(h) = &history {
+        let _ = rl.save_history(h);
+    }
+    conn.close();
+    Ok(())
+}

@@ -1,0 +1,110 @@
+//! `rcp`, the operator's terminal client for the Robot Command Protocol: the alternative to telnet, with line
+//! editing, history, replies coloured by OK/KO and notifications printed above the line being typed; and, when
+//! its input is not a terminal, a batch mode that sends the input's lines and prints every reply until each
+//! command has its final one.
+//!
+//! [`run`] is the whole client; [`track::CommandTracker`] (which reply answers which line, and each command's
+//! state) is shared with the web HMI.
+
+pub mod batch;
+pub mod conn;
+pub mod interactive;
+pub mod style;
+pub mod track;
+
+use std::io::IsTerminal;
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// The relay's delayed port: the operator feels the link by default.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:4748";
+/// The gateway's own port (`--direct`).
+pub const DIRECT_ADDR: &str = "127.0.0.1:4747";
+
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error(transparent)]
+    Conn(#[from] conn::ConnError),
+    #[error("terminal: {reason}")]
+    Terminal { reason: String },
+    #[error("writing the output: {source}")]
+    Output {
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Interactive console, batch run, or chosen by whether stdin is a terminal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Auto,
+    Interactive,
+    Batch,
+}
+
+/// Everything the client needs.
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub addr: String,
+    pub connect_timeout: Duration,
+    /// Sent as `CONNECT <profile> [<secret>]` first, when given.
+    pub profile: Option<String>,
+    pub secret: Option<String>,
+    /// Sent `CONTROL BEGIN` after connecting.
+    pub control: bool,
+    pub mode: Mode,
+    /// `None`: colour when stdout is a terminal and `NO_COLOR` is unset.
+    pub colour: Option<bool>,
+    pub batch: batch::BatchOptions,
+    pub history: Option<std::path::PathBuf>,
+}
+
+/// How a run ended, for the exit status.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Outcome {
+    /// The operator left, or a batch finished with every command answered.
+    Done { any_ko: bool },
+    /// A batch ended with commands still open (wait over, or connection closed).
+    Incomplete { open: usize, closed: Option<String> },
+}
+
+impl Config {
+    fn first_lines(&self) -> Vec<String> {
+        let mut lines = vec![];
+        if let Some(p) = &self.profile {
+            lines.push(match &self.secret {
+                Some(s) => format!("CONNECT {p} {s}"),
+                None => format!("CONNECT {p}"),
+            });
+            if self.control {
+                lines.push("CONTROL BEGIN".into());
+            }
+        }
+        lines
+    }
+}
+
+/// Connects and runs the console or the batch.
+pub fn run(config: Config) -> Result<Outcome, CliError> {
+    let interactive = match config.mode {
+        Mode::Interactive => true,
+        Mode::Batch => false,
+        Mode::Auto => std::io::stdin().is_terminal(),
+    };
+    let colour = config.colour.unwrap_or_else(|| std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none());
+    if interactive {
+        let (tx, rx) = mpsc::channel::<conn::ServerEvent>();
+        let mut c = conn::Connection::open(&config.addr, config.connect_timeout, tx)?;
+        eprintln!("connected to {}", c.peer);
+        interactive::run(&mut c, rx, &config.first_lines(), colour, config.history.clone())?;
+        return Ok(Outcome::Done { any_ko: false });
+    }
+    let (tx, rx) = mpsc::channel::<batch::BatchEvent>();
+    let mut c = conn::Connection::open(&config.addr, config.connect_timeout, tx.clone())?;
+    batch::spawn_input(std::io::BufReader::new(std::io::stdin()), tx);
+    let opts = batch::BatchOptions { colour, ..config.batch.clone() };
+    let mut out = std::io::stdout().lock();
+    let o = batch::run(&mut c, &rx, &config.first_lines(), &mut out, &opts)?;
+    c.close();
+    Ok(if o.all_final { Outcome::Done { any_ko: o.any_ko } } else { Outcome::Incomplete { open: o.tracker_open, closed: o.closed } })
+}

@@ -1,0 +1,91 @@
+//! Binary entry point of `rcp`: parses arguments and calls [`rcp_cli::run`].
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Parser;
+use rcp_cli::{batch::BatchOptions, Config, Mode, Outcome, DEFAULT_ADDR, DIRECT_ADDR};
+
+/// Terminal client for the robot's RCP gateway. Interactive on a terminal (history, coloured replies,
+/// notifications above the input line); with piped input it sends each line and prints the replies until every
+/// command has its final one.
+///
+/// Exit status: 0 done, 1 could not connect or run, 2 commands still open at the end, 3 a KO with --fail-on-ko.
+#[derive(Debug, Parser)]
+#[command(name = "rcp", version, about)]
+struct Args {
+    /// Gateway address host:port. Default: the delayed port through the space link.
+    #[arg(default_value = DEFAULT_ADDR)]
+    addr: String,
+    /// Talk to the gateway's own port (127.0.0.1:4747), without the link delay.
+    #[arg(long, conflicts_with = "addr")]
+    direct: bool,
+    /// Send CONNECT <PROFILE> [<SECRET>] first.
+    #[arg(long)]
+    profile: Option<String>,
+    #[arg(long, requires = "profile")]
+    secret: Option<String>,
+    /// Send CONTROL BEGIN after CONNECT.
+    #[arg(long, requires = "profile")]
+    control: bool,
+    /// Batch mode even on a terminal.
+    #[arg(long, conflicts_with = "interactive")]
+    batch: bool,
+    /// Interactive mode even without a terminal.
+    #[arg(long)]
+    interactive: bool,
+    /// Batch: seconds to wait after the input ends for the open commands' final replies.
+    #[arg(long, default_value_t = 120.0)]
+    wait_s: f64,
+    /// Batch: answer SELECT STRATEGY with the best strategy offered.
+    #[arg(long)]
+    auto_strategy: bool,
+    /// Batch: print each line sent, prefixed "> ".
+    #[arg(long)]
+    echo: bool,
+    /// Batch: exit 3 when any command was answered KO.
+    #[arg(long)]
+    fail_on_ko: bool,
+    /// Colour: auto (terminal and no NO_COLOR), always, never.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "always", "never"])]
+    colour: String,
+    /// Seconds to wait for the TCP connection.
+    #[arg(long, default_value_t = 5.0)]
+    connect_timeout_s: f64,
+    /// History file (interactive). Default: ~/.rcp_history.
+    #[arg(long)]
+    history: Option<std::path::PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let addr = if args.direct { DIRECT_ADDR.to_owned() } else { args.addr.clone() };
+    let seconds = |s: f64| Duration::try_from_secs_f64(s.max(0.0)).unwrap_or(Duration::MAX);
+    let config = Config {
+        addr,
+        connect_timeout: seconds(args.connect_timeout_s),
+        profile: args.profile,
+        secret: args.secret,
+        control: args.control,
+        mode: if args.batch { Mode::Batch } else if args.interactive { Mode::Interactive } else { Mode::Auto },
+        colour: match args.colour.as_str() {
+            "always" => Some(true),
+            "never" => Some(false),
+            _ => None,
+        },
+        batch: BatchOptions { wait: seconds(args.wait_s), auto_strategy: args.auto_strategy, echo: args.echo, colour: false },
+        history: args.history.or_else(|| std::env::var_os("HOME").map(|h| std::path::Path::new(&h).join(".rcp_history"))),
+    };
+    match rcp_cli::run(config) {
+        Ok(Outcome::Done { any_ko }) if any_ko && args.fail_on_ko => ExitCode::from(3),
+        Ok(Outcome::Done { .. }) => ExitCode::SUCCESS,
+        Ok(Outcome::Incomplete { open, closed }) => {
+            eprintln!("rcp: {open} command(s) without a final reply{}", closed.map(|c| format!(" ({c})")).unwrap_or_default());
+            ExitCode::from(2)
+        }
+        Err(e) => {
+            eprintln!("rcp: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,321 @@
+//! The `rcp` binary against a small in-test TCP server that plays gateway lines: batch mode waits for every
+//! command's final reply, answers strategy choices when asked, reports open commands, KOs and lost
+//! connections in its exit status; and, in a real terminal (tmux), notifications print above the line being
+//! typed without breaking it, and history recalls earlier lines.
+
+use std::io::{BufRead, BufReader, Write};
+use std::net::{TcpListener, TcpStream};
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_rcp");
+const GREETING: &str = "OK RCP 1.0 rcp_gateway ready, session 1; CONNECT <profile> [<secret>], profiles observer, operator";
+
+/// What the fake gateway does in answer to a line.
+enum Step {
+    Line(String),
+    Pause(Duration),
+    Close,
+}
+
+fn line(s: impl Into<String>) -> Step {
+    Step::Line(s.into())
+}
+
+/// A gateway that numbers lines from `first_id` and answers each through `script(line, id)`. The lines it
+/// received come out of the returned channel.
+fn fake_gateway(first_id: u64, script: impl Fn(&str, u64) -> Vec<Step> + Send + 'static) -> (String, mpsc::Receiver<String>) {
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("addr").to_string();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let Ok((stream, _)) = listener.accept() else { return };
+        serve(stream, first_id, &script, &tx);
+    });
+    (addr, rx)
+}
+
+/// Like the real gateway, the first answer to a line goes out before the next line is read, and what comes
+/// after a pause (a motion running) does not hold up the answers to later lines.
+fn serve(stream: TcpStream, first_id: u64, script: &dyn Fn(&str, u64) -> Vec<Step>, tx: &mpsc::Sender<String>) {
+    let out = std::sync::Arc::new(std::sync::Mutex::new(stream.try_clone().expect("clone")));
+    let write = |out: &std::sync::Mutex<TcpStream>, step: Step| -> bool {
+        let Ok(mut o) = out.lock() else { return false };
+        match step {
+            Step::Line(s) => writeln!(o, "{s}").is_ok(),
+            Step::Pause(d) => {
+                drop(o);
+                std::thread::sleep(d);
+                true
+            }
+            Step::Close => {
+                let _ = o.shutdown(std::net::Shutdown::Both);
+                false
+            }
+        }
+    };
+    if !write(&out, line(GREETING)) {
+        return;
+    }
+    let mut id = first_id;
+    for l in BufReader::new(stream).lines() {
+        let Ok(l) = l else { return };
+        let _ = tx.send(l.clone());
+        let mut steps = script(&l, id).into_iter();
+        let mut later = vec![];
+        for step in steps.by_ref() {
+            if matches!(step, Step::Pause(_)) {
+                later.push(step);
+                break;
+            }
+            if !write(&out, step) {
+                return;
+            }
+        }
+        later.extend(steps);
+        if !later.is_empty() {
+            let out = out.clone();
+            std::thread::spawn(move || {
+                for step in later {
+                    if !write(&out, step) {
+                        return;
+                    }
+                }
+            });
+        }
+        id += 1;
+    }
+}
+
+/// The ordinary robot: immediate commands complete, motions go QUEUED, STARTED, COMPLETED a little later.
+fn robot(l: &str, id: u64) -> Vec<Step> {
+    let u = l.to_ascii_uppercase();
+    if u.starts_with("MOVE") {
+        vec![
+            line(format!("OK COMMAND {id} QUEUED")),
+            Step::Pause(Duration::from_millis(200)),
+            line(format!("OK COMMAND {id} STARTED")),
+            line(format!("NOTIFY PROGRESS {id} 0.50 step 1 of 2")),
+            Step::Pause(Duration::from_millis(200)),
+            line(format!("OK COMMAND {id} COMPLETED")),
+        ]
+    } else if u.starts_with("QUERY POSITION") {
+        vec![line(format!("OK COMMAND {id} COMPLETED POSITION 1.000 0.000 0.900"))]
+    } else if u.starts_with("CONNECT") || u.starts_with("CONTROL") {
+        vec![line(format!("OK COMMAND {id} COMPLETED"))]
+    } else {
+        vec![line(format!("KO COMMAND {id} UNKNOWN_COMMAND {l} is no command"))]
+    }
+}
+
+fn run_batch(addr: &str, extra: &[&str], input: &str) -> (i32, String, String) {
+    let mut child = Command::new(BIN)
+        .arg(addr)
+        .args(extra)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("rcp starts");
+    child.stdin.take().expect("stdin").write_all(input.as_bytes()).expect("input written");
+    let out = wait_output(child, Duration::from_secs(20));
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn wait_output(child: std::process::Child, limit: Duration) -> std::process::Output {
+    let id = child.id();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(limit) {
+        Ok(out) => out.expect("rcp output"),
+        Err(_) => {
+            let _ = Command::new("kill").arg(id.to_string()).status();
+            panic!("rcp did not finish within {limit:?}");
+        }
+    }
+}
+
+fn received(rx: &mpsc::Receiver<String>) -> Vec<String> {
+    rx.try_iter().collect()
+}
+
+#[test]
+fn batch_sends_the_script_and_waits_for_every_final_reply() {
+    let (addr, rx) = fake_gateway(5, robot);
+    let script = "# a comment is not sent\nCONNECT operator hoap3\n\nMOVE WALKING FORWARD 2 STEPS\nQUERY POSITION\n";
+    let (code, out, err) = run_batch(&addr, &[], script);
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(
+        lines,
+        vec![
+            GREETING,
+            "OK COMMAND 5 COMPLETED",
+            "OK COMMAND 6 QUEUED",
+            "OK COMMAND 7 COMPLETED POSITION 1.000 0.000 0.900",
+            "OK COMMAND 6 STARTED",
+            "NOTIFY PROGRESS 6 0.50 step 1 of 2",
+            "OK COMMAND 6 COMPLETED",
+        ],
+        "{out}"
+    );
+    assert_eq!(received(&rx), vec!["CONNECT operator hoap3", "MOVE WALKING FORWARD 2 STEPS", "QUERY POSITION"]);
+    // No colour codes when stdout is not a terminal.
+    assert!(!out.contains('\x1b'));
+}
+
+#[test]
+fn batch_answers_the_strategy_choice_when_asked_to() {
+    let (addr, rx) = fake_gateway(20, |l, id| {
+        if l.starts_with("GRAB") {
+            vec![line(format!("OK COMMAND {id} QUEUED")), line(format!("SELECT STRATEGY FOR {id} [right_arm, left_arm]"))]
+        } else if l == "USE STRATEGY FOR 22 right_arm" {
+            vec![line(format!("OK COMMAND {id} COMPLETED")), line("OK COMMAND 22 STARTED"), line("OK COMMAND 22 COMPLETED")]
+        } else {
+            robot(l, id)
+        }
+    });
+    let (code, out, err) = run_batch(&addr, &["--profile", "operator", "--secret", "hoap3", "--control", "--auto-strategy", "--echo"], "GRAB OBJECT(antenna)\n");
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    assert_eq!(received(&rx), vec!["CONNECT operator hoap3", "CONTROL BEGIN", "GRAB OBJECT(antenna)", "USE STRATEGY FOR 22 right_arm"]);
+    assert!(out.contains("> USE STRATEGY FOR 22 right_arm") && out.ends_with("OK COMMAND 22 COMPLETED\n"), "{out}");
+}
+
+#[test]
+fn batch_exit_status_tells_open_commands_and_kos() {
+    // A motion that never completes: the wait runs out, status 2.
+    let (addr, _rx) = fake_gateway(1, |l, id| if l.starts_with("MOVE") { vec![line(format!("OK COMMAND {id} QUEUED"))] } else { robot(l, id) });
+    let t = Instant::now();
+    let (code, out, err) = run_batch(&addr, &["--wait-s", "0.5"], "MOVE WALKING FORWARD 9 STEPS\n");
+    assert_eq!(code, 2, "{out} {err}");
+    assert!(err.contains("1 command(s) without a final reply"), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(10));
+    // A KO: fine by default, status 3 with --fail-on-ko; colour on request.
+    let (addr, _rx) = fake_gateway(1, robot);
+    let (code, out, _) = run_batch(&addr, &["--fail-on-ko", "--colour", "always"], "FLY\n");
+    assert_eq!(code, 3, "{out}");
+    assert!(out.contains("\x1b[1;31mKO COMMAND 1 UNKNOWN_COMMAND FLY is no command\x1b[0m"), "{out:?}");
+    let (addr, _rx) = fake_gateway(1, robot);
+    assert_eq!(run_batch(&addr, &[], "FLY\n").0, 0);
+}
+
+#[test]
+fn lost_connection_and_refused_connection_are_reported() {
+    let (addr, _rx) = fake_gateway(1, |l, id| if l.starts_with("MOVE") { vec![line(format!("OK COMMAND {id} QUEUED")), Step::Close] } else { robot(l, id) });
+    let (code, out, err) = run_batch(&addr, &[], "MOVE WALKING FORWARD 3 STEPS\nQUERY POSITION\n");
+    assert_eq!(code, 2, "{out} {err}");
+    assert!(err.contains("closed by the gateway"), "{err}");
+    let free = TcpListener::bind("127.0.0.1:0").expect("bind").local_addr().expect("addr").to_string();
+    let (code, _, err) = run_batch(&free, &["--connect-timeout-s", "2"], "QUERY POSITION\n");
+    assert_eq!(code, 1);
+    assert!(err.contains("cannot connect"), "{err}");
+}
+
+// ---- interactive, in a real terminal ----
+
+fn tmux(args: &[&str]) -> String {
+    let out = Command::new("tmux").args(args).output().expect("tmux runs");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Polls the pane until `pred` holds, or fails naming what never showed.
+fn wait_pane(session: &str, what: &str, pred: impl Fn(&str) -> bool) -> String {
+    let deadline = Instant::now() + Duration::from_secs(15);
+    loop {
+        let pane = tmux(&["capture-pane", "-p", "-t", session]);
+        if pred(&pane) {
+            return pane;
+        }
+        assert!(Instant::now() < deadline, "never saw {what} in the pane:\n{pane}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn wait_line(rx: &mpsc::Receiver<String>, what: &str) -> String {
+    rx.recv_timeout(Duration::from_secs(15)).unwrap_or_else(|_| panic!("the gateway never received {what}"))
+}
+
+struct TmuxSession(String);
+
+impl Drop for TmuxSession {
+    fn drop(&mut self) {
+        let _ = Command::new("tmux").args(["kill-session", "-t", &self.0]).status();
+    }
+}
+
+#[test]
+fn interactive_console_keeps_the_typed_line_when_a_notification_arrives() {
+    if Command::new("tmux").arg("-V").output().is_err() {
+        eprintln!("tmux not installed: interactive test skipped");
+        return;
+    }
+    // The gateway sends a notification on a signal from the test, while the operator is typing.
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("addr").to_string();
+    let (rx_tx, rx) = mpsc::channel::<String>();
+    let (notify_tx, notify_rx) = mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        let Ok((stream, _)) = listener.accept() else { return };
+        let mut out = stream.try_clone().expect("clone");
+        let _ = writeln!(out, "{GREETING}");
+        let writer = std::thread::spawn({
+            let mut out = stream.try_clone().expect("clone");
+            move || {
+                for n in notify_rx {
+                    let _ = writeln!(out, "{n}");
+                }
+            }
+        });
+        let mut id = 1;
+        for l in BufReader::new(stream).lines().map_while(Result::ok) {
+            let _ = rx_tx.send(l.clone());
+            for s in robot(&l, id) {
+                if let Step::Line(s) = s {
+                    let _ = writeln!(out, "{s}");
+                }
+            }
+            id += 1;
+        }
+        drop(writer);
+    });
+    let dir = tempfile::tempdir().expect("tempdir");
+    let history = dir.path().join("history");
+    let session = format!("rcp-test-{}", std::process::id());
+    let _guard = TmuxSession(session.clone());
+    let cmd = format!("{BIN} {addr} --colour never --history {}", history.display());
+    tmux(&["new-session", "-d", "-s", &session, "-x", "120", "-y", "30", &cmd]);
+    wait_pane(&session, "the greeting", |p| p.contains(GREETING));
+    // tmux trims the prompt's trailing space.
+    wait_pane(&session, "the prompt", |p| p.lines().any(|l| l.starts_with("rcp>")));
+
+    tmux(&["send-keys", "-t", &session, "-l", "QUERY POS"]);
+    wait_pane(&session, "the typed text", |p| p.contains("rcp> QUERY POS"));
+    notify_tx.send("NOTIFY LINK DOWN outage window".into()).expect("notify");
+    let pane = wait_pane(&session, "the notification", |p| p.contains("NOTIFY LINK DOWN outage window"));
+    // The notification is above the prompt, and the half-typed line is still on it, intact.
+    let lines: Vec<&str> = pane.lines().filter(|l| !l.trim().is_empty()).collect();
+    let notify_at = lines.iter().position(|l| l.contains("NOTIFY LINK DOWN")).expect("notification line");
+    let prompt_at = lines.iter().rposition(|l| l.starts_with("rcp> ")).expect("prompt line");
+    assert!(notify_at < prompt_at, "{pane}");
+    assert_eq!(lines[prompt_at].trim_end(), "rcp> QUERY POS", "{pane}");
+
+    tmux(&["send-keys", "-t", &session, "-l", "ITION"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    assert_eq!(wait_line(&rx, "the completed line"), "QUERY POSITION");
+    wait_pane(&session, "the reply", |p| p.contains("OK COMMAND 1 COMPLETED POSITION 1.000 0.000 0.900"));
+    // History: Up recalls the last line.
+    tmux(&["send-keys", "-t", &session, "Up"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    assert_eq!(wait_line(&rx, "the recalled line"), "QUERY POSITION");
+    wait_pane(&session, "the second reply", |p| p.contains("OK COMMAND 2 COMPLETED"));
+    tmux(&["send-keys", "-t", &session, "-l", "/quit"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !std::fs::read_to_string(&history).map(|h| h.contains("QUERY POSITION")).unwrap_or(false) {
+        assert!(Instant::now() < deadline, "history file never written");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
