@@ -7,3 +7,40 @@
 joint_state_sim:
   ros__parameters:
     rate_hz: 200.0
+gait_planner:
+  ros__parameters:
+    # Every gait, navigation and streaming parameter is a ROS 2 parameter (`--print-params` lists all
+    # with their defaults); the ones users tune most are given here.
+    step_length_m: 0.05
+    step_height_m: 0.04
+    step_period_s: 0.6
+    double_support_ratio: 0.2
+    com_height_m: 0.26
+    max_turn_per_step_rad: 0.17
+    max_steps: 40
+    approach_range_m: 0.15
+    clearance_m: 0.12
+    trajectory_chunk_s: 3.0
+recorder:
+  ros__parameters:
+    # Bags go to <output_dir>/<UTC start>/; a relative folder is taken from the checkout root (the parent of
+    # the scenario file's folder). Every topic is recorded, /rosout and /parameter_events included, unless
+    # excluded here (lists of names, or regexes; an empty regex matches nothing).
+    output_dir: bags
+    exclude_topics: []
+    exclude_regex: ""
+    reader_depth: 1000
+    split_max_bytes: 0
+    split_max_duration_s: 0.0
+    flush_interval_s: 1.0
+    compression: zstd
+rcp_gateway:
+  ros__parameters:
+    # Profiles, limits and the RCP parameter name map live in the gateway config; relative to this folder.
+    gateway_config: gateway.yaml
+    listen: ""                      # empty: the gateway config's listen (127.0.0.1:4747); --listen overrides
+    detection_hold_off_s: 0.5       # an object missing this long from the camera is NOTIFY OBJECT LOST
+    link_degraded_s: 5.0            # the link reads DEGRADED this long after a dropped message
+    presence_period_s: 1.0
+    watched_nodes: [/gait_planner, /arm_planner, /joint_state_sim]   # leaving the graph is NOTIFY FAULT
+    transcript_queue: 65536

@@ -1,7 +1,8 @@
 //! Gait planner: footsteps, ZMP preview control / 3D-LIPM, swing feet, analytic leg IK, GOTO navigation.
 //!
-//! Everything here is sans-IO: plans are pure functions of parameters, robot geometry, limits
-//! and the start state. The node streams [`plan::Plan`] samples to the simulator.
+//! Everything but the node is sans-IO: plans are pure functions of parameters, robot geometry,
+//! limits and the start state. The node ([`run`]) serves the walk, turn and GOTO actions and
+//! streams [`plan::Plan`] samples to the robot as joint trajectories.
 //!
 //! ```
 //! use gait_planner::{robot_model, GaitParams, Motion, StartState};
@@ -21,19 +22,25 @@
 //! ```
 
 pub mod check;
+pub mod convert;
 pub mod error;
 pub mod footsteps;
 pub mod geometry;
 pub mod goto;
 pub mod joints;
+pub mod knowledge;
 pub mod leg_ik;
 pub mod lipm;
+mod node;
+pub mod node_params;
 pub mod params;
 pub mod plan;
 pub mod preview;
+pub mod request;
 pub mod robot_model;
 pub mod session;
 pub mod swing;
+pub mod topics;
 
 pub use error::PlanError;
 pub use footsteps::{Feet, Footstep, Motion};
@@ -42,3 +49,7 @@ pub use joints::{JointLimit, JointLimits, JointVector, JOINT_COUNT, JOINT_NAMES}
 pub use leg_ik::{LegGeometry, Side};
 pub use params::{GaitParams, ParamError};
 pub use plan::{GaitPlanner, Plan, Sample, StartState, Support};
+
+// The ROS node `/gait_planner` built on the library above.
+pub use node::{run, GoalFailure, NodeConfig, NodeError, Outcome, Progress, NODE_NAME};
+pub use node_params::GaitNodeParams;

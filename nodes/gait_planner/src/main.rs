@@ -1,2 +1,31 @@
-//! Binary entry point of `gait_planner`: parses arguments and calls [`gait_planner::run`].
-fn main() {}
+//! `gait_planner`: walking, turning and GOTO navigation for HOAP-3, as the ROS node `/gait_planner`.
+
+use clap::Parser;
+use gait_planner::{run, GaitNodeParams, NodeConfig, NODE_NAME};
+use rcp_common::NodeArgs;
+
+/// Gait planner: serves /gait_planner/walk, /gait_planner/turn and /gait_planner/goto, streams
+/// whole-body trajectories on /joint_trajectory.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    #[command(flatten)]
+    common: NodeArgs,
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    rcp_common::logging::init();
+    let args = Args::parse();
+    let scenario = args.common.scenario()?;
+    let node = args.common.node_builder(NODE_NAME, &scenario);
+    if args.common.print_params {
+        let (p, _) = node.resolve_params::<GaitNodeParams>()?;
+        print!("{}", rcp_common::params::to_params_yaml(NODE_NAME, &p));
+        return Ok(());
+    }
+    let shutdown = rcp_common::Shutdown::new();
+    shutdown.on_signals()?;
+    run(NodeConfig { scenario, node }, shutdown).await?;
+    Ok(())
+}
