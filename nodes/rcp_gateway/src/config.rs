@@ -9,6 +9,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::robot::{ParamKind, ParamTarget};
 
+/// Prefix of the environment variables that override profile secrets (see
+/// [`GatewayConfig::apply_secret_overrides`]).
+pub const SECRET_ENV_PREFIX: &str = "RCP_GATEWAY_SECRET_";
+
 /// Everything the gateway reads from its config file. Unknown keys are refused; every field has a default, printed
 /// by `rcp_gateway --print-default-config`.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -181,24 +185,39 @@ fn spec(node: &str, parameter: &str, kind: ParamKind, range: Option<(f64, f64)>,
 
 impl Default for GatewayConfig {
     fn default() -> Self {
+        // The name map: RCP names (what operators type) to the nodes' real ROS 2 parameters. Ranges are at most
+        // the nodes' own (a node still refuses a value its cross-field rules forbid, with its reason). Kept equal
+        // to config/gateway.yaml and to the table in docs/rcp-protocol.md; a test checks each entry against the
+        // node's parameter struct.
         let gait = "/gait_planner";
         let arm = "/arm_planner";
+        let sim = "/joint_state_sim";
         let relay = "/delay_relay";
-        let f = ParamKind::Float;
+        let (f, i) = (ParamKind::Float, ParamKind::Integer);
         let params = [
-            ("step_length", spec(gait, "step_length_m", f, Some((0.0, 0.08)), "forward length of one step, m")),
-            ("step_height", spec(gait, "step_height_m", f, Some((0.0, 0.05)), "swing foot lift, m")),
-            ("step_period", spec(gait, "step_period_s", f, Some((0.3, 3.0)), "duration of one step, s")),
-            ("double_support_ratio", spec(gait, "double_support_ratio", f, Some((0.0, 0.5)), "share of a step on both feet")),
-            ("com_height", spec(gait, "com_height_m", f, Some((0.15, 0.35)), "centre-of-mass height while walking, m")),
-            ("max_turn_per_step", spec(gait, "max_turn_per_step_deg", f, Some((1.0, 30.0)), "largest turn in one step, degrees")),
-            ("approach_range", spec(gait, "approach_range_m", f, Some((0.05, 2.0)), "GOTO stops this far from an object, m")),
-            ("head_speed", spec(arm, "head_speed_deg_s", f, Some((1.0, 180.0)), "head pan/tilt speed, degrees/s")),
-            ("arm_speed", spec(arm, "max_tool_speed_m_s", f, Some((0.01, 0.5)), "largest grasp-point speed, m/s")),
+            ("step_length", spec(gait, "step_length_m", f, Some((0.005, 0.08)), "forward length of one step, m (at most max_step_length_m)")),
+            ("step_height", spec(gait, "step_height_m", f, Some((0.005, 0.08)), "swing foot lift, m")),
+            ("step_period", spec(gait, "step_period_s", f, Some((0.2, 3.0)), "duration of one step, s")),
+            ("double_support_ratio", spec(gait, "double_support_ratio", f, Some((0.05, 0.6)), "share of a step on both feet")),
+            ("com_height", spec(gait, "com_height_m", f, Some((0.1, 0.4)), "centre-of-mass height of the walking model, m")),
+            ("max_turn_per_step", spec(gait, "max_turn_per_step_rad", f, Some((0.01, 0.35)), "largest heading change in one step, rad")),
+            ("max_steps", spec(gait, "max_steps", i, Some((1.0, 500.0)), "most steps one walk may ask for")),
+            ("zmp_margin", spec(gait, "zmp_margin_m", f, Some((0.0, 0.03)), "ZMP distance kept from the support polygon's edge, m")),
+            ("approach_range", spec(gait, "approach_range_m", f, Some((0.05, 2.0)), "GOTO OBJECT stops this far from the object's centre, m")),
+            ("head_speed", spec(arm, "head.max_speed_rad_s", f, Some((0.05, 3.0)), "peak head pan/tilt speed, rad/s")),
+            ("arm_speed", spec(arm, "grasp.linear_speed_m_s", f, Some((0.005, 0.2)), "speed of the hand's straight-line segments, m/s")),
+            ("camera_range", spec(sim, "camera_range_m", f, Some((0.1, 100.0)), "farthest distance the head camera detects objects at, m")),
+            ("camera_hfov", spec(sim, "camera_hfov_deg", f, Some((1.0, 170.0)), "head camera horizontal field of view, degrees")),
+            ("odom_drift", spec(sim, "odom_sigma_per_m", f, Some((0.0, 10.0)), "growth of the position uncertainty per metre walked, m/m")),
+            ("odom_scale_error", spec(sim, "odom_scale_error", f, Some((-0.5, 0.5)), "fraction by which odometry overshoots distances")),
             ("uplink_delay", spec(relay, "uplink_delay_s", f, Some((0.0, 3600.0)), "ground-to-robot delay, s")),
             ("downlink_delay", spec(relay, "downlink_delay_s", f, Some((0.0, 3600.0)), "robot-to-ground delay, s")),
+            ("uplink_jitter", spec(relay, "uplink_jitter_s", f, Some((0.0, 600.0)), "ground-to-robot delay jitter, s")),
+            ("downlink_jitter", spec(relay, "downlink_jitter_s", f, Some((0.0, 600.0)), "robot-to-ground delay jitter, s")),
             ("uplink_loss", spec(relay, "uplink_loss", f, Some((0.0, 1.0)), "ground-to-robot loss probability")),
             ("downlink_loss", spec(relay, "downlink_loss", f, Some((0.0, 1.0)), "robot-to-ground loss probability")),
+            ("uplink_bandwidth", spec(relay, "uplink_bandwidth_bps", i, Some((0.0, 1e12)), "ground-to-robot bandwidth, bytes/s (0: unlimited)")),
+            ("downlink_bandwidth", spec(relay, "downlink_bandwidth_bps", i, Some((0.0, 1e12)), "robot-to-ground bandwidth, bytes/s (0: unlimited)")),
         ]
         .into_iter()
         .map(|(name, spec)| (name.to_owned(), spec))
@@ -291,6 +310,21 @@ impl GatewayConfig {
         Ok(())
     }
 
+    /// Replaces profile secrets from the environment: `RCP_GATEWAY_SECRET_<PROFILE>` (profile name upper-cased,
+    /// e.g. `RCP_GATEWAY_SECRET_OPERATOR`) sets that profile's secret, so a deployment need not keep it in a file.
+    /// An empty variable is ignored (it would otherwise open the profile to anyone). Returns the profiles changed.
+    pub fn apply_secret_overrides(&mut self, lookup: impl Fn(&str) -> Option<String>) -> Vec<String> {
+        let mut changed = Vec::new();
+        for (name, profile) in &mut self.profiles {
+            let var = format!("{SECRET_ENV_PREFIX}{}", name.to_ascii_uppercase());
+            if let Some(secret) = lookup(&var).filter(|s| !s.is_empty()) {
+                profile.secret = Some(secret);
+                changed.push(name.clone());
+            }
+        }
+        changed
+    }
+
     /// `idle_timeout_s` as a duration (valid after [`validate`](Self::validate)).
     pub fn idle_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.idle_timeout_s.max(0.0))
@@ -341,5 +375,97 @@ mod tests {
         let partial = GatewayConfig::from_yaml("strategy:\n  on_timeout: fail\n").expect("partial config parses");
         assert_eq!(partial.strategy.on_timeout, StrategyPolicy::Fail);
         assert_eq!(partial.strategy.timeout_s, StrategyConfig::default().timeout_s);
+    }
+
+    #[test]
+    fn secrets_are_overridden_from_the_environment_but_never_emptied() {
+        let mut config = GatewayConfig::default();
+        let env = |var: &str| match var {
+            "RCP_GATEWAY_SECRET_OPERATOR" => Some("s3cret".to_owned()),
+            "RCP_GATEWAY_SECRET_OBSERVER" => Some(String::new()),
+            _ => None,
+        };
+        assert_eq!(config.apply_secret_overrides(env), ["operator"]);
+        assert_eq!(config.profiles["operator"].secret.as_deref(), Some("s3cret"));
+        assert_eq!(config.profiles["observer"].secret, None, "an empty variable does not change a profile");
+    }
+
+    fn shipped() -> GatewayConfig {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/gateway.yaml");
+        GatewayConfig::from_file(&path).expect("config/gateway.yaml parses")
+    }
+
+    #[test]
+    fn the_shipped_config_file_is_the_default() {
+        assert_eq!(shipped(), GatewayConfig::default());
+    }
+
+    /// Every ROS parameter the flattened parameter struct of a node declares, with its type.
+    fn declared<P: serde::Serialize>(params: &P) -> BTreeMap<String, ParamKind> {
+        use ros2_client::ParameterValue as V;
+        rcp_common::params::flatten(params)
+            .expect("parameter struct flattens")
+            .into_iter()
+            .filter_map(|(name, value)| {
+                let kind = match value {
+                    V::Double(_) => ParamKind::Float,
+                    V::Integer(_) => ParamKind::Integer,
+                    V::Boolean(_) => ParamKind::Bool,
+                    V::String(_) => ParamKind::String,
+                    _ => return None,
+                };
+                Some((name, kind))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_mapped_parameter_exists_on_its_node_with_the_mapped_type() {
+        let relay: BTreeMap<String, ParamKind> = delay_relay::params::declarations(&Default::default(), &Default::default())
+            .into_iter()
+            .filter_map(|(name, value)| match value {
+                ros2_client::ParameterValue::Double(_) => Some((name, ParamKind::Float)),
+                ros2_client::ParameterValue::Integer(_) => Some((name, ParamKind::Integer)),
+                _ => None,
+            })
+            .collect();
+        let nodes: BTreeMap<&str, BTreeMap<String, ParamKind>> = [
+            ("/gait_planner", {
+                // The node declares the gait and the navigation parameters in one flat namespace.
+                let mut gait = declared(&gait_planner::params::GaitParams::default());
+                gait.extend(declared(&gait_planner::goto::NavParams::default()));
+                gait
+            }),
+            ("/joint_state_sim", declared(&joint_state_sim::SimParams::default())),
+            ("/delay_relay", relay),
+        ]
+        .into_iter()
+        .collect();
+        let mut checked = 0;
+        for (name, spec) in &GatewayConfig::default().params {
+            let Some(declared) = nodes.get(spec.node.as_str()) else { continue };
+            assert_eq!(
+                declared.get(&spec.parameter),
+                Some(&spec.kind),
+                "RCP {name} -> {} {}: not declared with that type; the node has {:?}",
+                spec.node,
+                spec.parameter,
+                declared.keys().collect::<Vec<_>>()
+            );
+            checked += 1;
+        }
+        assert!(checked >= 15, "only {checked} entries checked");
+    }
+
+    #[test]
+    fn mapped_ranges_stay_inside_the_nodes_own_ranges() {
+        let config = GatewayConfig::default();
+        for (name, spec) in config.params.iter().filter(|(_, s)| s.node == "/gait_planner" && s.parameter != "approach_range_m") {
+            let Some(&(_, min, max)) = gait_planner::params::RANGES.iter().find(|(p, _, _)| *p == spec.parameter) else {
+                panic!("{name}: {} has no range in the gait planner", spec.parameter)
+            };
+            let (lo, hi) = (spec.min.expect("ranged"), spec.max.expect("ranged"));
+            assert!(lo >= min && hi <= max, "{name}: [{lo}, {hi}] outside the node's [{min}, {max}]");
+        }
     }
 }

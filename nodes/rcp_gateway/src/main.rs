@@ -1,43 +1,64 @@
-//! Binary entry point of `rcp_gateway`: parses arguments and calls [`rcp_gateway::run`].
+//! `rcp_gateway`: the RCP server as the ROS 2 node `/rcp_gateway` (TCP, default `127.0.0.1:4747`).
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Parser;
-use rcp_gateway::GatewayConfig;
+use rcp_common::NodeArgs;
+use rcp_gateway::ros::names::NODE_NAME;
+use rcp_gateway::{run_node, GatewayConfig, GatewayParams, NodeConfig};
 
-/// RCP gateway: the operators' TCP endpoint of the HOAP-3 teleoperation stack.
+/// RCP gateway: operators' TCP endpoint; dispatches to /gait_planner and /arm_planner, reads the simulator's
+/// topics, publishes /rcp/transcript and /rcp/notifications.
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Args {
-    /// Gateway config file (YAML); defaults apply to every field it leaves out.
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Overrides the config's listen address, e.g. 127.0.0.1:4747.
-    #[arg(long)]
+    #[command(flatten)]
+    common: NodeArgs,
+    /// Gateway config file (profiles, limits, RCP parameter name map); overrides the `gateway_config` parameter.
+    #[arg(long, value_name = "FILE")]
+    gateway_config: Option<PathBuf>,
+    /// TCP address to serve on, e.g. 127.0.0.1:4747 (port 0: any free port, logged at start).
+    #[arg(long, value_name = "ADDR")]
     listen: Option<std::net::SocketAddr>,
-    /// Prints the default config as YAML and exits.
+    /// Print the gateway config in use (defaults, file and overrides applied) as YAML and exit.
     #[arg(long)]
     print_default_config: bool,
 }
 
-fn main() -> anyhow::Result<()> {
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    rcp_common::logging::init();
     let args = Args::parse();
-    if args.print_default_config {
-        print!("{}", serde_yaml::to_string(&GatewayConfig::default()).context("serialising the default config")?);
+    let scenario = args.common.scenario()?;
+    let params_path = args.common.params_path(&scenario);
+    let node = args.common.node_builder(NODE_NAME, &scenario);
+    let (params, _) = node.resolve_params::<GatewayParams>()?;
+    if args.common.print_params {
+        print!("{}", rcp_common::params::to_params_yaml(NODE_NAME, &params));
         return Ok(());
     }
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .init();
-    let mut config = match &args.config {
+    let config_path = args.gateway_config.clone().or_else(|| params.gateway_config_path(params_path.as_deref()));
+    let mut gateway = match &config_path {
         Some(path) => GatewayConfig::from_file(path).with_context(|| format!("loading {}", path.display()))?,
         None => GatewayConfig::default(),
     };
-    if let Some(listen) = args.listen {
-        config.listen = listen;
+    if !params.listen.is_empty() {
+        gateway.listen = params.listen.parse().context("parameter listen")?;
     }
-    config.validate().context("checking the config")?;
-    // The gateway serves through a RobotPort; the one that reaches the planners over ROS 2 is wired in here.
-    bail!("rcp_gateway needs its ROS 2 robot port, which this build does not include yet; config {} is valid", config.listen)
+    if let Some(listen) = args.listen {
+        gateway.listen = listen;
+    }
+    for profile in gateway.apply_secret_overrides(|var| std::env::var(var).ok()) {
+        tracing::info!(%profile, "profile secret taken from the environment");
+    }
+    gateway.validate().context("checking the gateway config")?;
+    if args.print_default_config {
+        print!("{}", serde_yaml::to_string(&gateway).context("serialising the config")?);
+        return Ok(());
+    }
+    let shutdown = rcp_common::Shutdown::new();
+    shutdown.on_signals()?;
+    run_node(NodeConfig { gateway, params, node }, shutdown).await?;
+    Ok(())
 }

@@ -1,0 +1,667 @@
+//! [`RosRobot`]: the robot as the gateway sees it, over ROS 2. Motions are goals of the planners' actions, grasp
+//! strategies a service call, parameters the nodes' own parameter services; the topic caches answer queries from
+//! memory; topic changes become [`RobotEvent`]s.
+//!
+//! Every round trip is bounded by `robot_timeout`: an action server or node that is not running answers
+//! [`RobotError::Unavailable`] in that time. ros2-client's service clients match a response to its request by
+//! dropping the others, so two calls on one client at once would lose one answer: each client is used by one
+//! call at a time (a lock per client, per action).
+
+use std::collections::BTreeMap;
+use std::future::Future;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant as StdInstant, SystemTime};
+
+use futures::StreamExt;
+use rcp_common::{qos, CommonError, RosNode};
+use rcp_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion};
+use rcp_msgs::nav_msgs::Odometry;
+use rcp_msgs::rcp::{
+    DropAction, GoToAction, GrabAction, LinkState, ListGrabStrategiesRequest, ListGrabStrategiesResponse,
+    ListGrabStrategiesService, MoveHeadAction, Notification, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction,
+};
+use rcp_msgs::sensor_msgs::JointState;
+use rcp_msgs::std_msgs::Header;
+use rcp_msgs::ros;
+use rcp_protocol::ObjectId;
+use ros2_client::action::GoalStatusEnum;
+use ros2_client::builtin_interfaces::Time as RosTime;
+use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse};
+use ros2_client::{ActionClient, Client, Name, Publisher, ServiceMapping, ServiceTypeName, Subscription};
+use serde::de::DeserializeOwned;
+use tokio::sync::{broadcast, mpsc, oneshot};
+use tokio::task::JoinHandle;
+use tokio::time::{timeout, timeout_at, Instant};
+use tokio_util::sync::CancellationToken;
+use tracing::{debug, info, warn};
+
+use super::dialogue::event_notification;
+use super::events::{trajectory_fault, DetectionTracker, LinkTracker, PresenceTracker};
+use super::goals::{ActionGoal, MotionAction};
+use super::names;
+use super::params;
+use super::sensors::{fix_covariance, OdomSample, SensorState};
+use crate::robot::{
+    motion_channel, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError, RobotEvent, RobotPort,
+    RobotView,
+};
+
+/// Events waiting for the gateway; a gateway that lags loses the oldest.
+const EVENT_CAPACITY: usize = 256;
+/// Feedback of one motion waiting for the gateway; newer feedback replaces what does not fit.
+const FEEDBACK_CAPACITY: usize = 8;
+
+/// How the ROS side behaves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RosRobotConfig {
+    /// Longest wait for a server to be matched and to answer.
+    pub robot_timeout: Duration,
+    /// Longest wait, after a cancel, for the planner's result.
+    pub cancel_timeout: Duration,
+    /// An object missing from the camera this long is lost.
+    pub detection_hold_off: Duration,
+    /// The link reads DEGRADED this long after a drop.
+    pub link_degraded: Duration,
+    /// How often the graph is checked for the watched nodes.
+    pub presence_period: Duration,
+    /// Nodes whose departure from the graph is a fault.
+    pub watched_nodes: Vec<String>,
+    /// Nodes whose parameters the name map reaches.
+    pub param_nodes: Vec<String>,
+    /// The node whose `/joint_trajectory_status` rejections are reported as faults.
+    pub trajectory_source: String,
+}
+
+/// Why the ROS side could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RosRobotError {
+    #[error(transparent)]
+    Common(#[from] CommonError),
+    #[error("cannot create {what}: {source}")]
+    Create {
+        what: String,
+        #[source]
+        source: ros2_client::CreateError,
+    },
+}
+
+type ParamGet = Client<GetParametersRequest, GetParametersResponse>;
+type ParamSet = Client<SetParametersRequest, SetParametersResponse>;
+type StrategyClient = Client<ListGrabStrategiesRequest, ListGrabStrategiesResponse>;
+
+struct ActionPort<A: MotionAction> {
+    name: &'static str,
+    client: ActionClient<A::Goal, A::Result, A::Feedback>,
+    /// Held for a goal's whole life: the action's feedback and result clients serve one goal at a time.
+    busy: tokio::sync::Mutex<()>,
+}
+
+struct ParamClients {
+    get: tokio::sync::Mutex<ParamGet>,
+    set: tokio::sync::Mutex<ParamSet>,
+}
+
+/// What the subscription tasks write and the gateway reads.
+struct Shared {
+    sensors: Mutex<SensorState>,
+    events: broadcast::Sender<RobotEvent>,
+    notifications: mpsc::Sender<Notification>,
+}
+
+impl Shared {
+    fn sensors(&self) -> MutexGuard<'_, SensorState> {
+        // A poisoned lock means a subscription task panicked mid-update of plain values: still readable.
+        self.sensors.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn emit(&self, event: RobotEvent) {
+        info!(event = ?event, "robot event");
+        if self.notifications.try_send(event_notification(&event, SystemTime::now())).is_err() {
+            debug!("notification queue full; not published");
+        }
+        // No receiver yet is fine: the gateway subscribes once it runs.
+        let _ = self.events.send(event);
+    }
+}
+
+struct Inner {
+    node: RosNode,
+    config: RosRobotConfig,
+    shared: Arc<Shared>,
+    walk: ActionPort<WalkAction>,
+    turn: ActionPort<TurnAction>,
+    goto: ActionPort<GoToAction>,
+    grab: ActionPort<GrabAction>,
+    drop: ActionPort<DropAction>,
+    head: ActionPort<MoveHeadAction>,
+    strategies: tokio::sync::Mutex<StrategyClient>,
+    params: BTreeMap<String, ParamClients>,
+    initial_pose: Publisher<PoseWithCovarianceStamped>,
+}
+
+/// The robot over ROS 2. Cheap to share; [`RosRobot::stop`] ends its tasks and gives the node back.
+pub struct RosRobot {
+    inner: Arc<Inner>,
+    stop: CancellationToken,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for RosRobot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RosRobot").field("node", &self.inner.node).field("config", &self.inner.config).finish_non_exhaustive()
+    }
+}
+
+fn name(text: &str) -> Result<Name, RosRobotError> {
+    Ok(rcp_common::node::topic_name(text)?)
+}
+
+fn action_port<A: MotionAction>(node: &mut RosNode, action: &'static str) -> Result<ActionPort<A>, RosRobotError>
+where
+    A::Goal: Clone,
+    A::Result: Clone,
+{
+    let client = ros::create_action_client::<A>(node.node_mut(), &name(action)?, names::action_client_qos())
+        .map_err(|source| RosRobotError::Create { what: format!("action client {action}"), source })?;
+    Ok(ActionPort { name: action, client, busy: tokio::sync::Mutex::new(()) })
+}
+
+fn param_clients(node: &mut RosNode, target: &str) -> Result<ParamClients, RosRobotError> {
+    let qos = names::service_qos();
+    let service = |suffix: &str| name(&format!("{}/{suffix}", target.trim_end_matches('/')));
+    let get = node
+        .node_mut()
+        .create_client(
+            ServiceMapping::Enhanced,
+            &service("get_parameters")?,
+            &ServiceTypeName::new("rcl_interfaces", "GetParameters"),
+            qos.clone(),
+            qos.clone(),
+        )
+        .map_err(|source| RosRobotError::Create { what: format!("{target}/get_parameters client"), source })?;
+    let set = node
+        .node_mut()
+        .create_client(
+            ServiceMapping::Enhanced,
+            &service("set_parameters")?,
+            &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+            qos.clone(),
+            qos,
+        )
+        .map_err(|source| RosRobotError::Create { what: format!("{target}/set_parameters client"), source })?;
+    Ok(ParamClients { get: tokio::sync::Mutex::new(get), set: tokio::sync::Mutex::new(set) })
+}
+
+/// The DDS topic on which a node's `get_parameters` server reads requests: every ROS node has one, so its reader
+/// in the graph says the node is there.
+fn presence_topic(node: &str) -> String {
+    format!("rq/{}/get_parametersRequest", node.trim_start_matches('/').trim_end_matches('/'))
+}
+
+impl RosRobot {
+    /// Creates every endpoint on `node` and starts the subscription tasks. `notifications` receives one message
+    /// per robot event (for `/rcp/notifications`).
+    pub fn start(
+        mut node: RosNode,
+        config: RosRobotConfig,
+        notifications: mpsc::Sender<Notification>,
+    ) -> Result<Self, RosRobotError> {
+        let walk = action_port::<WalkAction>(&mut node, names::WALK)?;
+        let turn = action_port::<TurnAction>(&mut node, names::TURN)?;
+        let goto = action_port::<GoToAction>(&mut node, names::GOTO)?;
+        let grab = action_port::<GrabAction>(&mut node, names::GRAB)?;
+        let drop = action_port::<DropAction>(&mut node, names::DROP)?;
+        let head = action_port::<MoveHeadAction>(&mut node, names::MOVE_HEAD)?;
+        let qos = names::service_qos();
+        let strategies = ros::create_client::<ListGrabStrategiesService>(
+            node.node_mut(),
+            &name(names::LIST_GRAB_STRATEGIES)?,
+            qos.clone(),
+            qos,
+        )
+        .map_err(|source| RosRobotError::Create { what: names::LIST_GRAB_STRATEGIES.into(), source })?;
+        let mut params = BTreeMap::new();
+        for target in &config.param_nodes {
+            if !params.contains_key(target) {
+                params.insert(target.clone(), param_clients(&mut node, target)?);
+            }
+        }
+        let initial_pose = node.publisher::<PoseWithCovarianceStamped>(names::INITIAL_POSE, &qos::reliable(10))?;
+
+        // High-rate data: only the newest sample matters, so best effort (it matches reliable publishers too).
+        let joint_states = node.subscription::<JointState>(names::JOINT_STATES, &qos::sensor(5))?;
+        let odom = node.subscription::<Odometry>(names::ODOM, &qos::sensor(5))?;
+        // Changes matter: every detection frame and status is read.
+        let detections = node.subscription::<ObjectDetections>(names::DETECTIONS, &qos::reliable(10))?;
+        let status = node.subscription::<TrajectoryStatus>(names::TRAJECTORY_STATUS, &qos::reliable(50))?;
+        let link = node.subscription::<LinkState>(names::LINK_STATE, &names::link_state_qos())?;
+
+        let (events, _) = broadcast::channel(EVENT_CAPACITY);
+        let shared = Arc::new(Shared { sensors: Mutex::new(SensorState::default()), events, notifications });
+        let stop = CancellationToken::new();
+        let mut tasks = Vec::new();
+        tasks.push(tokio::spawn(read_topic(
+            joint_states,
+            shared.clone(),
+            stop.clone(),
+            Box::new(|s: &Shared, _, msg: JointState| s.sensors().on_joint_states(&msg)),
+        )));
+        tasks.push(tokio::spawn(read_topic(
+            odom,
+            shared.clone(),
+            stop.clone(),
+            Box::new(|s: &Shared, _, msg: Odometry| s.sensors().on_odom(OdomSample::from_msg(&msg))),
+        )));
+        let source = config.trajectory_source.clone();
+        tasks.push(tokio::spawn(read_topic(
+            status,
+            shared.clone(),
+            stop.clone(),
+            Box::new(move |s: &Shared, _, msg: TrajectoryStatus| {
+                s.sensors().on_trajectory_status(&msg);
+                if let Some(fault) = trajectory_fault(&source, &msg) {
+                    s.emit(fault);
+                }
+            }),
+        )));
+        let mut link_tracker = LinkTracker::new(config.link_degraded);
+        tasks.push(tokio::spawn(read_topic(
+            link,
+            shared.clone(),
+            stop.clone(),
+            Box::new(move |s: &Shared, now, msg: LinkState| {
+                s.sensors().on_link_state(&msg);
+                if let Some(event) = link_tracker.on_state(now, &msg) {
+                    s.emit(event);
+                }
+            }),
+        )));
+        tasks.push(tokio::spawn(read_detections(detections, shared.clone(), stop.clone(), config.detection_hold_off)));
+
+        let inner = Arc::new(Inner {
+            node,
+            config,
+            shared,
+            walk,
+            turn,
+            goto,
+            grab,
+            drop,
+            head,
+            strategies: tokio::sync::Mutex::new(strategies),
+            params,
+            initial_pose,
+        });
+        tasks.push(tokio::spawn(watch_presence(inner.clone(), stop.clone())));
+        Ok(RosRobot { inner, stop, tasks })
+    }
+
+    /// Ends the tasks and returns the node, for [`RosNode::shutdown`]. `None` when a goal task still holds it
+    /// after the wait (the node then leaves the graph when that task ends).
+    pub async fn stop(self) -> Option<RosNode> {
+        self.stop.cancel();
+        for task in self.tasks {
+            let _ = task.await;
+        }
+        let mut inner = self.inner;
+        let deadline = Instant::now() + inner.config.cancel_timeout.min(Duration::from_secs(5));
+        loop {
+            match Arc::try_unwrap(inner) {
+                Ok(inner) => return Some(inner.node),
+                Err(still_shared) if Instant::now() < deadline => {
+                    inner = still_shared;
+                    tokio::time::sleep(Duration::from_millis(20)).await;
+                }
+                Err(_) => {
+                    warn!("a motion task still runs; leaving the ROS graph when it ends");
+                    return None;
+                }
+            }
+        }
+    }
+}
+
+/// Reads one topic until `stop`, handing each message and its arrival time to `on`.
+async fn read_topic<T: DeserializeOwned + 'static>(
+    sub: Subscription<T>,
+    shared: Arc<Shared>,
+    stop: CancellationToken,
+    mut on: Box<dyn FnMut(&Shared, StdInstant, T) + Send>,
+) {
+    let stream = sub.async_stream();
+    futures::pin_mut!(stream);
+    loop {
+        tokio::select! {
+            () = stop.cancelled() => return,
+            item = stream.next() => match item {
+                Some(Ok((msg, _info))) => on(&shared, StdInstant::now(), msg),
+                Some(Err(e)) => debug!(error = ?e, "undecodable sample"),
+                None => return,
+            },
+        }
+    }
+}
+
+/// `/detections` into the sensor cache and object events, expiring objects also when frames stop.
+async fn read_detections(sub: Subscription<ObjectDetections>, shared: Arc<Shared>, stop: CancellationToken, hold_off: Duration) {
+    let mut tracker = DetectionTracker::new(hold_off);
+    let stream = sub.async_stream();
+    futures::pin_mut!(stream);
+    let mut tick = tokio::time::interval((hold_off / 2).max(Duration::from_millis(10)));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        let events = tokio::select! {
+            () = stop.cancelled() => return,
+            _ = tick.tick() => tracker.expire(StdInstant::now()),
+            item = stream.next() => match item {
+                Some(Ok((msg, _info))) => {
+                    shared.sensors().on_detections(&msg);
+                    tracker.on_frame(StdInstant::now(), &msg)
+                }
+                Some(Err(e)) => {
+                    debug!(error = ?e, "undecodable detections");
+                    continue;
+                }
+                None => return,
+            },
+        };
+        for event in events {
+            shared.emit(event);
+        }
+    }
+}
+
+/// Checks the graph for the watched nodes; one that was there and is gone is a fault.
+async fn watch_presence(inner: Arc<Inner>, stop: CancellationToken) {
+    let mut tracker = PresenceTracker::default();
+    let mut tick = tokio::time::interval(inner.config.presence_period.max(Duration::from_millis(50)));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            () = stop.cancelled() => return,
+            _ = tick.tick() => {}
+        }
+        let readers = inner.node.context().domain_participant().discovered_readers();
+        for node in &inner.config.watched_nodes {
+            let topic = presence_topic(node);
+            let present = readers.iter().any(|r| r.subscription_topic_data.topic_name == topic);
+            if let Some(fault) = tracker.observe(node, present) {
+                inner.shared.emit(fault);
+            }
+        }
+    }
+}
+
+impl Inner {
+    fn timeout_s(&self) -> f64 {
+        self.config.robot_timeout.as_secs_f64()
+    }
+
+    fn unavailable(&self, service: impl Into<String>) -> RobotError {
+        RobotError::Unavailable { service: service.into(), timeout_s: self.timeout_s() }
+    }
+}
+
+/// One goal from request to result. Acceptance (or why not) goes to `accepted`; after that the goal's feedback,
+/// cancel and result go through the [`MotionDriver`](crate::robot::MotionDriver) handed over with it.
+async fn run_goal<A: MotionAction>(
+    inner: Arc<Inner>,
+    port: fn(&Inner) -> &ActionPort<A>,
+    goal: A::Goal,
+    accepted: oneshot::Sender<Result<MotionHandle, RobotError>>,
+) where
+    A::Goal: Clone,
+    A::Result: Clone,
+{
+    let p = port(&inner);
+    let deadline = Instant::now() + inner.config.robot_timeout;
+    let Ok(_busy) = timeout_at(deadline, p.busy.lock()).await else {
+        let _ = accepted.send(Err(inner.unavailable(format!("{} (still ending the previous goal)", p.name))));
+        return;
+    };
+    let node = inner.node.node();
+    let matched = async {
+        p.client.goal_client().wait_for_service(node).await;
+        p.client.result_client().wait_for_service(node).await;
+    };
+    if timeout_at(deadline, matched).await.is_err() {
+        let _ = accepted.send(Err(inner.unavailable(p.name)));
+        return;
+    }
+    let (request, goal_id) = match p.client.send_goal(goal) {
+        Ok(ids) => ids,
+        Err(e) => {
+            let _ = accepted.send(Err(RobotError::Failed { planner: p.name.into(), reason: format!("sending the goal: {e:?}") }));
+            return;
+        }
+    };
+    let response = match timeout_at(deadline, p.client.goal_client().async_receive_response(request)).await {
+        Ok(Ok(response)) => response,
+        Ok(Err(e)) => {
+            let _ = accepted.send(Err(RobotError::Failed { planner: p.name.into(), reason: format!("goal response: {e:?}") }));
+            return;
+        }
+        Err(_) => {
+            // The server may still accept it: ask it not to run a goal nobody follows.
+            let _ = p.client.cancel_goal(goal_id);
+            let _ = accepted.send(Err(inner.unavailable(p.name)));
+            return;
+        }
+    };
+    if !response.accepted {
+        let _ = accepted.send(Err(RobotError::Rejected { planner: p.name.into(), reason: "the planner refused the goal".into() }));
+        return;
+    }
+    debug!(action = p.name, goal = ?goal_id, "goal accepted");
+    let (handle, mut driver) = motion_channel(FEEDBACK_CAPACITY);
+    if accepted.send(Ok(handle)).is_err() {
+        // The gateway gave up waiting: stop the goal it will never follow.
+        let _ = timeout(inner.config.robot_timeout, p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+        return;
+    }
+    let result = p.client.async_request_result(goal_id);
+    futures::pin_mut!(result);
+    let feedback = p.client.feedback_stream(goal_id);
+    futures::pin_mut!(feedback);
+    let mut give_up: Option<Instant> = None;
+    let outcome = loop {
+        let stall = async {
+            match give_up {
+                Some(at) => tokio::time::sleep_until(at).await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            ended = &mut result => break outcome_of::<A>(p.name, ended),
+            Some(fb) = feedback.next() => {
+                if let Ok(fb) = fb {
+                    let (fraction, text) = A::progress(&fb);
+                    driver.feedback(fraction, text);
+                }
+            }
+            () = driver.cancelled(), if give_up.is_none() => {
+                give_up = Some(Instant::now() + inner.config.cancel_timeout);
+                match timeout(inner.config.robot_timeout, p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await {
+                    Ok(Ok(r)) => debug!(action = p.name, code = ?r.return_code, "cancel answered"),
+                    Ok(Err(e)) => warn!(action = p.name, error = ?e, "cancel request failed"),
+                    Err(_) => warn!(action = p.name, "cancel request not answered"),
+                }
+            }
+            () = stall => {
+                break Err(RobotError::Unavailable {
+                    service: format!("{} (cancel)", p.name),
+                    timeout_s: inner.config.cancel_timeout.as_secs_f64(),
+                });
+            }
+        }
+    };
+    debug!(action = p.name, outcome = ?outcome, "goal ended");
+    driver.finish(outcome);
+}
+
+fn outcome_of<A: MotionAction>(
+    planner: &str,
+    ended: Result<(GoalStatusEnum, A::Result), ros2_client::service::CallServiceError<()>>,
+) -> Result<Option<String>, RobotError> {
+    let (status, result) = ended.map_err(|e| RobotError::Failed { planner: planner.into(), reason: format!("result request: {e:?}") })?;
+    let summary = A::summary(&result);
+    match status {
+        GoalStatusEnum::Succeeded if summary.success => Ok(summary.completed),
+        GoalStatusEnum::Canceled => Err(RobotError::Cancelled),
+        other => Err(RobotError::Failed {
+            planner: planner.into(),
+            reason: if summary.reason.is_empty() { format!("the goal ended {other:?}") } else { summary.reason },
+        }),
+    }
+}
+
+impl RobotView for RosRobot {
+    fn pose_estimate(&self) -> Option<PoseEstimate> {
+        self.inner.shared.sensors().pose_estimate()
+    }
+
+    fn sensor_labels(&self) -> Vec<String> {
+        self.inner.shared.sensors().labels()
+    }
+
+    fn sensor_value(&self, label: &str) -> Option<String> {
+        self.inner.shared.sensors().value(label)
+    }
+}
+
+async fn call<Req, Resp>(
+    inner: &Inner,
+    client: &tokio::sync::Mutex<Client<Req, Resp>>,
+    service: &str,
+    request: Req,
+) -> Result<Resp, RobotError>
+where
+    Req: ros2_client::Message + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    let deadline = Instant::now() + inner.config.robot_timeout;
+    let client = timeout_at(deadline, client.lock()).await.map_err(|_| inner.unavailable(service))?;
+    timeout_at(deadline, client.wait_for_service(inner.node.node())).await.map_err(|_| inner.unavailable(service))?;
+    match timeout_at(deadline, client.async_call_service(request)).await {
+        Ok(Ok(response)) => Ok(response),
+        Ok(Err(e)) => Err(RobotError::Failed { planner: service.into(), reason: format!("{e:?}") }),
+        Err(_) => Err(inner.unavailable(service)),
+    }
+}
+
+impl RobotPort for RosRobot {
+    fn start_motion(&self, goal: MotionGoal) -> impl Future<Output = Result<MotionHandle, RobotError>> + Send {
+        let inner = self.inner.clone();
+        async move {
+            let (tx, rx) = oneshot::channel();
+            let action = ActionGoal::from_motion(&goal);
+            let name = action.action_name();
+            info!(command = goal.id.0, action = name, goal = ?action, "sending goal");
+            // The goal runs in its own task, so a gateway that stops waiting cannot leave it half-sent.
+            match action {
+                ActionGoal::Walk(g) => tokio::spawn(run_goal::<WalkAction>(inner.clone(), |i| &i.walk, g, tx)),
+                ActionGoal::Turn(g) => tokio::spawn(run_goal::<TurnAction>(inner.clone(), |i| &i.turn, g, tx)),
+                ActionGoal::GoTo(g) => tokio::spawn(run_goal::<GoToAction>(inner.clone(), |i| &i.goto, g, tx)),
+                ActionGoal::Grab(g) => tokio::spawn(run_goal::<GrabAction>(inner.clone(), |i| &i.grab, g, tx)),
+                ActionGoal::Drop(g) => tokio::spawn(run_goal::<DropAction>(inner.clone(), |i| &i.drop, g, tx)),
+                ActionGoal::MoveHead(g) => tokio::spawn(run_goal::<MoveHeadAction>(inner.clone(), |i| &i.head, g, tx)),
+            };
+            rx.await.unwrap_or_else(|_| Err(inner.unavailable(name)))
+        }
+    }
+
+    fn grab_strategies(&self, object: ObjectId) -> impl Future<Output = Result<Vec<String>, RobotError>> + Send {
+        let inner = self.inner.clone();
+        async move {
+            let request = ListGrabStrategiesRequest { object_id: object.as_str().to_owned() };
+            let response = call(&inner, &inner.strategies, names::LIST_GRAB_STRATEGIES, request).await?;
+            if response.success {
+                Ok(response.strategies)
+            } else {
+                Err(RobotError::Rejected { planner: names::LIST_GRAB_STRATEGIES.into(), reason: response.reason })
+            }
+        }
+    }
+
+    fn get_param(&self, target: ParamTarget) -> impl Future<Output = Result<ParamValue, RobotError>> + Send {
+        let inner = self.inner.clone();
+        async move {
+            let clients = inner.params.get(&target.node).ok_or_else(|| RobotError::ParamRefused {
+                node: target.node.clone(),
+                parameter: target.parameter.clone(),
+                reason: "the gateway has no parameter client for this node".into(),
+            })?;
+            let service = format!("{}/get_parameters", target.node);
+            let response = call(&inner, &clients.get, &service, GetParametersRequest { names: vec![target.parameter.clone()] }).await?;
+            params::get_response(&target, response.values)
+        }
+    }
+
+    fn set_param(&self, target: ParamTarget, value: ParamValue) -> impl Future<Output = Result<(), RobotError>> + Send {
+        let inner = self.inner.clone();
+        async move {
+            let clients = inner.params.get(&target.node).ok_or_else(|| RobotError::ParamRefused {
+                node: target.node.clone(),
+                parameter: target.parameter.clone(),
+                reason: "the gateway has no parameter client for this node".into(),
+            })?;
+            let service = format!("{}/set_parameters", target.node);
+            let request = SetParametersRequest { parameter: params::set_request(&target, &value) };
+            let response = call(&inner, &clients.set, &service, request).await?;
+            if response.results.first().is_some_and(|r| r.successful) {
+                info!(node = %target.node, parameter = %target.parameter, %value, "parameter set");
+                return Ok(());
+            }
+            // Refused: read the current value to tell a type the name map has wrong from a value the node refuses.
+            let service = format!("{}/get_parameters", target.node);
+            let current = call(&inner, &clients.get, &service, GetParametersRequest { names: vec![target.parameter.clone()] })
+                .await
+                .ok()
+                .and_then(|r| r.values.into_iter().next())
+                .map(ros2_client::ParameterValue::from);
+            params::set_response(&target, &value, &response.results, current.as_ref())
+        }
+    }
+
+    fn set_pose(&self, fix: PoseEstimate) -> impl Future<Output = Result<(), RobotError>> + Send {
+        let inner = self.inner.clone();
+        async move {
+            let odom = inner.shared.sensors().odom();
+            // The operator gives a position only: the fix keeps the estimated heading.
+            let (yaw, yaw_sigma) = odom.map_or((0.0, 0.0), |o| (o.yaw_rad, o.yaw_sigma_rad));
+            let wait = inner.initial_pose.wait_for_subscription(inner.node.node());
+            timeout(inner.config.robot_timeout, wait)
+                .await
+                .map_err(|_| inner.unavailable(format!("{} (nobody subscribes)", names::INITIAL_POSE)))?;
+            let msg = PoseWithCovarianceStamped {
+                header: Header { stamp: super::dialogue::ros_time(SystemTime::now()), frame_id: names::ODOM_FRAME.into() },
+                pose: PoseWithCovariance {
+                    pose: Pose { position: Point { x: fix.x_m, y: fix.y_m, z: 0.0 }, orientation: Quaternion::from_yaw(yaw) },
+                    covariance: fix_covariance(fix.confidence, yaw_sigma),
+                },
+            };
+            inner
+                .initial_pose
+                .async_publish(msg)
+                .await
+                .map_err(|e| RobotError::Failed { planner: names::INITIAL_POSE.into(), reason: format!("{e:?}") })?;
+            info!(x = fix.x_m, y = fix.y_m, confidence = fix.confidence, "position fix published");
+            Ok(())
+        }
+    }
+
+    fn events(&self) -> broadcast::Receiver<RobotEvent> {
+        self.inner.shared.events.subscribe()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_nodes_presence_is_its_parameter_service_request_topic() {
+        assert_eq!(presence_topic("/gait_planner"), "rq/gait_planner/get_parametersRequest");
+        assert_eq!(presence_topic("/ns/arm_planner/"), "rq/ns/arm_planner/get_parametersRequest");
+    }
+}
