@@ -3,6 +3,7 @@
 //!
 //! [`world::SimWorld`] is the sans-IO simulation; [`run`] puts it on the ROS graph as `/joint_state_sim`.
 
+pub mod camera;
 pub mod convert;
 mod node;
 pub mod params;

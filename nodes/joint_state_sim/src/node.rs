@@ -15,12 +15,13 @@ use rcp_msgs::geometry_msgs::{PoseStamped, PoseWithCovariance, PoseWithCovarianc
 use rcp_msgs::nav_msgs::Odometry;
 use rcp_msgs::rcp::{ObjectDetection, ObjectDetections, TrajectoryStatus};
 use rcp_msgs::rosgraph_msgs::Clock;
-use rcp_msgs::sensor_msgs::JointState;
+use rcp_msgs::sensor_msgs::{CompressedImage, JointState};
 use rcp_msgs::std_msgs::String as StringMsg;
 use rcp_msgs::tf2_msgs::TFMessage;
 use rcp_msgs::trajectory_msgs::JointTrajectory;
 use ros2_client::{Publisher, Subscription};
 
+use crate::camera::{self, CameraRenderer};
 use crate::convert;
 use crate::params::SimParams;
 use crate::topics::*;
@@ -104,10 +105,12 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
     let joint_names: Vec<String> = robot.joint_names().map(str::to_owned).collect();
     let moving: Vec<_> = robot.frames().iter().enumerate().filter(|(_, f)| f.joint().is_some() && f.parent().is_some()).map(|(i, _)| i).collect();
     let mut changes = params.subscribe();
+    let mut camera = CameraFeed::start(&mut node, &p, scenario.world.corridor)?;
 
     let dt_ns = (1e9 / p.rate_hz).round() as i64;
     let every = |rate: f64| ((p.rate_hz / rate).round() as u64).max(1);
     let (tf_every, odom_every, det_every) = (every(p.tf_rate_hz), every(p.odom_rate_hz), every(p.detection_rate_hz));
+    let camera_every = (p.camera_rate_hz > 0.0).then(|| every(p.camera_rate_hz));
     let wall_period = Duration::from_secs_f64(1.0 / (p.rate_hz * p.time_scale));
     let wall0 = Instant::now();
     let mut ids: BTreeMap<u64, String> = BTreeMap::new();
@@ -132,6 +135,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
             let np = changes.borrow_and_update().clone();
             world.set_drift(np.drift());
             world.set_camera(np.camera());
+            camera.set_params(&np);
         }
 
         while let Ok(Some((msg, _))) = ep.trajectories.take() {
@@ -256,8 +260,12 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                 .collect();
             publish(&ep.detections, ObjectDetections { header: convert::header(stamp, "head_camera"), detections }, DETECTIONS);
         }
+        if camera_every.is_some_and(|n| k % n == 0) {
+            camera.request(&world, stamp);
+        }
     }
     tracing::info!(ticks = k, "simulation stopped");
+    camera.finish();
     drop(ep);
     Ok(node)
 }
@@ -278,4 +286,89 @@ pub fn load_robot(path: &str) -> Result<(Robot, String), SimError> {
     let text = std::fs::read_to_string(path).map_err(|source| SimError::Urdf { path: path.into(), source })?;
     let robot = Robot::from_urdf_str_named(&text, path)?;
     Ok((robot, text))
+}
+
+// ---- head camera ----
+
+/// What the camera thread needs for one picture: a snapshot of the scene at a tick.
+struct CameraJob {
+    stamp: rcp_msgs::builtin_interfaces::Time,
+    pose: hoap3_kinematics::nalgebra::Isometry3<f64>,
+    objects: Vec<crate::world::SimObject>,
+    camera: crate::world::CameraModel,
+    quality: u8,
+}
+
+/// The picture is rendered and encoded on its own thread, so the few milliseconds a frame takes never delay a
+/// physics tick; a tick that finds the thread still busy skips its frame (the channel holds one job).
+struct CameraFeed {
+    jobs: Option<std::sync::mpsc::SyncSender<CameraJob>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    camera: crate::world::CameraModel,
+    quality: u8,
+    skipped: u64,
+}
+
+impl CameraFeed {
+    fn start(node: &mut RosNode, p: &SimParams, corridor: rcp_common::scenario::Corridor) -> Result<Self, SimError> {
+        // Reliable with a short history: the relay and the recorder get every frame the link can carry, and a
+        // slow subscriber costs the two newest frames of memory, not a growing queue.
+        let publisher: Publisher<CompressedImage> = node.publisher(CAMERA_IMAGE, &qos::reliable(2))?;
+        let (tx, rx) = std::sync::mpsc::sync_channel::<CameraJob>(1);
+        let mut renderer = CameraRenderer::new(p.camera(), corridor);
+        let thread = std::thread::Builder::new()
+            .name("sim-camera".into())
+            .spawn(move || {
+                let mut frame = renderer.new_frame();
+                for job in rx {
+                    renderer.set_camera(job.camera);
+                    renderer.render(&job.pose, &job.objects, &mut frame);
+                    match camera::encode_jpeg(&frame, job.quality) {
+                        Ok(data) => publish(
+                            &publisher,
+                            CompressedImage { header: convert::header(job.stamp, "head_camera"), format: "jpeg".into(), data },
+                            CAMERA_IMAGE,
+                        ),
+                        Err(e) => tracing::warn!(error = %e, "camera frame not encoded"),
+                    }
+                }
+            })
+            .map_err(|_| SimError::Panicked)?;
+        Ok(Self { jobs: Some(tx), thread: Some(thread), camera: p.camera(), quality: quality(p), skipped: 0 })
+    }
+
+    fn set_params(&mut self, p: &SimParams) {
+        self.camera = p.camera();
+        self.quality = quality(p);
+    }
+
+    /// Asks for a picture of the world as it is now.
+    fn request(&mut self, world: &SimWorld, stamp: rcp_msgs::builtin_interfaces::Time) {
+        let (Some(jobs), Ok(pose)) = (&self.jobs, camera::camera_pose(world)) else { return };
+        let job = CameraJob {
+            stamp,
+            pose,
+            objects: world.objects().to_vec(),
+            camera: self.camera,
+            quality: self.quality,
+        };
+        if jobs.try_send(job).is_err() {
+            self.skipped += 1;
+            if self.skipped.is_power_of_two() {
+                tracing::debug!(skipped = self.skipped, "camera busy: frame skipped");
+            }
+        }
+    }
+
+    /// Stops the thread after its current frame.
+    fn finish(mut self) {
+        self.jobs = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn quality(p: &SimParams) -> u8 {
+    p.camera_jpeg_quality.clamp(1, 100) as u8
 }

@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::world::{CameraModel, DriftModel};
 
-/// Rates take effect at start; drift, camera and grasp settings apply while running.
+/// Rates take effect at start; drift, camera (field of view, resolution, JPEG quality) and grasp settings apply
+/// while running.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimParams {
@@ -28,6 +29,10 @@ pub struct SimParams {
     pub camera_range_m: f64,
     pub camera_width_px: i64,
     pub camera_height_px: i64,
+    /// Rate of the rendered picture on `/camera/image/compressed` (simulated time); 0 switches it off.
+    pub camera_rate_hz: f64,
+    /// JPEG quality of the picture, 1..=100.
+    pub camera_jpeg_quality: i64,
     /// A closing hand holds an object whose grasp point is this close.
     pub grasp_capture_radius_m: f64,
     /// URDF file; empty: the embedded config/hoap3.urdf.
@@ -51,6 +56,8 @@ impl Default for SimParams {
             camera_range_m: 1.5,
             camera_width_px: 320,
             camera_height_px: 240,
+            camera_rate_hz: 10.0,
+            camera_jpeg_quality: 80,
             grasp_capture_radius_m: 0.04,
             urdf_path: String::new(),
         }
@@ -73,6 +80,8 @@ impl NodeParams for SimParams {
         ParamError::check_range("camera_range_m", self.camera_range_m, 0.1, 100.0)?;
         ParamError::check_range("camera_width_px", self.camera_width_px as f64, 16.0, 4096.0)?;
         ParamError::check_range("camera_height_px", self.camera_height_px as f64, 16.0, 4096.0)?;
+        ParamError::check_range("camera_rate_hz", self.camera_rate_hz, 0.0, self.rate_hz)?;
+        ParamError::check_range("camera_jpeg_quality", self.camera_jpeg_quality as f64, 1.0, 100.0)?;
         ParamError::check_range("grasp_capture_radius_m", self.grasp_capture_radius_m, 0.001, 0.5)?;
         Ok(())
     }

@@ -10,6 +10,8 @@ pub const INITIAL_POSE: &str = "/initialpose";
 pub const JOINT_TRAJECTORY: &str = "/joint_trajectory";
 pub const TRAJECTORY_STATUS: &str = "/joint_trajectory_status";
 pub const DETECTIONS: &str = "/detections";
+/// The head camera's rendered picture (sensor_msgs/CompressedImage, JPEG), frame `head_camera`.
+pub const CAMERA_IMAGE: &str = "/camera/image/compressed";
 pub const GROUND_TRUTH: &str = "/sim/ground_truth";
 pub const OBJECT_POSES: &str = "/sim/object_poses";
 
