@@ -44,3 +44,18 @@ rcp_gateway:
     presence_period_s: 1.0
     watched_nodes: [/gait_planner, /arm_planner, /joint_state_sim]   # leaving the graph is NOTIFY FAULT
     transcript_queue: 65536
+arm_planner:
+  ros__parameters:
+    # Every grasp, CLIK, head and execution parameter is a ROS 2 parameter (`arm_planner --print-params` lists
+    # all with their defaults; nested ones are dotted, e.g. grasp.clik.max_iterations); the ones users tune
+    # most are given here.
+    grasp_types: [side]
+    grasp.linear_speed_m_s: 0.05
+    grasp.max_joint_speed_rad_s: 1.0
+    grasp.approach_distance_m: 0.04
+    grasp.lift_height_m: 0.03
+    head.max_speed_rad_s: 1.0
+    trajectory_lead_s: 0.1
+    completion_tolerance_rad: 0.01
+    completion_timeout_s: 2.0
+    use_sim_truth: true
