@@ -489,6 +489,11 @@ mod tests {
         assert!(drop.landing_error_m < 2e-3, "landing off by {} m", drop.landing_error_m);
         assert!((drop.landing_odom.z).abs() < 1e-9);
         assert!(drop.plan.phase("open").is_some());
+        // Another pocket the holding arm reaches, 9 cm away: in front and out to that arm's side.
+        let side_sign = if side == Side::Left { 1.0 } else { -1.0 };
+        let elsewhere = Point3::new(0.13, 0.08 * side_sign, 0.0);
+        let drop = plan_drop_request(&f.ctx(), "antenna", Some(elsewhere)).expect("plans");
+        assert!(drop.landing_error_m < 2e-3, "landing off by {} m", drop.landing_error_m);
         // Default: below the hand, or where it came from.
         let default = plan_drop_request(&f.ctx(), "antenna", None).expect("plans");
         assert!(default.landing_odom.z.abs() < 1e-9);
