@@ -430,12 +430,8 @@ mod tests {
             })
             .collect();
         let nodes: BTreeMap<&str, BTreeMap<String, ParamKind>> = [
-            ("/gait_planner", {
-                // The node declares the gait and the navigation parameters in one flat namespace.
-                let mut gait = declared(&gait_planner::params::GaitParams::default());
-                gait.extend(declared(&gait_planner::goto::NavParams::default()));
-                gait
-            }),
+            ("/gait_planner", declared(&gait_planner::GaitNodeParams::default())),
+            ("/arm_planner", declared(&arm_planner::node::ArmPlannerParams::default())),
             ("/joint_state_sim", declared(&joint_state_sim::SimParams::default())),
             ("/delay_relay", relay),
         ]
@@ -454,7 +450,7 @@ mod tests {
             );
             checked += 1;
         }
-        assert!(checked >= 15, "only {checked} entries checked");
+        assert_eq!(checked, GatewayConfig::default().params.len(), "an entry for a node the test does not know");
     }
 
     #[test]
