@@ -9,7 +9,7 @@ max_line_bytes: 1024
 output_queue_lines: 1024
 write_timeout_s: 30.0
 queue_capacity: 32
-robot_timeout_s: 5.0            # a planner or node that does not answer in this time: KO ... UNAVAILABLE
+robot_timeout_s: 15.0           # a planner or node that does not answer in this time: KO ... UNAVAILABLE
 cancel_timeout_s: 10.0
 progress_interval_s: 1.0
 strategy:

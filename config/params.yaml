@@ -20,7 +20,8 @@ gait_planner:
     max_steps: 40
     approach_range_m: 0.15
     clearance_m: 0.12
-    trajectory_chunk_s: 3.0
+    trajectory_chunk_s: 0.0          # 0: each plan whole; > 0: chunks of about this many seconds
+    status_timeout_s: 10.0           # a busy simulator takes a while to validate a 1500-point trajectory
 recorder:
   ros__parameters:
     # Bags go to <output_dir>/<UTC start>/; a relative folder is taken from the checkout root (the parent of
@@ -39,7 +40,7 @@ rcp_gateway:
     # Profiles, limits and the RCP parameter name map live in the gateway config; relative to this folder.
     gateway_config: gateway.yaml
     listen: ""                      # empty: the gateway config's listen (127.0.0.1:4747); --listen overrides
-    detection_hold_off_s: 0.5       # an object missing this long from the camera is NOTIFY OBJECT LOST
+    detection_hold_off_s: 2.0       # an object missing this long from the camera is NOTIFY OBJECT LOST
     link_degraded_s: 5.0            # the link reads DEGRADED this long after a dropped message
     presence_period_s: 1.0
     watched_nodes: [/gait_planner, /arm_planner, /joint_state_sim]   # leaving the graph is NOTIFY FAULT

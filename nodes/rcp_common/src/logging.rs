@@ -13,7 +13,7 @@ use tracing_subscriber::{EnvFilter, Layer};
 static ROSOUT: Mutex<Option<NodeLoggingHandle>> = Mutex::new(None);
 
 /// The default filter: our crates at info, the DDS stack only when it warns (it is chatty at info).
-pub const DEFAULT_FILTER: &str = "info,rustdds=warn,ros2_client=warn";
+pub const DEFAULT_FILTER: &str = "info,rustdds=error,ros2_client=error";
 
 /// Installs stderr output (filter from `RUST_LOG`, else [`DEFAULT_FILTER`]) and the `/rosout` forwarder.
 /// Calling it twice is harmless (the second call does nothing).
@@ -47,10 +47,14 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
         if level > Level::INFO || meta.target().starts_with("ros2_client") || meta.target().starts_with("rustdds") {
             return;
         }
-        let Ok(guard) = ROSOUT.try_lock() else { return };
-        let Some(handle) = guard.as_ref() else { return };
         let mut text = MessageText::default();
         event.record(&mut text);
+        // Events bridged from the `log` crate (the DDS stack logs that way) carry their real origin in a field.
+        if text.log_target.starts_with("ros2_client") || text.log_target.starts_with("rustdds") {
+            return;
+        }
+        let Ok(guard) = ROSOUT.try_lock() else { return };
+        let Some(handle) = guard.as_ref() else { return };
         let ros_level = match level {
             Level::ERROR => ros2_client::ros2::LogLevel::Error,
             Level::WARN => ros2_client::ros2::LogLevel::Warn,
@@ -61,7 +65,7 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
             ros2_client::builtin_interfaces::Time::now(),
             ros_level,
             &name,
-            &text.0,
+            &text.text,
             meta.file().unwrap_or(""),
             meta.module_path().unwrap_or(""),
             meta.line().unwrap_or(0),
@@ -69,25 +73,33 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
     }
 }
 
-/// Renders an event as `message key=value ...`.
+/// Renders an event as `message key=value ...`, keeping apart the origin of `log`-crate events.
 #[derive(Default)]
-struct MessageText(String);
+struct MessageText {
+    text: String,
+    log_target: String,
+}
 
 impl Visit for MessageText {
     fn record_debug(&mut self, field: &Field, value: &dyn std::fmt::Debug) {
         use std::fmt::Write;
-        if field.name() == "message" {
-            let _ = write!(self.0, "{value:?}");
-        } else {
-            let _ = write!(self.0, " {}={value:?}", field.name());
+        match field.name() {
+            "message" => {
+                let _ = write!(self.text, "{value:?}");
+            }
+            name if name.starts_with("log.") => {}
+            name => {
+                let _ = write!(self.text, " {name}={value:?}");
+            }
         }
     }
 
     fn record_str(&mut self, field: &Field, value: &str) {
-        if field.name() == "message" {
-            self.0.push_str(value);
-        } else {
-            self.0.push_str(&format!(" {}={value}", field.name()));
+        match field.name() {
+            "message" => self.text.push_str(value),
+            "log.target" => self.log_target = value.to_owned(),
+            name if name.starts_with("log.") => {}
+            name => self.text.push_str(&format!(" {name}={value}")),
         }
     }
 }
