@@ -1,0 +1,290 @@
+//! The HMI's edge: the HTTP server (the page, embedded), one WebSocket task per open page driving its
+//! [`Session`] with a real TCP connection and timer, and the ROS subscriptions that feed the telemetry hub.
+
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::State;
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+use futures::StreamExt;
+use rcp_common::{qos, RosNode, Shutdown};
+use rcp_protocol::{FrameEvent, LineFramer};
+use serde::de::DeserializeOwned;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::tcp::OwnedWriteHalf;
+use tokio::net::TcpStream;
+use tokio::sync::mpsc;
+
+use crate::protocol::{self, ServerMsg};
+use crate::session::{Action, Input, Session};
+use crate::telemetry::{self, topics, Hub, Telemetry, Throttle};
+
+/// The page, served from the binary.
+pub const INDEX_HTML: &str = include_str!("page/index.html");
+pub const APP_JS: &str = include_str!("page/app.js");
+pub const STYLE_CSS: &str = include_str!("page/style.css");
+
+/// Longest wait for the gateway's TCP connection to open.
+pub(crate) const CONNECT_TIMEOUT: Duration = Duration::from_secs(3);
+/// A gateway that takes no byte for this long is treated as gone.
+pub(crate) const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
+/// Gateway lines are short; a far longer one is cut.
+pub(crate) const MAX_LINE_BYTES: usize = 64 * 1024;
+/// TCP events waiting for one page's task.
+const TCP_EVENTS: usize = 256;
+
+/// What every page task shares.
+#[derive(Debug)]
+pub(crate) struct AppState {
+    pub(crate) hub: Hub,
+    pub(crate) hello: ServerMsg,
+    pub(crate) shutdown: Shutdown,
+}
+
+pub(crate) fn router(state: Arc<AppState>) -> Router {
+    Router::new()
+        .route("/", get(|| async { asset("text/html; charset=utf-8", INDEX_HTML) }))
+        .route("/app.js", get(|| async { asset("text/javascript; charset=utf-8", APP_JS) }))
+        .route("/style.css", get(|| async { asset("text/css; charset=utf-8", STYLE_CSS) }))
+        .route("/ws", get(ws_upgrade))
+        .with_state(state)
+}
+
+fn asset(content_type: &'static str, body: &'static str) -> Response {
+    ([(header::CONTENT_TYPE, content_type), (header::CACHE_CONTROL, "no-cache")], body).into_response()
+}
+
+async fn ws_upgrade(ws: WebSocketUpgrade, State(state): State<Arc<AppState>>) -> Response {
+    ws.on_upgrade(move |socket| async move {
+        page_task(socket, state).await;
+    })
+}
+
+fn now_ms() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_millis() as u64).unwrap_or(0)
+}
+
+/// What the TCP side reports to the page task; the generation tells a stale connection's events apart.
+#[derive(Debug)]
+enum TcpEvent {
+    Up(OwnedWriteHalf),
+    Line(String),
+    Down(String),
+}
+
+/// Drives one page: its WebSocket, its RCP session, its share of the telemetry.
+async fn page_task(mut ws: WebSocket, state: Arc<AppState>) {
+    let (latest, mut telemetry) = state.hub.subscribe();
+    if send_json(&mut ws, &state.hello).await.is_err() {
+        return;
+    }
+    for t in latest {
+        if send_telemetry(&mut ws, t).await.is_err() {
+            return;
+        }
+    }
+    let mut session = Session::new();
+    let (tcp_tx, mut tcp_rx) = mpsc::channel::<(u64, TcpEvent)>(TCP_EVENTS);
+    let mut generation = 0u64;
+    let mut writer: Option<OwnedWriteHalf> = None;
+    let mut reader: Option<tokio::task::JoinHandle<()>> = None;
+    let mut retry: Option<std::pin::Pin<Box<tokio::time::Sleep>>> = None;
+    loop {
+        let input = tokio::select! {
+            () = state.shutdown.wait() => break,
+            msg = ws.recv() => match msg {
+                Some(Ok(Message::Text(text))) => match protocol::parse_client(text.as_str()) {
+                    Ok(m) => Input::Page(m),
+                    Err(e) => {
+                        if send_json(&mut ws, &ServerMsg::Error { text: e }).await.is_err() { break }
+                        continue;
+                    }
+                },
+                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => break,
+                Some(Ok(_)) => continue,
+            },
+            ev = tcp_rx.recv() => match ev {
+                Some((g, ev)) if g == generation => match ev {
+                    TcpEvent::Up(w) => { writer = Some(w); Input::TcpUp }
+                    TcpEvent::Line(l) => Input::TcpLine(l),
+                    TcpEvent::Down(r) => { writer = None; Input::TcpDown(r) }
+                },
+                Some(_) => continue,
+                None => break,
+            },
+            () = async { if let Some(r) = retry.as_mut() { r.await } else { std::future::pending().await } } => {
+                retry = None;
+                Input::RetryDue
+            }
+            t = telemetry.recv() => match t {
+                Ok(t) => {
+                    if send_telemetry(&mut ws, t).await.is_err() { break }
+                    continue;
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
+                Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
+            },
+        };
+        let mut pending = vec![input];
+        while let Some(input) = pending.pop() {
+            for action in session.handle(input, now_ms()) {
+                match action {
+                    Action::Open(addr) => {
+                        generation += 1;
+                        writer = None;
+                        if let Some(r) = reader.take() {
+                            r.abort();
+                        }
+                        reader = Some(tokio::spawn(connect(addr, generation, tcp_tx.clone())));
+                    }
+                    Action::Send(line) => {
+                        let Some(w) = writer.as_mut() else { continue };
+                        let mut bytes = line.into_bytes();
+                        bytes.push(b'\n');
+                        match tokio::time::timeout(WRITE_TIMEOUT, w.write_all(&bytes)).await {
+                            Ok(Ok(())) => {}
+                            Ok(Err(e)) => {
+                                writer = None;
+                                pending.push(Input::TcpDown(format!("write failed: {e}")));
+                            }
+                            Err(_) => {
+                                writer = None;
+                                pending.push(Input::TcpDown("the gateway took no data for 10 s".into()));
+                            }
+                        }
+                    }
+                    Action::Close => {
+                        generation += 1;
+                        if let Some(mut w) = writer.take() {
+                            let _ = w.shutdown().await;
+                        }
+                        if let Some(r) = reader.take() {
+                            r.abort();
+                        }
+                    }
+                    Action::RetryAfter(d) => retry = Some(Box::pin(tokio::time::sleep(d))),
+                    Action::CancelRetry => retry = None,
+                    Action::ToPage(m) => {
+                        if send_json(&mut ws, &m).await.is_err() {
+                            return;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if let Some(mut w) = writer.take() {
+        let _ = w.shutdown().await;
+    }
+    if let Some(r) = reader.take() {
+        r.abort();
+    }
+}
+
+async fn send_json(ws: &mut WebSocket, m: &ServerMsg) -> Result<(), axum::Error> {
+    let text = serde_json::to_string(m).unwrap_or_else(|_| r#"{"type":"error","text":"unencodable"}"#.into());
+    ws.send(Message::Text(text.into())).await
+}
+
+async fn send_telemetry(ws: &mut WebSocket, t: Telemetry) -> Result<(), axum::Error> {
+    match t {
+        Telemetry::Json(s) => ws.send(Message::Text(s.as_ref().into())).await,
+        Telemetry::Frame(b) => ws.send(Message::Binary(axum::body::Bytes::copy_from_slice(&b))).await,
+    }
+}
+
+/// Opens the connection and reads it until it ends, reporting to the page task.
+async fn connect(addr: String, generation: u64, tx: mpsc::Sender<(u64, TcpEvent)>) {
+    let stream = match tokio::time::timeout(CONNECT_TIMEOUT, TcpStream::connect(&addr)).await {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => {
+            let _ = tx.send((generation, TcpEvent::Down(format!("cannot connect to {addr}: {e}")))).await;
+            return;
+        }
+        Err(_) => {
+            let _ = tx.send((generation, TcpEvent::Down(format!("no answer from {addr} within 3 s")))).await;
+            return;
+        }
+    };
+    let _ = stream.set_nodelay(true);
+    let (mut read, write) = stream.into_split();
+    if tx.send((generation, TcpEvent::Up(write))).await.is_err() {
+        return;
+    }
+    let mut framer = LineFramer::new(MAX_LINE_BYTES);
+    let mut buf = vec![0u8; 8192];
+    loop {
+        let n = match read.read(&mut buf).await {
+            Ok(0) => {
+                let _ = tx.send((generation, TcpEvent::Down("closed by the gateway".into()))).await;
+                return;
+            }
+            Ok(n) => n,
+            Err(e) => {
+                let _ = tx.send((generation, TcpEvent::Down(format!("connection broken: {e}")))).await;
+                return;
+            }
+        };
+        framer.push(&buf[..n]);
+        while let Some(ev) = framer.next_event() {
+            if let FrameEvent::Line(bytes) = ev {
+                if tx.send((generation, TcpEvent::Line(String::from_utf8_lossy(&bytes).into_owned()))).await.is_err() {
+                    return;
+                }
+            }
+        }
+    }
+}
+
+/// Subscribes to the ground-domain telemetry and feeds the hub until `shutdown`.
+pub(crate) fn spawn_telemetry(node: &mut RosNode, state: Arc<AppState>) -> Result<(), rcp_common::CommonError> {
+    use rcp_msgs::nav_msgs::Odometry;
+    use rcp_msgs::rcp::{LinkState, ObjectDetections};
+    use rcp_msgs::sensor_msgs::{CompressedImage, JointState};
+    // Best effort matches reliable publishers and best-effort ones alike.
+    let q = qos::sensor(5);
+    let camera = node.subscription::<CompressedImage>(topics::CAMERA, &q)?;
+    let detections = node.subscription::<ObjectDetections>(topics::DETECTIONS, &q)?;
+    let odom = node.subscription::<Odometry>(topics::ODOM, &q)?;
+    let joints = node.subscription::<JointState>(topics::JOINT_STATES, &q)?;
+    let link = node.subscription::<LinkState>(topics::LINK_STATE, &q)?;
+    let s = state.clone();
+    tokio::spawn(read_topic(camera, state.shutdown.clone(), move |m: CompressedImage| {
+        let received = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
+        let frame = protocol::encode_frame(telemetry::stamp_ns(&m.header.stamp), received, &m.data);
+        s.hub.publish("camera", Telemetry::Frame(Arc::from(frame)));
+    }));
+    let s = state.clone();
+    tokio::spawn(read_topic(detections, state.shutdown.clone(), move |m: ObjectDetections| s.hub.publish_json("detections", &telemetry::detections_json(&m))));
+    let s = state.clone();
+    tokio::spawn(read_topic(odom, state.shutdown.clone(), move |m: Odometry| s.hub.publish_json("odom", &telemetry::odom_json(&m))));
+    let s = state.clone();
+    let mut throttle = Throttle::new(telemetry::JOINTS_PERIOD);
+    tokio::spawn(read_topic(joints, state.shutdown.clone(), move |m: JointState| {
+        if throttle.admit(std::time::Instant::now()) {
+            s.hub.publish_json("joints", &telemetry::joints_json(&m));
+        }
+    }));
+    let s = state.clone();
+    tokio::spawn(read_topic(link, state.shutdown.clone(), move |m: LinkState| s.hub.publish_json("link_state", &telemetry::link_state_json(&m))));
+    Ok(())
+}
+
+async fn read_topic<T: DeserializeOwned + 'static>(sub: ros2_client::Subscription<T>, shutdown: Shutdown, mut on: impl FnMut(T) + Send) {
+    let stream = sub.async_stream();
+    futures::pin_mut!(stream);
+    loop {
+        tokio::select! {
+            () = shutdown.wait() => return,
+            item = stream.next() => match item {
+                Some(Ok((msg, _))) => on(msg),
+                Some(Err(e)) => tracing::debug!(error = ?e, "undecodable sample"),
+                None => return,
+            },
+        }
+    }
+}

@@ -1,0 +1,344 @@
+//! One page's RCP session, sans-IO: what the page asks, what the TCP connection reports and when a retry is
+//! due go in; what to do with the socket and what to tell the page come out. The driver in `server.rs` owns the
+//! socket and the timer; this state machine owns the decisions, so reconnecting after a gateway restart or a
+//! link outage, and the state of every command, are tested without any socket.
+
+use std::time::Duration;
+
+use rcp_cli::track::{CommandState, CommandTracker};
+
+use crate::protocol::{ClientMsg, LinkPhase, ServerMsg};
+
+/// First wait before reconnecting; it doubles on each failure up to [`RETRY_MAX`].
+pub const RETRY_FIRST: Duration = Duration::from_millis(500);
+pub const RETRY_MAX: Duration = Duration::from_secs(5);
+
+/// Where and how to connect.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Target {
+    pub addr: String,
+    pub profile: String,
+    pub secret: Option<String>,
+    pub control: bool,
+}
+
+/// What happened.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    Page(ClientMsg),
+    /// The TCP connection is open.
+    TcpUp,
+    TcpLine(String),
+    /// It closed or failed (or could not be opened).
+    TcpDown(String),
+    /// The retry timer fired.
+    RetryDue,
+}
+
+/// What to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    Open(String),
+    Send(String),
+    Close,
+    /// Fire [`Input::RetryDue`] after this long (replacing any earlier timer).
+    RetryAfter(Duration),
+    CancelRetry,
+    ToPage(ServerMsg),
+}
+
+#[derive(Debug)]
+pub struct Session {
+    target: Option<Target>,
+    phase: LinkPhase,
+    tracker: CommandTracker,
+    /// Failed attempts in a row.
+    failures: u32,
+    detail: String,
+}
+
+impl Default for Session {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Session {
+    pub fn new() -> Self {
+        Self { target: None, phase: LinkPhase::Disconnected, tracker: CommandTracker::new(), failures: 0, detail: String::new() }
+    }
+
+    pub fn phase(&self) -> LinkPhase {
+        self.phase
+    }
+
+    pub fn tracker(&self) -> &CommandTracker {
+        &self.tracker
+    }
+
+    /// Handles one input; `now_ms` stamps the log lines (ms since the Unix epoch).
+    pub fn handle(&mut self, input: Input, now_ms: u64) -> Vec<Action> {
+        let mut out = vec![];
+        match input {
+            Input::Page(ClientMsg::Connect { addr, profile, secret, control }) => {
+                if profile.split_whitespace().count() != 1 || secret.as_deref().is_some_and(|s| s.split_whitespace().count() > 1) {
+                    out.push(error("profile and secret are single words"));
+                    return out;
+                }
+                if self.phase != LinkPhase::Disconnected {
+                    self.lose_open_commands(&mut out, "connection replaced");
+                    out.push(Action::Close);
+                }
+                let secret = secret.filter(|s| !s.trim().is_empty());
+                self.target = Some(Target { addr: addr.clone(), profile, secret, control });
+                self.failures = 0;
+                self.phase = LinkPhase::Connecting;
+                self.detail.clear();
+                out.push(Action::CancelRetry);
+                out.push(Action::Open(addr));
+                out.push(self.link_msg());
+            }
+            Input::Page(ClientMsg::Disconnect) => {
+                let was = self.phase;
+                self.target = None;
+                out.push(Action::CancelRetry);
+                if was == LinkPhase::Connected {
+                    self.send("DISCONNECT", now_ms, &mut out);
+                }
+                if was != LinkPhase::Disconnected {
+                    self.lose_open_commands(&mut out, "disconnected");
+                    out.push(Action::Close);
+                }
+                self.phase = LinkPhase::Disconnected;
+                self.detail = "disconnected by the operator".into();
+                out.push(self.link_msg());
+            }
+            Input::Page(ClientMsg::Line { text }) => {
+                let text = text.trim_end_matches(['\r', '\n']).to_owned();
+                if text.contains(['\r', '\n']) || text.len() > rcp_protocol::MAX_LINE_BYTES {
+                    out.push(error("one RCP line at a time, at most 1024 bytes"));
+                } else if self.phase != LinkPhase::Connected {
+                    out.push(error(&format!("not connected: {text:?} was not sent")));
+                } else {
+                    self.send(&text, now_ms, &mut out);
+                }
+            }
+            Input::TcpUp => {
+                if self.phase != LinkPhase::Connecting {
+                    // A connection the page no longer wants.
+                    out.push(Action::Close);
+                    return out;
+                }
+                self.phase = LinkPhase::Connected;
+                self.failures = 0;
+                self.detail.clear();
+                // A new connection is a new gateway session: ids start afresh.
+                self.tracker = CommandTracker::new();
+                out.push(self.link_msg());
+                if let Some(t) = self.target.clone() {
+                    let connect = match &t.secret {
+                        Some(s) => format!("CONNECT {} {s}", t.profile),
+                        None => format!("CONNECT {}", t.profile),
+                    };
+                    self.send(&connect, now_ms, &mut out);
+                    if t.control {
+                        self.send("CONTROL BEGIN", now_ms, &mut out);
+                    }
+                }
+            }
+            Input::TcpLine(line) => {
+                if self.phase != LinkPhase::Connected {
+                    return out;
+                }
+                out.push(Action::ToPage(ServerMsg::Rcp { dir: "in", text: line.clone(), index: None, t_ms: now_ms }));
+                if let Some(u) = self.tracker.received(&line) {
+                    if let Some(c) = self.tracker.commands().get(u.index) {
+                        out.push(cmd_msg(u.index, Some(u.id), &c.text, &u.state));
+                    }
+                }
+            }
+            Input::TcpDown(reason) => {
+                if self.phase == LinkPhase::Disconnected {
+                    return out;
+                }
+                self.lose_open_commands(&mut out, &reason);
+                self.detail = reason;
+                if self.target.is_some() {
+                    self.failures = self.failures.saturating_add(1);
+                    self.phase = LinkPhase::Reconnecting;
+                    out.push(Action::RetryAfter(retry_delay(self.failures)));
+                } else {
+                    self.phase = LinkPhase::Disconnected;
+                }
+                out.push(self.link_msg());
+            }
+            Input::RetryDue => {
+                if let (LinkPhase::Reconnecting, Some(t)) = (self.phase, &self.target) {
+                    self.phase = LinkPhase::Connecting;
+                    out.push(Action::Open(t.addr.clone()));
+                    out.push(self.link_msg());
+                }
+            }
+        }
+        out
+    }
+
+    fn send(&mut self, text: &str, now_ms: u64, out: &mut Vec<Action>) {
+        let index = self.tracker.sent(text);
+        out.push(Action::Send(text.to_owned()));
+        // The secret is the operator's; the log shows it masked, as the gateway's transcript does.
+        let shown = mask_secret(text);
+        out.push(Action::ToPage(ServerMsg::Rcp { dir: "out", text: shown.clone(), index: Some(index), t_ms: now_ms }));
+        out.push(cmd_msg(index, None, &shown, &CommandState::Sent));
+    }
+
+    /// The connection ended: commands without a final reply will never get one on it.
+    fn lose_open_commands(&mut self, out: &mut Vec<Action>, reason: &str) {
+        for c in self.tracker.open() {
+            out.push(Action::ToPage(ServerMsg::Cmd {
+                index: c.index,
+                id: c.id,
+                text: mask_secret(&c.text),
+                state: "LOST".into(),
+                detail: format!("connection ended ({reason}) before the final reply; the robot may still run it"),
+                choices: vec![],
+            }));
+        }
+        self.tracker = CommandTracker::new();
+    }
+
+    fn link_msg(&self) -> Action {
+        let addr = self.target.as_ref().map(|t| t.addr.clone()).unwrap_or_default();
+        Action::ToPage(ServerMsg::Link { phase: self.phase, addr, detail: self.detail.clone(), attempt: self.failures })
+    }
+}
+
+/// Waits 0.5, 1, 2, 4, 5, 5, ... s.
+pub fn retry_delay(failures: u32) -> Duration {
+    let factor = 1u32 << failures.saturating_sub(1).min(8);
+    (RETRY_FIRST * factor).min(RETRY_MAX)
+}
+
+fn error(text: &str) -> Action {
+    Action::ToPage(ServerMsg::Error { text: text.to_owned() })
+}
+
+fn mask_secret(text: &str) -> String {
+    let words: Vec<&str> = text.split_whitespace().collect();
+    if words.len() >= 3 && words[0].eq_ignore_ascii_case("CONNECT") {
+        format!("{} {} ***", words[0], words[1])
+    } else {
+        text.to_owned()
+    }
+}
+
+fn cmd_msg(index: usize, id: Option<u64>, text: &str, state: &CommandState) -> Action {
+    let (detail, choices) = match state {
+        CommandState::Completed(Some(r)) => (r.clone(), vec![]),
+        CommandState::Failed { code, text } => (format!("{code} {text}"), vec![]),
+        CommandState::Interrupted { by } => (format!("by command {by}"), vec![]),
+        CommandState::ChoosingStrategy(list) => (String::new(), list.clone()),
+        _ => (String::new(), vec![]),
+    };
+    Action::ToPage(ServerMsg::Cmd { index, id, text: text.to_owned(), state: state.word().to_owned(), detail, choices })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn connect() -> Input {
+        Input::Page(ClientMsg::Connect { addr: "127.0.0.1:4748".into(), profile: "operator".into(), secret: Some("hoap3".into()), control: true })
+    }
+
+    fn sent(actions: &[Action]) -> Vec<String> {
+        actions.iter().filter_map(|a| if let Action::Send(s) = a { Some(s.clone()) } else { None }).collect()
+    }
+
+    fn page(actions: &[Action]) -> Vec<ServerMsg> {
+        actions.iter().filter_map(|a| if let Action::ToPage(m) = a { Some(m.clone()) } else { None }).collect()
+    }
+
+    fn states(actions: &[Action]) -> Vec<(usize, String)> {
+        page(actions).into_iter().filter_map(|m| if let ServerMsg::Cmd { index, state, .. } = m { Some((index, state)) } else { None }).collect()
+    }
+
+    #[test]
+    fn connecting_sends_connect_and_control_and_masks_the_secret() {
+        let mut s = Session::new();
+        let a = s.handle(connect(), 0);
+        assert!(a.contains(&Action::Open("127.0.0.1:4748".into())));
+        assert!(sent(&a).is_empty(), "nothing is sent before the socket is up");
+        let a = s.handle(Input::TcpUp, 1);
+        assert_eq!(sent(&a), vec!["CONNECT operator hoap3", "CONTROL BEGIN"]);
+        let logged: Vec<String> = page(&a).into_iter().filter_map(|m| if let ServerMsg::Rcp { text, .. } = m { Some(text) } else { None }).collect();
+        assert_eq!(logged, vec!["CONNECT operator ***", "CONTROL BEGIN"]);
+        assert_eq!(s.phase(), LinkPhase::Connected);
+        let a = s.handle(Input::TcpLine("OK RCP 1.0 rcp_gateway ready, session 1".into()), 2);
+        assert!(states(&a).is_empty());
+        let a = s.handle(Input::TcpLine("OK COMMAND 1 COMPLETED SESSION 1 PROFILE operator CONTROL".into()), 3);
+        assert_eq!(states(&a), vec![(0, "COMPLETED".into())]);
+    }
+
+    #[test]
+    fn every_command_shows_pending_at_once_then_follows_its_replies() {
+        let mut s = Session::new();
+        s.handle(connect(), 0);
+        s.handle(Input::TcpUp, 0);
+        let a = s.handle(Input::Page(ClientMsg::Line { text: "MOVE WALKING FORWARD 2 STEPS".into() }), 10);
+        assert_eq!(sent(&a), vec!["MOVE WALKING FORWARD 2 STEPS"]);
+        assert_eq!(states(&a), vec![(2, "SENT".into())]);
+        s.handle(Input::TcpLine("OK COMMAND 1 COMPLETED SESSION 1 PROFILE operator CONTROL".into()), 11);
+        s.handle(Input::TcpLine("OK COMMAND 2 COMPLETED".into()), 11);
+        assert_eq!(states(&s.handle(Input::TcpLine("OK COMMAND 3 QUEUED".into()), 12)), vec![(2, "QUEUED".into())]);
+        let a = s.handle(Input::Page(ClientMsg::Line { text: "GRAB OBJECT(antenna)".into() }), 13);
+        assert_eq!(states(&a), vec![(3, "SENT".into())]);
+        s.handle(Input::TcpLine("OK COMMAND 4 QUEUED".into()), 14);
+        let a = s.handle(Input::TcpLine("SELECT STRATEGY FOR 4 [right_arm, left_arm]".into()), 15);
+        let choice = page(&a).into_iter().find_map(|m| if let ServerMsg::Cmd { state, choices, .. } = m { Some((state, choices)) } else { None });
+        assert_eq!(choice, Some(("CHOOSING".into(), vec!["right_arm".into(), "left_arm".into()])));
+        // Lines that are not one RCP line are refused without touching the socket.
+        let a = s.handle(Input::Page(ClientMsg::Line { text: "A\nB".into() }), 16);
+        assert!(sent(&a).is_empty() && matches!(page(&a)[..], [ServerMsg::Error { .. }]));
+    }
+
+    #[test]
+    fn a_lost_connection_marks_open_commands_lost_and_reconnects_with_backoff() {
+        let mut s = Session::new();
+        s.handle(connect(), 0);
+        s.handle(Input::TcpUp, 0);
+        s.handle(Input::Page(ClientMsg::Line { text: "MOVE WALKING FORWARD 9 STEPS".into() }), 1);
+        let a = s.handle(Input::TcpDown("closed by the gateway".into()), 2);
+        let lost: Vec<(usize, String)> = states(&a);
+        assert_eq!(lost.len(), 3, "CONNECT, CONTROL BEGIN and the walk had no final reply: {lost:?}");
+        assert!(lost.iter().all(|(_, st)| st == "LOST"));
+        assert!(a.contains(&Action::RetryAfter(Duration::from_millis(500))));
+        assert_eq!(s.phase(), LinkPhase::Reconnecting);
+        // The gateway is still down: the waits grow.
+        assert_eq!(s.handle(Input::RetryDue, 3), vec![Action::Open("127.0.0.1:4748".into()), Action::ToPage(ServerMsg::Link { phase: LinkPhase::Connecting, addr: "127.0.0.1:4748".into(), detail: "closed by the gateway".into(), attempt: 1 })]);
+        let a = s.handle(Input::TcpDown("refused".into()), 4);
+        assert!(a.contains(&Action::RetryAfter(Duration::from_secs(1))));
+        s.handle(Input::RetryDue, 5);
+        // Back: the session is opened again the same way.
+        let a = s.handle(Input::TcpUp, 6);
+        assert_eq!(sent(&a), vec!["CONNECT operator hoap3", "CONTROL BEGIN"]);
+        assert_eq!(s.phase(), LinkPhase::Connected);
+        assert_eq!(retry_delay(10), RETRY_MAX);
+    }
+
+    #[test]
+    fn disconnect_says_goodbye_and_stops_reconnecting() {
+        let mut s = Session::new();
+        s.handle(connect(), 0);
+        s.handle(Input::TcpUp, 0);
+        let a = s.handle(Input::Page(ClientMsg::Disconnect), 1);
+        assert!(sent(&a).contains(&"DISCONNECT".to_owned()));
+        assert!(a.contains(&Action::Close) && a.contains(&Action::CancelRetry));
+        assert_eq!(s.phase(), LinkPhase::Disconnected);
+        // The close that follows schedules nothing.
+        assert!(s.handle(Input::TcpDown("closed".into()), 2).is_empty());
+        assert!(s.handle(Input::RetryDue, 3).is_empty());
+        let a = s.handle(Input::Page(ClientMsg::Line { text: "QUERY POSITION".into() }), 4);
+        assert!(sent(&a).is_empty() && matches!(page(&a)[..], [ServerMsg::Error { .. }]));
+    }
+}
