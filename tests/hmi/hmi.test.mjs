@@ -1,0 +1,229 @@
+// Browser tests of the operator HMI: a real headless Chromium (Debian's) driven by playwright-core, against the
+// real rcp_hmi binary and the real simulator (camera pictures and detections from its renderer), with a
+// scripted gateway (fake_gateway.py) that turns the simulator's head for MOVE HEAD and makes the link delay felt.
+// Screenshots of the main states go to docs/screenshots/.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import net from 'node:net';
+import os from 'node:os';
+import path from 'node:path';
+import { chromium } from 'playwright-core';
+
+const ROOT = path.resolve(import.meta.dirname, '../..');
+const BIN = process.env.RCP_BIN_DIR || path.join(ROOT, 'target/release');
+const PYTHON = process.env.RCP_PYTHON || path.join(ROOT, '.venv/bin/python');
+const SHOTS = path.join(ROOT, 'docs/screenshots');
+const DOMAIN = String(100 + (process.pid % 100));
+const TMP = fs.mkdtempSync(path.join(os.tmpdir(), 'rcp-hmi-'));
+
+const procs = new Map();
+let browser;
+let page;
+let gatewayPort;
+let hmiPort;
+
+function freePort() {
+  return new Promise((resolve, reject) => {
+    const s = net.createServer();
+    s.listen(0, '127.0.0.1', () => { const p = s.address().port; s.close(() => resolve(p)); });
+    s.on('error', reject);
+  });
+}
+
+function start(name, cmd, args, env = {}) {
+  const log = fs.openSync(path.join(TMP, `${name}.log`), 'a');
+  const p = spawn(cmd, args, { env: { ...process.env, ROS_DOMAIN_ID: DOMAIN, RUST_LOG: 'info', ...env }, stdio: ['ignore', log, log] });
+  procs.set(name, p);
+  return p;
+}
+
+async function stop(name) {
+  const p = procs.get(name);
+  if (!p || p.exitCode !== null) return;
+  const gone = new Promise((r) => p.once('exit', r));
+  p.kill('SIGINT');
+  const t = setTimeout(() => p.kill('SIGKILL'), 5000);
+  await gone;
+  clearTimeout(t);
+  procs.delete(name);
+}
+
+function waitPort(port, what, ms = 30000) {
+  const deadline = Date.now() + ms;
+  return new Promise((resolve, reject) => {
+    const attempt = () => {
+      const s = net.connect(port, '127.0.0.1', () => { s.destroy(); resolve(); });
+      s.on('error', () => {
+        s.destroy();
+        if (Date.now() > deadline) reject(new Error(`${what} never listened on ${port}; logs in ${TMP}`));
+        else setTimeout(attempt, 100);
+      });
+    };
+    attempt();
+  });
+}
+
+const startGateway = async () => {
+  start('gateway', PYTHON, [path.join(import.meta.dirname, 'fake_gateway.py'), String(gatewayPort)]);
+  await waitPort(gatewayPort, 'the scripted gateway');
+};
+const startHmi = async () => {
+  start('hmi', path.join(BIN, 'rcp_hmi'), ['--listen', `127.0.0.1:${hmiPort}`, '--rcp', `127.0.0.1:${gatewayPort}`, '--ground-domain', DOMAIN, '--config', path.join(TMP, 'lunar.yaml')]);
+  await waitPort(hmiPort, 'rcp_hmi');
+};
+
+const shot = (name) => page.screenshot({ path: path.join(SHOTS, `hmi-${name}.png`) });
+const badge = (id) => page.locator(`[data-testid=${id}]`);
+const waitText = (id, re, timeout = 20000) => page.waitForFunction(([id, src]) => new RegExp(src).test(document.querySelector(`[data-testid=${id}]`).textContent), [id, re.source], { timeout });
+// The command row for the latest command whose text matches, once it reaches `state`.
+const waitCmd = (re, state, timeout = 20000) => page.waitForFunction(([src, state]) => {
+  const rows = [...document.querySelectorAll('[data-testid=cmd]')].filter((r) => new RegExp(src).test(r.dataset.text));
+  return rows.length > 0 && rows[rows.length - 1].dataset.state === state;
+}, [re.source, state], { timeout });
+
+before(async () => {
+  fs.mkdirSync(SHOTS, { recursive: true });
+  // The robot starts 1.2 m before the antenna, so it is within the camera's range once the head looks at it.
+  const lunar = fs.readFileSync(path.join(ROOT, 'config/lunar.yaml'), 'utf8').replace('start: { x_m: 0.0,', 'start: { x_m: 1.0,');
+  assert.ok(lunar.includes('x_m: 1.0'), 'scenario start rewritten');
+  fs.writeFileSync(path.join(TMP, 'lunar.yaml'), lunar);
+  gatewayPort = await freePort();
+  hmiPort = await freePort();
+  start('sim', path.join(BIN, 'joint_state_sim'), ['--config', path.join(TMP, 'lunar.yaml')]);
+  await startGateway();
+  await startHmi();
+  browser = await chromium.launch({
+    executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+      '--disable-component-update', '--disable-sync', `--user-data-dir=${path.join(TMP, 'chromium')}`],
+  });
+  page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
+});
+
+after(async () => {
+  if (browser) await browser.close();
+  for (const name of [...procs.keys()]) await stop(name);
+});
+
+test('the page loads small, connects, shows the camera, and every command with its final state', async () => {
+  let bytes = 0;
+  page.on('response', async (r) => { if (r.url().startsWith(`http://127.0.0.1:${hmiPort}/`) && !r.url().endsWith('/ws')) bytes += (await r.body()).length; });
+  await page.goto(`http://127.0.0.1:${hmiPort}/`, { waitUntil: 'load' });
+  await waitText('hmi-state', /HMI: connected/);
+  console.log(`page load size: ${bytes} bytes (HTML, JS, CSS)`);
+  assert.ok(bytes > 1000 && bytes < 100000, `page load size ${bytes}`);
+  assert.equal(await page.inputValue('[data-testid=addr]'), `127.0.0.1:${gatewayPort}`);
+
+  await page.fill('[data-testid=secret]', 'hoap3');
+  await page.click('[data-testid=connect]');
+  await waitText('rcp-state', /RCP: connected/);
+  await waitCmd(/^CONNECT operator \*\*\*$/, 'COMPLETED');
+  await waitCmd(/^CONTROL BEGIN$/, 'COMPLETED');
+  // Frames from the simulator's camera.
+  await page.waitForFunction(() => window.hmiStats.frames >= 10, null, { timeout: 30000 });
+  const lat = await page.evaluate(() => window.hmiStats.latencyMs.slice(-10));
+  const mean = lat.reduce((a, b) => a + b, 0) / lat.length;
+  console.log(`frame latency simulator -> page (no link delay, 10 frames): mean ${mean.toFixed(1)} ms, max ${Math.max(...lat).toFixed(1)} ms`);
+  assert.ok(mean < 1000, `frame latency ${mean} ms`);
+  // The head looks away: no antenna yet.
+  assert.equal(await page.locator('[data-testid=detection-box][data-object=antenna]').count(), 0);
+  await shot('connected');
+
+  await page.fill('[data-testid=steps]', '2');
+  await page.click('[data-testid=walk-forward]');
+  await waitCmd(/^MOVE WALKING FORWARD 2 STEPS$/, 'COMPLETED');
+
+  // Turn the head back towards the antenna: the simulator's detection box appears over the video.
+  await page.fill('[data-testid=head-deg]', '57');
+  await page.click('[data-testid=head-left]');
+  await waitCmd(/^MOVE HEAD LEFT 57 DEGREES$/, 'COMPLETED');
+  const box = page.locator('[data-testid=detection-box][data-object=antenna]');
+  await box.waitFor({ timeout: 20000 });
+  const b = await box.boundingBox();
+  const v = await page.locator('[data-testid=video]').boundingBox();
+  assert.ok(b.x >= v.x && b.y >= v.y && b.x + b.width <= v.x + v.width + 1 && b.y + b.height <= v.y + v.height + 1, 'box inside the video');
+  assert.ok(b.height > 40, `antenna box ${JSON.stringify(b)}`);
+  await page.waitForFunction(() => [...document.querySelectorAll('#object option')].some((o) => o.textContent === 'antenna (seen)'));
+  await shot('antenna-detected');
+
+  // Go to it, grab it (answering the strategy choice), drop it.
+  await page.selectOption('[data-testid=object]', 'antenna');
+  await page.click('[data-testid=goto]');
+  await waitCmd(/^GOTO OBJECT\(antenna\)$/, 'COMPLETED');
+  await page.click('[data-testid=grab]');
+  await page.locator('[data-testid=strategy]').waitFor({ state: 'visible', timeout: 20000 });
+  const choices = await page.locator('[data-testid=strategy-choice]').evaluateAll((bs) => bs.map((b) => b.dataset.strategy));
+  assert.deepEqual(choices, ['right_arm', 'left_arm']);
+  await shot('strategy-choice');
+  await page.click('[data-testid=strategy-choice][data-strategy=left_arm]');
+  await waitCmd(/^USE STRATEGY FOR \d+ left_arm$/, 'COMPLETED');
+  await waitCmd(/^GRAB OBJECT\(antenna\)$/, 'COMPLETED');
+  await page.click('[data-testid=drop]');
+  await waitCmd(/^DROP OBJECT\(antenna\)$/, 'COMPLETED');
+
+  // The log has every line sent, each with its command id and final state.
+  const out = await page.locator('[data-testid=log-out]').evaluateAll((rows) => rows.map((r) => [...r.cells].map((c) => c.textContent)));
+  const texts = out.map((r) => r[4]);
+  for (const want of ['CONNECT operator ***', 'CONTROL BEGIN', 'MOVE WALKING FORWARD 2 STEPS', 'MOVE HEAD LEFT 57 DEGREES', 'GOTO OBJECT(antenna)', 'GRAB OBJECT(antenna)', 'DROP OBJECT(antenna)']) {
+    assert.ok(texts.includes(want), `log misses ${want}: ${texts}`);
+  }
+  for (const r of out) {
+    assert.match(r[2], /^\d+$/, `no id in ${r}`);
+    assert.match(r[3], /^(COMPLETED|KO|INTERRUPTED)$/, `not final: ${r}`);
+  }
+  const ins = await page.locator('[data-testid=log-in]').count();
+  assert.ok(ins >= 2 * out.length, `replies logged: ${ins}`);
+  await shot('task-done');
+});
+
+test('with a 2 s link delay a command shows pending at once, then completes', async () => {
+  await page.fill('[data-testid=delay]', '2');
+  await page.click('[data-testid=set-delay]');
+  await waitCmd(/^SET downlink_delay 2$/, 'COMPLETED');
+  const t0 = Date.now();
+  await page.click('[data-testid=turn-left]');
+  await waitCmd(/^MOVE TURNING LEFT 30 DEGREES$/, 'SENT', 1000);
+  const shownMs = Date.now() - t0;
+  const row = page.locator('[data-testid=cmd][data-text="MOVE TURNING LEFT 30 DEGREES"]').last();
+  assert.match(await row.getAttribute('class'), /pending/);
+  await shot('pending-under-delay');
+  await waitCmd(/^MOVE TURNING LEFT 30 DEGREES$/, 'COMPLETED', 30000);
+  const doneMs = Date.now() - t0;
+  console.log(`under a 2 s one-way delay: shown pending after ${shownMs} ms, completed after ${doneMs} ms`);
+  assert.ok(shownMs < 1000 && doneMs >= 4000, `pending ${shownMs} ms, completed ${doneMs} ms`);
+  await page.fill('[data-testid=delay]', '0');
+  await page.click('[data-testid=set-delay]');
+  await waitCmd(/^SET downlink_delay 0$/, 'COMPLETED', 30000);
+});
+
+test('the page survives a gateway restart and an HMI restart, and reconnects', async () => {
+  await page.click('[data-testid=walk-forward]');
+  await stop('gateway');
+  await waitText('rcp-state', /reconnecting/);
+  // The walk sent before the restart lost its connection before its final reply (or had it already).
+  await page.waitForFunction(() => {
+    const rows = [...document.querySelectorAll('[data-testid=cmd]')].filter((r) => r.dataset.text === 'MOVE WALKING FORWARD 2 STEPS');
+    return ['LOST', 'COMPLETED'].includes(rows[rows.length - 1].dataset.state);
+  });
+  await shot('gateway-down');
+  await startGateway();
+  await waitText('rcp-state', /RCP: connected/, 30000);
+  const connects = () => page.locator('[data-testid=cmd][data-text="CONNECT operator ***"][data-state=COMPLETED]').count();
+  await page.waitForFunction(() => document.querySelectorAll('[data-testid=cmd][data-text="CONNECT operator ***"][data-state=COMPLETED]').length >= 2);
+  const before = await connects();
+
+  await stop('hmi');
+  await waitText('hmi-state', /HMI: lost/);
+  await startHmi();
+  await waitText('hmi-state', /HMI: connected/, 30000);
+  await waitText('rcp-state', /RCP: connected/, 30000);
+  await page.waitForFunction((n) => document.querySelectorAll('[data-testid=cmd][data-text="CONNECT operator ***"][data-state=COMPLETED]').length > n, before);
+  await page.fill('[data-testid=line]', 'QUERY POSITION');
+  await page.click('[data-testid=send]');
+  await waitCmd(/^QUERY POSITION$/, 'COMPLETED');
+  await page.click('[data-testid=stop]');
+  await waitCmd(/^DIRECT STOP$/, 'COMPLETED');
+  await shot('reconnected');
+});
