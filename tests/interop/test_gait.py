@@ -7,6 +7,7 @@ acceptance, feedback and result as JSON lines. Motion is judged by rclpy from th
 """
 import json
 import math
+import re
 import subprocess
 import time
 
@@ -96,6 +97,11 @@ def run_goal(robot: Robot, *args: str, timeout: float = 120.0) -> list[dict]:
     return events
 
 
+def body_of(x: float, y: float, yaw: float) -> tuple[float, float]:
+    """The body centre (between the feet, where the planner puts the CoM) of a base_link pose."""
+    return x + COM_OFFSET_X_M * math.cos(yaw), y + COM_OFFSET_X_M * math.sin(yaw)
+
+
 def result_of(events: list[dict]) -> dict:
     results = [e for e in events if e["event"] == "result"]
     assert len(results) == 1, events
@@ -138,7 +144,9 @@ def test_a_turn_of_90_degrees_turns_the_true_heading_by_90_degrees(robot):
     assert res["result"]["success"], res
     x1, y1, yaw1 = robot.pose("truth")
     assert abs(math.degrees(wrap(yaw1 - yaw0)) - 90.0) < 2.0, f"turned {math.degrees(wrap(yaw1 - yaw0)):.2f} deg"
-    assert math.hypot(x1 - x0, y1 - y0) < 0.03, "a turn in place moved the robot"
+    # The robot turns about its body (between the feet), 22 mm behind base_link.
+    b0, b1 = body_of(x0, y0, yaw0), body_of(x1, y1, yaw1)
+    assert math.hypot(b1[0] - b0[0], b1[1] - b0[1]) < TRUTH_TOL_M, "a turn in place moved the robot"
     res = result_of(run_goal(robot, "turn", "--angle-deg", "-45"))
     assert res["result"]["success"], res
     _, _, yaw2 = robot.pose("truth")
@@ -173,9 +181,11 @@ def test_cancel_mid_walk_stops_in_double_support_before_the_last_step(robot):
     assert cancels and cancels[0]["goals_canceling"] == 1, events
     res = result_of(events)
     assert res["status"] == "canceled" and not res["result"]["success"], res
-    assert "double support" in res["result"]["reason"], res
-    done = feedbacks(events)[-1]["steps_done"]
-    assert 3 <= done < 12, done
+    reason = res["result"]["reason"]
+    m = re.search(r"double support after (\d+) of 12 steps", reason)
+    assert m, reason
+    done = int(m.group(1))
+    assert 3 <= feedbacks(events)[-1]["steps_done"] <= done < 12, (done, feedbacks(events)[-1])
     # Both soles flat on the floor (the simulator pins the support sole at z = 0).
     for frame, (z, tilt) in sole_heights(robot).items():
         assert abs(z) < 2e-3 and tilt < 0.01, f"{frame} at z={z:.4f} m, tilted {tilt:.4f} rad"
@@ -183,9 +193,9 @@ def test_cancel_mid_walk_stops_in_double_support_before_the_last_step(robot):
     before = list(robot.joints.position)
     robot.spin(0.5)
     assert max(abs(a - b) for a, b in zip(before, robot.joints.position)) < 1e-6
-    # The robot went about as far as the steps it reports (the stop may add the closing step's half).
+    # The robot went as far as the steps it reports.
     x1, _, _ = robot.pose("truth")
-    assert done * STEP_LENGTH_M - TRUTH_TOL_M <= x1 - x0 <= (done + 1) * STEP_LENGTH_M + TRUTH_TOL_M, (done, x1 - x0)
+    assert abs((x1 - x0) - done * STEP_LENGTH_M) < TRUTH_TOL_M, (done, x1 - x0)
 
 
 def test_bad_goals_are_refused_with_their_reason_and_nothing_moves(robot):
@@ -213,8 +223,8 @@ def test_goto_the_antenna_ends_within_the_approach_range_facing_it(robot):
     assert "antenna" in res["result"]["reason"], res
     fb = feedbacks(events)
     assert fb and fb[-1]["distance_remaining_m"] < 0.05, fb[-1:]
-    x, y, yaw = robot.pose("truth")
-    bx, by = x + COM_OFFSET_X_M * math.cos(yaw), y + COM_OFFSET_X_M * math.sin(yaw)
+    bx, by = body_of(*robot.pose("truth"))
+    _, _, yaw = robot.pose("truth")
     d = math.hypot(ANTENNA_XY[0] - bx, ANTENNA_XY[1] - by)
     bearing = wrap(math.atan2(ANTENNA_XY[1] - by, ANTENNA_XY[0] - bx) - yaw)
     assert d <= APPROACH_RANGE_M, f"body {d:.3f} m from the antenna"
@@ -251,3 +261,23 @@ def test_parameters_are_ros_parameters_and_the_next_goal_uses_them(robot):
     assert result_of(run_goal(robot, "walk", "--steps", "2"))["result"]["success"]
     x1, _, _ = robot.pose("truth")
     assert abs((x1 - x0) - 2 * 0.03) < TRUTH_TOL_M, f"advance {x1 - x0:.4f} m with 0.03 m steps"
+
+    # Streaming in chunks (each sent in double support while the previous runs) walks the same plan.
+    ok = set_double("trajectory_chunk_s", 1.5)
+    assert ok.successful, ok.reason
+    res = result_of(run_goal(robot, "walk", "--steps", "8"))
+    assert res["result"]["success"], res
+    x2, _, _ = robot.pose("truth")
+    assert abs((x2 - x1) - 8 * 0.03) < TRUTH_TOL_M, f"advance {x2 - x1:.4f} m in chunks"
+    gait_log = robot.procs.log_of(robot.gait)
+    assert "PREEMPTED" not in gait_log and "rejected" not in gait_log, gait_log[-2000:]
+
+
+def test_a_long_walk_goes_out_whole_and_lands_every_step(robot):
+    x0, _, _ = robot.pose("truth")
+    events = run_goal(robot, "walk", "--steps", "30", timeout=180.0)
+    res = result_of(events)
+    assert res["result"]["success"], res
+    assert feedbacks(events)[-1]["steps_done"] == 30
+    x1, _, _ = robot.pose("truth")
+    assert abs((x1 - x0) - 30 * STEP_LENGTH_M) < TRUTH_TOL_M, f"advance {x1 - x0:.4f} m"

@@ -157,8 +157,9 @@ mod tests {
     fn a_window_re_times_its_samples_from_the_stamp() {
         let params = GaitParams::default();
         let planner = GaitPlanner::hoap3(params.clone()).expect("planner");
+        // Arms a little away from the body: inside the reference limits with their margin.
         let mut hold = [0.0; JOINT_COUNT];
-        hold[12] = 0.05;
+        (hold[12], hold[14], hold[16], hold[20], hold[22]) = (0.05, 0.1, -0.2, -0.1, -0.2);
         let plan = planner.plan(&Motion::forward(2, &params), &StartState::nominal(&params), &hold).expect("plan");
         let w = Window { plan_time_at_stamp_s: 1.0, from_s: 1.05, to_s: 2.0 };
         let t = trajectory(&plan, &w, Time { sec: 5, nanosec: 7 });

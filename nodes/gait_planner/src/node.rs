@@ -16,7 +16,7 @@
 //! the plan time it is sent at: the robot closes that short gap at about the plan's own speed,
 //! whatever the delivery delay.
 
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -42,7 +42,7 @@ use crate::geometry::Pose2;
 use crate::joints::JointVector;
 use crate::knowledge::Knowledge;
 use crate::node_params::GaitNodeParams;
-use crate::plan::{GaitPlanner, Plan, StartState};
+use crate::plan::{GaitPlanner, Plan, StartState, Support};
 use crate::request::{self, range_and_bearing, Request, RequestError, Route};
 use crate::robot_model::{self, RobotModelError};
 use crate::session::{body_from_pelvis, Session, Tick};
@@ -58,6 +58,8 @@ const TICK: Duration = Duration::from_millis(20);
 const FEEDBACK_PERIOD_S: f64 = 0.25;
 /// A node clock that has not moved for this long (wall time) means the robot's clock stopped.
 const CLOCK_STALL: Duration = Duration::from_secs(5);
+/// Largest delivery delay believed (robot clock); more means the clocks differ.
+const MAX_DELAY_S: f64 = 0.5;
 /// How long a finished goal waits for its client to ask for the result.
 const RESULT_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -595,7 +597,13 @@ async fn execute(shared: &Shared, motion: Motion, mut cancel: watch::Receiver<bo
         };
         let mut run = Run::new(shared, &params, &planner, s, first, steps_before);
         match run.go(&route, &mut cancel, &progress).await {
-            Ok(LegEnd::Finished { cancelled, note }) => break Ok((cancelled, note)),
+            Ok(LegEnd::Finished { cancelled, note, steps_done }) => {
+                if !cancelled {
+                    let distance_remaining_m = remaining_m(shared, &params, &route);
+                    let _ = progress.try_send(Progress { steps_done, steps_total: steps_done, distance_remaining_m });
+                }
+                break Ok((cancelled, note));
+            }
             Ok(LegEnd::Replan { steps_done }) => {
                 steps_before = steps_done;
                 match replan(shared, &params, &planner, &route) {
@@ -626,6 +634,21 @@ async fn execute(shared: &Shared, motion: Motion, mut cancel: watch::Receiver<bo
     }
 }
 
+/// GOTO feedback: from the estimated body pose to where the route stops (for an object, the
+/// approach distance from it as known now); 0 for walks and turns.
+fn remaining_m(shared: &Shared, params: &GaitNodeParams, route: &Route) -> f64 {
+    let (Some(target), Ok(pelvis)) = (&route.target, shared.pelvis_pose()) else { return 0.0 };
+    let body = body_from_pelvis(&params.gait, &pelvis);
+    match &target.object {
+        Some(o) => {
+            let known = lock(&shared.knowledge).object(&o.id).unwrap_or_else(|| o.clone());
+            let stop = (params.nav.approach_range_m - params.stream.approach_margin_m).max(known.radius_m + params.nav.min_standoff_m);
+            ((known.x_m - body.x_m).hypot(known.y_m - body.y_m) - stop).max(0.0)
+        }
+        None => body.distance_to(&route.final_body),
+    }
+}
+
 /// The rest of a GOTO from where the robot stands now, with what it knows now.
 fn replan(shared: &Shared, params: &GaitNodeParams, planner: &GaitPlanner, route: &Route) -> Result<(Route, Option<(Session, Plan)>), GoalFailure> {
     let q = shared.measured()?;
@@ -650,7 +673,8 @@ fn updated_target(t: &request::Target, knowledge: &Knowledge) -> request::Target
 }
 
 enum LegEnd {
-    Finished { cancelled: bool, note: String },
+    /// `steps_done` counts every leg.
+    Finished { cancelled: bool, note: String, steps_done: usize },
     /// Stopped between two primitives to re-plan; `steps_done` counts every leg so far.
     Replan { steps_done: usize },
 }
@@ -668,8 +692,10 @@ struct Run<'a> {
     offset_s: f64,
     /// Plan time up to which points have been sent.
     sent_until_s: f64,
-    /// Trajectories sent for this motion (their ids).
-    mine: BTreeSet<String>,
+    /// Trajectories sent for this motion: id -> stamp (ns).
+    mine: BTreeMap<String, i64>,
+    /// Latest delay between a trajectory's stamp and the robot taking it (robot clock).
+    delay_s: f64,
     steps_before: usize,
     cancelled: bool,
     note: String,
@@ -686,7 +712,8 @@ impl<'a> Run<'a> {
             plan_start_s: 0.0,
             offset_s: 0.0,
             sent_until_s: 0.0,
-            mine: BTreeSet::new(),
+            mine: BTreeMap::new(),
+            delay_s: 0.0,
             steps_before,
             cancelled: false,
             note: String::new(),
@@ -708,7 +735,7 @@ impl<'a> Run<'a> {
         let msg = convert::trajectory(&self.plan, &window, time_from_ns(stamp_ns));
         let id = convert::trajectory_id(&msg.header.stamp);
         tracing::debug!(trajectory = %id, points = msg.points.len(), from_s = window.from_s, "trajectory sent");
-        self.mine.insert(id.clone());
+        self.mine.insert(id.clone(), stamp_ns);
         self.sent_until_s = window.to_s.min(self.plan.duration_s());
         self.shared.publish(msg);
         (id, stamp_ns)
@@ -740,9 +767,21 @@ impl<'a> Run<'a> {
         .map_err(|_| GoalFailure::NoAcknowledgement { id: id.clone(), timeout_s })??;
         // The robot starts a trajectory when it takes it: anchor the plan there (bounded, in case
         // the robot's clock and this node's are not the same clock).
-        let delay_s = ((ack - stamp_ns) as f64 * 1e-9).clamp(0.0, 0.5);
-        self.offset_s = stamp_ns as f64 * 1e-9 + delay_s - self.plan_start_s;
+        self.note_delay(ack, stamp_ns);
+        self.offset_s = stamp_ns as f64 * 1e-9 + self.delay_s - self.plan_start_s;
         Ok(())
+    }
+
+    /// Bounded, in case the robot's clock and this node's are not the same clock.
+    fn note_delay(&mut self, ack_ns: i64, stamp_ns: i64) {
+        self.delay_s = ((ack_ns - stamp_ns) as f64 * 1e-9).clamp(0.0, MAX_DELAY_S);
+    }
+
+    /// How far ahead of the plan time it is sent at a trajectory sent during motion starts: at
+    /// least twice the delivery delay last seen, so that the robot, which joins the trajectory
+    /// from where it is when it takes it, never has to go back along the plan.
+    fn lead_s(&self) -> f64 {
+        self.params.stream.stream_lead_s.max(2.0 * self.delay_s + TICK.as_secs_f64())
     }
 
     fn session_now(&self) -> f64 {
@@ -750,15 +789,25 @@ impl<'a> Run<'a> {
     }
 
     fn progress(&self, steps_done: usize, route: &Route) -> Progress {
-        let distance_remaining_m = match (&route.target, self.shared.pelvis_pose()) {
-            (Some(_), Ok(pelvis)) => body_from_pelvis(&self.params.gait, &pelvis).distance_to(&route.final_body),
-            _ => 0.0,
-        };
+        let distance_remaining_m = remaining_m(self.shared, self.params, route);
         Progress {
             steps_done: self.steps_before + steps_done,
             steps_total: self.steps_before + self.session.steps_total(),
             distance_remaining_m,
         }
+    }
+
+    /// Whether to send the next chunk now: within the overlap before the sent points run out, at
+    /// a moment whose first point falls in double support (a chunk joins the plan by a short
+    /// straight segment, which must not cut a swing), or when the points are about to run out.
+    fn chunk_due(&self, elapsed_s: f64, overlap_s: f64) -> bool {
+        if elapsed_s < self.sent_until_s - overlap_s {
+            return false;
+        }
+        let lead = self.lead_s();
+        let first = self.plan.sample_index_at(elapsed_s + lead);
+        let double = self.plan.samples.get(first).is_some_and(|s| s.support == Support::Double);
+        double || elapsed_s >= self.sent_until_s - 2.0 * lead - TICK.as_secs_f64()
     }
 
     /// Whether the target has been seen away from where the route was planned to.
@@ -773,7 +822,7 @@ impl<'a> Run<'a> {
 
     /// Stops at the nearest stable posture: the continuation replaces the running trajectory.
     fn cancel(&mut self) {
-        let lead = self.params.stream.stream_lead_s;
+        let lead = self.lead_s();
         let at = self.session_now() + lead;
         match self.session.cancel(self.planner, at) {
             Ok(cont) => {
@@ -859,15 +908,17 @@ impl<'a> Run<'a> {
             let now = self.session_now();
             match self.session.tick(now) {
                 Tick::Running { steps_done, .. } => {
-                    if steps_done != last_steps || now - last_feedback_s >= FEEDBACK_PERIOD_S - tick_s / 2.0 {
+                    let due = steps_done != last_steps || now - last_feedback_s >= FEEDBACK_PERIOD_S - tick_s / 2.0;
+                    // A cancelling goal takes no feedback.
+                    if due && !self.cancelled {
                         last_steps = steps_done;
                         last_feedback_s = now;
                         let _ = progress.try_send(self.progress(steps_done, route));
                     }
                     let elapsed = now - self.plan_start_s;
                     let overlap = self.params.stream.chunk_overlap_s;
-                    if self.sent_until_s < self.plan.duration_s() && elapsed >= self.sent_until_s - overlap {
-                        let from_s = elapsed + self.params.stream.stream_lead_s;
+                    if self.sent_until_s < self.plan.duration_s() && self.chunk_due(elapsed, overlap) {
+                        let from_s = elapsed + self.lead_s();
                         let to_s = self.chunk_end(from_s);
                         self.send(Window { plan_time_at_stamp_s: elapsed, from_s, to_s });
                     }
@@ -886,29 +937,32 @@ impl<'a> Run<'a> {
                     self.settle().await?;
                     let total = self.steps_before + self.session.steps_total();
                     let done = self.steps_before + steps_done;
-                    let _ = progress.try_send(self.progress(steps_done, route));
                     let note = if cancelled {
                         format!("stopped in double support after {done} of {total} steps")
                     } else {
                         self.note.clone()
                     };
-                    return Ok(LegEnd::Finished { cancelled, note });
+                    return Ok(LegEnd::Finished { cancelled, note, steps_done: done });
                 }
             }
         }
     }
 
-    fn check_status(&self, st: &TrajectoryStatus) -> Result<(), GoalFailure> {
-        if !self.mine.contains(&st.trajectory_id) {
+    fn check_status(&mut self, st: &TrajectoryStatus) -> Result<(), GoalFailure> {
+        let Some(&stamp_ns) = self.mine.get(&st.trajectory_id) else {
             return Ok(());
-        }
+        };
         match st.state {
+            TrajectoryStatus::ACCEPTED => {
+                self.note_delay(rcp_common::clock::ns_from_time(&st.header.stamp), stamp_ns);
+                Ok(())
+            }
             TrajectoryStatus::REJECTED => {
                 Err(GoalFailure::TrajectoryRejected { id: st.trajectory_id.clone(), reason: st.reason.clone() })
             }
             TrajectoryStatus::PREEMPTED => {
                 // Replaced by the next chunk or the stop of this same motion: expected.
-                let by_me = st.reason.strip_prefix("replaced by ").is_some_and(|by| self.mine.contains(by));
+                let by_me = st.reason.strip_prefix("replaced by ").is_some_and(|by| self.mine.contains_key(by));
                 if by_me {
                     Ok(())
                 } else {

@@ -21,10 +21,12 @@ pub struct StreamParams {
     /// at, so that it reaches the robot before its first point is due (a cancel's continuation,
     /// each chunk after the first).
     pub stream_lead_s: f64,
-    /// Plans longer than this go out in chunks of this length (0: whole plans).
+    /// Plans longer than this go out in chunks of about this length (0: each plan whole, the
+    /// default: a 40-step walk is about 2.3 MB). A chunk is sent while the previous one still
+    /// runs, in double support.
     pub trajectory_chunk_s: f64,
-    /// Each chunk runs this much past the time the next one is sent, so a late chunk never
-    /// leaves the robot without a trajectory.
+    /// Each chunk runs this much past the time the next one is due; longer than a step period,
+    /// so that a double support falls inside it.
     pub chunk_overlap_s: f64,
     /// Time allowed for the robot to acknowledge a trajectory on `/joint_trajectory_status`.
     pub status_timeout_s: f64,
@@ -48,7 +50,7 @@ impl Default for StreamParams {
     fn default() -> Self {
         Self {
             stream_lead_s: 0.05,
-            trajectory_chunk_s: 3.0,
+            trajectory_chunk_s: 0.0,
             chunk_overlap_s: 1.0,
             status_timeout_s: 3.0,
             settle_tolerance_rad: 2e-3,
