@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of the project: the Rust unit and integration tests, then the interop tests against real peers
-# (rclpy over Fast DDS, Pinocchio, the PyPI bag readers), installed into .venv from the pinned requirements.
+# (rclpy over Fast DDS, Pinocchio, the PyPI bag readers), installed into .venv from the pinned requirements, and
+# the HMI's browser tests in headless Chromium.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -15,3 +16,6 @@ cargo build --release --workspace --bins --examples
 cargo test --release --workspace
 
 "$VENV/bin/python" -m pytest -q tests/interop "$@"
+
+# The operator HMI in a real headless Chromium (installs Debian's chromium and the npm lock if missing).
+RCP_VENV="$VENV" bash tests/hmi/run.sh
