@@ -94,12 +94,15 @@ before(async () => {
   start('sim', path.join(BIN, 'joint_state_sim'), ['--config', path.join(TMP, 'lunar.yaml')]);
   await startGateway();
   await startHmi();
-  browser = await chromium.launch({
+  // A fresh profile each run (playwright passes it as --user-data-dir).
+  browser = await chromium.launchPersistentContext(path.join(TMP, 'chromium'), {
     executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+    headless: true,
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
-      '--disable-component-update', '--disable-sync', `--user-data-dir=${path.join(TMP, 'chromium')}`],
+      '--disable-component-update', '--disable-sync'],
+    viewport: { width: 1400, height: 1000 },
   });
-  page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
+  page = browser.pages()[0] || await browser.newPage();
 });
 
 after(async () => {

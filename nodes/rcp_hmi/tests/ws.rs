@@ -1,0 +1,107 @@
+//! The HMI node over real sockets, without DDS: a WebSocket client plays the page, a small TCP server plays the
+//! gateway. The page's connect becomes CONNECT and CONTROL BEGIN on the gateway, lines and command states flow
+//! both ways, and a gateway restart is shown and followed by a new session.
+
+use std::time::Duration;
+
+use futures::{SinkExt, StreamExt};
+use rcp_common::{Scenario, Shutdown};
+use serde_json::Value;
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::net::TcpListener;
+use tokio_tungstenite::tungstenite::Message;
+
+const LIMIT: Duration = Duration::from_secs(10);
+
+type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// Reads page messages until one satisfies `pred`, failing with `what` if none does in time.
+async fn until(ws: &mut Ws, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+    let fut = async {
+        while let Some(Ok(m)) = ws.next().await {
+            if let Message::Text(t) = m {
+                let v: Value = serde_json::from_str(t.as_str()).expect("json from the HMI");
+                if pred(&v) {
+                    return v;
+                }
+            }
+        }
+        panic!("socket ended before {what}");
+    };
+    tokio::time::timeout(LIMIT, fut).await.unwrap_or_else(|_| panic!("never got {what}"))
+}
+
+/// One gateway session: greeting, then each line answered COMPLETED with the next id; returns the lines read.
+async fn gateway_session(listener: &TcpListener, first_id: u64, lines: usize) -> Vec<String> {
+    let (stream, _) = tokio::time::timeout(LIMIT, listener.accept()).await.expect("the HMI never connected").expect("accept");
+    let (r, mut w) = stream.into_split();
+    w.write_all(b"OK RCP 1.0 rcp_gateway ready, session 1\n").await.expect("greeting");
+    let mut r = BufReader::new(r).lines();
+    let mut got = vec![];
+    for i in 0..lines {
+        let l = tokio::time::timeout(LIMIT, r.next_line()).await.expect("line in time").expect("read").expect("line");
+        w.write_all(format!("OK COMMAND {} COMPLETED\n", first_id + i as u64).as_bytes()).await.expect("reply");
+        got.push(l);
+    }
+    got
+}
+
+#[tokio::test]
+async fn page_session_flows_and_survives_a_gateway_restart() {
+    let gateway = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let gw_addr = gateway.local_addr().expect("addr").to_string();
+    let shutdown = Shutdown::new();
+    let config = rcp_hmi::HmiConfig {
+        listen: "127.0.0.1:0".parse().expect("addr"),
+        default_addr: gw_addr.clone(),
+        direct_addr: gw_addr.clone(),
+        scenario: Scenario::lunar().expect("scenario"),
+        node: None,
+        ground_domain: None,
+    };
+    let hmi = rcp_hmi::start(config, shutdown.clone()).await.expect("HMI starts");
+
+    // The page is served from the binary.
+    let http = tokio::net::TcpStream::connect(hmi.addr).await.expect("http");
+    let (hr, mut hw) = http.into_split();
+    hw.write_all(b"GET / HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").await.expect("request");
+    let mut body = String::new();
+    let mut hr = BufReader::new(hr);
+    tokio::time::timeout(LIMIT, tokio::io::AsyncReadExt::read_to_string(&mut hr, &mut body)).await.expect("page in time").expect("page");
+    assert!(body.starts_with("HTTP/1.1 200") && body.contains("HOAP-3 teleoperation"), "{body:.200}");
+
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{}/ws", hmi.addr)).await.expect("websocket");
+    let hello = until(&mut ws, "hello", |v| v["type"] == "hello").await;
+    assert_eq!(hello["default_addr"], gw_addr.as_str());
+    until(&mut ws, "the scenario", |v| v["type"] == "scenario").await;
+
+    let connect = serde_json::json!({"type": "connect", "addr": gw_addr, "profile": "operator", "secret": "hoap3", "control": true});
+    ws.send(Message::Text(connect.to_string().into())).await.expect("send");
+    let gw = tokio::spawn(async move {
+        let first = gateway_session(&gateway, 1, 3).await;
+        (gateway, first)
+    });
+    until(&mut ws, "connected", |v| v["type"] == "link" && v["phase"] == "connected").await;
+    until(&mut ws, "CONNECT completed", |v| v["type"] == "cmd" && v["index"] == 0 && v["state"] == "COMPLETED").await;
+    ws.send(Message::Text(r#"{"type":"line","text":"QUERY POSITION"}"#.into())).await.expect("send");
+    let sent = until(&mut ws, "the line shown sent", |v| v["type"] == "cmd" && v["text"] == "QUERY POSITION").await;
+    assert_eq!(sent["state"], "SENT");
+    let done = until(&mut ws, "the line completed", |v| v["type"] == "cmd" && v["text"] == "QUERY POSITION" && v["state"] == "COMPLETED").await;
+    assert_eq!(done["id"], 3);
+    let (gateway, first) = gw.await.expect("gateway task");
+    assert_eq!(first, vec!["CONNECT operator hoap3", "CONTROL BEGIN", "QUERY POSITION"]);
+
+    // The gateway goes away (its session ended): the page is told, and the HMI opens a new session.
+    let second = tokio::spawn(async move { gateway_session(&gateway, 10, 2).await });
+    until(&mut ws, "reconnecting", |v| v["type"] == "link" && v["phase"] == "reconnecting").await;
+    until(&mut ws, "connected again", |v| v["type"] == "link" && v["phase"] == "connected").await;
+    let again = until(&mut ws, "CONNECT completed again", |v| v["type"] == "cmd" && v["index"] == 0 && v["state"] == "COMPLETED").await;
+    assert_eq!(again["id"], 10);
+    assert_eq!(second.await.expect("gateway task"), vec!["CONNECT operator hoap3", "CONTROL BEGIN"]);
+
+    // A malformed page message is answered, not fatal.
+    ws.send(Message::Text(r#"{"type":"fly"}"#.into())).await.expect("send");
+    until(&mut ws, "an error", |v| v["type"] == "error").await;
+    shutdown.trigger();
+    tokio::time::timeout(LIMIT, hmi.task).await.expect("HMI stops").expect("join").expect("clean stop");
+}
