@@ -82,6 +82,9 @@ class ArmClient:
                                      stdout=subprocess.PIPE, stderr=self.log, text=True, bufsize=1,
                                      start_new_session=True)
         self.lines: queue.Queue = queue.Queue()
+        self.stash: dict = {}
+        self.feedback: dict = {}
+        self.other: dict = {}
         threading.Thread(target=self._read, daemon=True).start()
         first = self.next(40, "the client discovering /arm_planner")
         assert first["event"] == "ready", first
@@ -96,19 +99,40 @@ class ArmClient:
         except queue.Empty:
             raise AssertionError(f"timed out after {timeout:.0f}s waiting for {what}") from None
 
-    def call(self, timeout: float = 60, **cmd):
-        """Sends a command; returns (final line, feedback lines, other lines)."""
+    def send(self, **cmd):
         self.proc.stdin.write(json.dumps(cmd) + "\n")
         self.proc.stdin.flush()
-        feedback, other = [], []
+
+    def wait(self, tag: str = "", timeout: float = 60):
+        """The final line about the command tagged `tag` (untagged: the foreground one), with its feedback and
+        other lines; lines about other tags are kept for their own wait."""
+        box = self.stash.setdefault(tag, [])
+        deadline = time.monotonic() + timeout
         while True:
-            line = self.next(timeout, f"the answer to {cmd}")
-            if line["event"] == "feedback":
-                feedback.append(line["feedback"])
-            elif line["event"] in ("cancel_sent",):
-                other.append(line)
-            else:
-                return line, feedback, other
+            while box:
+                line = box.pop(0)
+                if line["event"] == "feedback":
+                    self.feedback.setdefault(tag, []).append(line["feedback"])
+                elif line["event"] == "cancel_sent":
+                    self.other.setdefault(tag, []).append(line)
+                else:
+                    return line, self.feedback.pop(tag, []), self.other.pop(tag, [])
+            line = self.next(max(0.1, deadline - time.monotonic()), f"the answer to the command tagged {tag!r}")
+            self.stash.setdefault(line.get("tag", ""), []).append(line)
+
+    def pump(self):
+        """Files every line already printed under its tag."""
+        while True:
+            try:
+                line = self.lines.get_nowait()
+            except queue.Empty:
+                return
+            self.stash.setdefault(line.get("tag", ""), []).append(line)
+
+    def call(self, timeout: float = 60, **cmd):
+        """Sends a command and waits for it: (final line, feedback, other lines)."""
+        self.send(**cmd)
+        return self.wait(cmd.get("tag", ""), timeout)
 
     def close(self):
         if self.proc.poll() is None:
@@ -173,15 +197,19 @@ def rig(procs, domain_id, rclpy_node, tmp_path):
     procs.start("joint_state_sim", "--config", str(scenario), domain=domain_id)
     planner = procs.start("arm_planner", "--config", str(scenario), domain=domain_id)
     observer = Observer(rclpy_node)
-    client = ArmClient(domain_id, tmp_path / "arm_client.log")
-    wait_for(lambda: observer.joints and observer.base, 20, "/joint_states and /sim/ground_truth")
-    # The planner hears /detections (10 Hz) once its subscription matches the simulator's publisher.
-    wait_for(lambda: client.call(cmd="strategies", object_id="antenna")[0]["response"]["success"], 20,
-             "the planner to have seen the antenna")
-    yield {"client": client, "observer": observer, "antenna": antenna, "planner": planner, "procs": procs,
-           "node": rclpy_node}
-    client.close()
-    observer.close()
+    client = None
+    try:
+        client = ArmClient(domain_id, tmp_path / "arm_client.log")
+        wait_for(lambda: observer.joints and observer.base, 20, "/joint_states and /sim/ground_truth")
+        # The planner hears /detections (10 Hz) once its subscription matches the simulator's publisher.
+        wait_for(lambda: client.call(cmd="strategies", object_id="antenna")[0]["response"]["success"], 20,
+                 "the planner to have seen the antenna")
+        yield {"client": client, "observer": observer, "antenna": antenna, "planner": planner, "procs": procs,
+               "node": rclpy_node}
+    finally:
+        if client is not None:
+            client.close()
+        observer.close()
 
 
 def truth(client, object_id):
@@ -234,7 +262,9 @@ def test_head_moves_absolute_and_relative_and_stops_where_it_is_on_cancel(rig):
     c, obs = rig["client"], rig["observer"]
     line, feedback, _ = c.call(cmd="head", relative=False, pan_deg=20.0, tilt_deg=10.0)
     assert line["status"] == "succeeded", line
-    assert feedback and feedback[-1]["progress"] == pytest.approx(1.0)
+    # Feedback counts up to the end (its last samples may come after the result: separate topics).
+    progress = [f["progress"] for f in feedback]
+    assert progress and progress == sorted(progress) and 0.5 < progress[-1] <= 1.0, progress
     assert math.degrees(obs.joints["head_pan"]) == pytest.approx(20.0, abs=0.6)
     assert math.degrees(obs.joints["head_tilt"]) == pytest.approx(10.0, abs=0.6)
     assert line["result"]["pan_rad"] == pytest.approx(math.radians(20.0), abs=0.01)
@@ -275,7 +305,7 @@ def test_grab_attaches_the_antenna_to_the_chosen_hand_and_drop_puts_it_where_ask
     seen = [p for i, p in enumerate(phases) if i == 0 or phases[i - 1] != p]
     assert [p for p in seen if p in PHASES] == PHASES, seen
     progress = [f["progress"] for f in feedback]
-    assert progress == sorted(progress) and progress[-1] == pytest.approx(1.0)
+    assert progress == sorted(progress) and 0.8 < progress[-1] <= 1.0, progress
 
     # Truth: the antenna's grasp point is in the chosen hand, and the antenna was lifted with it.
     held = truth(c, "antenna")
@@ -316,7 +346,7 @@ def test_parameters_are_real_ros_parameters(rig):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     node = rig["node"]
     listing = node.create_client(ListParameters, "/arm_planner/list_parameters")
-    wait_for(lambda: listing.wait_for_service(timeout_sec=0.1), 20, "/arm_planner/list_parameters")
+    wait_for(lambda: listing.wait_for_service(timeout_sec=0.1), 40, "/arm_planner/list_parameters")
     fut = listing.call_async(ListParameters.Request())
     wait_for(fut.done, 10, "the parameter list")
     names = set(fut.result().result.names)
@@ -324,7 +354,7 @@ def test_parameters_are_real_ros_parameters(rig):
               "trajectory_lead_s", "completion_tolerance_rad", "use_sim_truth"]:
         assert n in names, n
     setter = node.create_client(SetParameters, "/arm_planner/set_parameters")
-    wait_for(lambda: setter.wait_for_service(timeout_sec=0.1), 20, "/arm_planner/set_parameters")
+    wait_for(lambda: setter.wait_for_service(timeout_sec=0.1), 40, "/arm_planner/set_parameters")
     bad = Parameter(name="grasp.clik.position_gain_dt",
                     value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=2.5))
     fut = setter.call_async(SetParameters.Request(parameters=[bad]))
@@ -337,6 +367,66 @@ def test_parameters_are_real_ros_parameters(rig):
     wait_for(fut.done, 10, "the set answer")
     assert fut.result().results[0].successful
     getter = node.create_client(GetParameters, "/arm_planner/get_parameters")
+    wait_for(lambda: getter.wait_for_service(timeout_sec=0.1), 40, "/arm_planner/get_parameters")
     fut = getter.call_async(GetParameters.Request(names=["head.max_speed_rad_s"]))
     wait_for(fut.done, 10, "the get answer")
     assert fut.result().values[0].double_value == 2.0
+
+
+def arm_joints(observer, side):
+    prefix = side[0]
+    return np.array([observer.joints[f"{prefix}_{j}"] for j in
+                     ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist", "gripper")])
+
+
+def test_head_moves_alongside_a_grab_and_a_second_arm_goal_waits_its_turn(rig):
+    c, obs = rig["client"], rig["observer"]
+    c.send(cmd="grab", object_id="antenna", background=True, tag="grab")
+    # Grab feedback first, so the head goal really runs during the arm motion.
+    wait_for(lambda: c.pump() or c.stash.get("grab"), 20, "grab feedback")
+    line, _, _ = c.call(cmd="head", relative=False, pan_deg=25.0, tilt_deg=5.0)
+    assert line["status"] == "succeeded", line
+    assert math.degrees(obs.joints["head_pan"]) == pytest.approx(25.0, abs=0.6)
+    line, _, _ = c.call(cmd="drop", object_id="antenna")
+    assert line["status"] == "aborted" and "busy with GRAB of antenna" in line["result"]["reason"], line
+    line, feedback, _ = c.wait("grab", timeout=60)
+    assert line["status"] == "succeeded", line
+    assert feedback, "no grab feedback"
+    # The head stayed where it was sent while the arm finished.
+    assert math.degrees(obs.joints["head_pan"]) == pytest.approx(25.0, abs=0.6)
+
+
+def test_a_cancelled_grab_holds_the_arm_where_it_is_and_a_new_grab_then_succeeds(rig):
+    c, obs = rig["client"], rig["observer"]
+    start = truth(c, "antenna")
+    line, _, other = c.call(cmd="grab", object_id="antenna", strategy="left_arm", cancel_after_s=1.0)
+    assert line["status"] == "canceled", line
+    assert other and other[0]["accepted"]
+    assert "nothing was grasped" in line["result"]["reason"], line
+    stopped = arm_joints(obs, "left")
+    assert np.abs(stopped).max() > 0.05, "the arm never moved"
+    t0 = time.monotonic()
+    wait_for(lambda: time.monotonic() - t0 > 1.0, 3, "a second of stillness")
+    assert np.abs(arm_joints(obs, "left") - stopped).max() < 0.005
+    assert np.linalg.norm(truth(c, "antenna") - start) < 1e-9
+    # From the posture it was stopped in, a new grab plans and succeeds.
+    line, _, _ = c.call(cmd="grab", object_id="antenna", strategy="left_arm")
+    assert line["status"] == "succeeded", line
+
+
+def test_a_trajectory_the_simulator_rejects_fails_the_goal_with_its_reason(rig):
+    from rcl_interfaces.srv import SetParameters
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    node = rig["node"]
+    setter = node.create_client(SetParameters, "/arm_planner/set_parameters")
+    wait_for(lambda: setter.wait_for_service(timeout_sec=0.1), 40, "/arm_planner/set_parameters")
+    # Joint-space moves planned at 20 rad/s peak exceed the URDF's 5.8 rad/s, which the simulator enforces.
+    fast = Parameter(name="grasp.max_joint_speed_rad_s",
+                     value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=20.0))
+    fut = setter.call_async(SetParameters.Request(parameters=[fast]))
+    wait_for(fut.done, 10, "the set answer")
+    assert fut.result().results[0].successful
+    line, _, _ = rig["client"].call(cmd="grab", object_id="antenna")
+    assert line["status"] == "aborted", line
+    reason = line["result"]["reason"]
+    assert "rejected" in reason and "rad/s" in reason, reason

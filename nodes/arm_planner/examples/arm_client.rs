@@ -12,7 +12,9 @@
 //! ```
 //! Final lines: `{"event": "response", ...}`, `{"event": "result", "status": ..., "result": {...}}`,
 //! `{"event": "truth", "objects": {...}}` or `{"event": "error", "reason": ...}`. The first line is
-//! `{"event": "ready"}` once the node's service and actions are discovered.
+//! `{"event": "ready"}` once the node's service and actions are discovered. A goal command with
+//! `"background": true` runs alongside the next commands (the gateway's COMBINE); give it a `"tag"`, which every
+//! line about it carries.
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -34,18 +36,40 @@ const GOAL_TIMEOUT: Duration = Duration::from_secs(120);
 const DISCOVERY_TIMEOUT: Duration = Duration::from_secs(30);
 
 #[derive(Debug, Deserialize)]
-#[serde(tag = "cmd", rename_all = "snake_case", deny_unknown_fields)]
+// (serde cannot deny unknown fields together with `flatten`.)
+#[serde(tag = "cmd", rename_all = "snake_case")]
 enum Command {
     Strategies { object_id: String },
-    Grab { object_id: String, #[serde(default)] strategy: String, #[serde(default)] cancel_after_s: Option<f64> },
-    Drop { object_id: String, #[serde(default)] place: Option<[f64; 3]>, #[serde(default)] cancel_after_s: Option<f64> },
-    Head { #[serde(default)] relative: bool, pan_deg: f64, tilt_deg: f64, #[serde(default)] cancel_after_s: Option<f64> },
+    Grab { object_id: String, #[serde(default)] strategy: String, #[serde(flatten)] run: Run },
+    Drop { object_id: String, #[serde(default)] place: Option<[f64; 3]>, #[serde(flatten)] run: Run },
+    Head { #[serde(default)] relative: bool, pan_deg: f64, tilt_deg: f64, #[serde(flatten)] run: Run },
     Truth,
     Quit,
 }
 
+/// How a goal command runs.
+#[derive(Debug, Clone, Default, Deserialize)]
+struct Run {
+    /// Cancel the goal this long after sending it.
+    #[serde(default)]
+    cancel_after_s: Option<f64>,
+    /// Do not wait for the result before reading the next command.
+    #[serde(default)]
+    background: bool,
+    /// Carried by every line about this goal.
+    #[serde(default)]
+    tag: String,
+}
+
 fn emit(v: Value) {
     println!("{v}");
+}
+
+fn emit_tagged(tag: &str, mut v: Value) {
+    if let Value::Object(m) = &mut v {
+        m.insert("tag".into(), Value::String(tag.to_owned()));
+    }
+    emit(v);
 }
 
 fn service_qos() -> QosProfile {
@@ -80,12 +104,12 @@ fn status_name(s: GoalStatusEnum) -> &'static str {
 }
 
 /// Sends one goal, prints its feedback, cancels it after `cancel_after_s` if asked, prints the result.
-async fn run_goal<A>(client: &Client<A>, goal: A::Goal, cancel_after_s: Option<f64>)
+async fn run_goal<A>(client: Arc<Client<A>>, goal: A::Goal, run: Run)
 where
     A: RosAction,
-    A::Goal: Message + Clone + 'static,
-    A::Result: Message + Clone + serde::Serialize + 'static,
-    A::Feedback: Message + serde::Serialize + 'static,
+    A::Goal: Message + Clone + Send + Sync + 'static,
+    A::Result: Message + Clone + serde::Serialize + Send + Sync + 'static,
+    A::Feedback: Message + serde::Serialize + Send + Sync + 'static,
 {
     let work = async {
         let (goal_id, response) = client.async_send_goal(goal).await.map_err(|e| format!("send goal: {e:?}"))?;
@@ -97,18 +121,16 @@ where
             futures::pin_mut!(stream);
             while let Some(f) = stream.next().await {
                 if let Ok(f) = f {
-                    emit(json!({"event": "feedback", "feedback": f}));
+                    emit_tagged(&run.tag, json!({"event": "feedback", "feedback": f}));
                 }
             }
         };
         let cancel = async {
-            match cancel_after_s {
-                Some(s) => {
-                    tokio::time::sleep(Duration::from_secs_f64(s)).await;
-                    let r = client.async_cancel_goal(goal_id, ros2_client::builtin_interfaces::Time::ZERO).await;
-                    emit(json!({"event": "cancel_sent", "accepted": r.map(|c| !c.goals_canceling.is_empty()).unwrap_or(false)}));
-                }
-                None => {}
+            if let Some(s) = run.cancel_after_s {
+                tokio::time::sleep(Duration::from_secs_f64(s)).await;
+                let r = client.async_cancel_goal(goal_id, ros2_client::builtin_interfaces::Time::ZERO).await;
+                let accepted = r.map(|c| !c.goals_canceling.is_empty()).unwrap_or(false);
+                emit_tagged(&run.tag, json!({"event": "cancel_sent", "accepted": accepted}));
             }
             futures::future::pending::<()>().await;
         };
@@ -120,9 +142,19 @@ where
         }
     };
     match tokio::time::timeout(GOAL_TIMEOUT, work).await {
-        Ok(Ok((status, result))) => emit(json!({"event": "result", "status": status_name(status), "result": result})),
-        Ok(Err(reason)) => emit(json!({"event": "error", "reason": reason})),
-        Err(_) => emit(json!({"event": "error", "reason": "no result in time"})),
+        Ok(Ok((status, result))) => {
+            emit_tagged(&run.tag, json!({"event": "result", "status": status_name(status), "result": result}));
+        }
+        Ok(Err(reason)) => emit_tagged(&run.tag, json!({"event": "error", "reason": reason})),
+        Err(_) => emit_tagged(&run.tag, json!({"event": "error", "reason": "no result in time"})),
+    }
+}
+
+async fn spawn_or_wait(background: bool, f: impl std::future::Future<Output = ()> + Send + 'static) {
+    if background {
+        tokio::spawn(f);
+    } else {
+        f.await;
     }
 }
 
@@ -140,10 +172,15 @@ fn node(domain: u16) -> Result<Node, Box<dyn std::error::Error>> {
 async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut node = node(rcp_common::domain_from_env()?)?;
     let ns = "/arm_planner";
-    let grab: Client<GrabAction> = rcp_msgs::ros::create_action_client::<GrabAction>(&mut node, &Name::new(ns, "grab")?, client_qos())?;
-    let drop: Client<DropAction> = rcp_msgs::ros::create_action_client::<DropAction>(&mut node, &Name::new(ns, "drop")?, client_qos())?;
-    let head: Client<MoveHeadAction> =
-        rcp_msgs::ros::create_action_client::<MoveHeadAction>(&mut node, &Name::new(ns, "move_head")?, client_qos())?;
+    let grab: Arc<Client<GrabAction>> =
+        Arc::new(rcp_msgs::ros::create_action_client::<GrabAction>(&mut node, &Name::new(ns, "grab")?, client_qos())?);
+    let drop: Arc<Client<DropAction>> =
+        Arc::new(rcp_msgs::ros::create_action_client::<DropAction>(&mut node, &Name::new(ns, "drop")?, client_qos())?);
+    let head: Arc<Client<MoveHeadAction>> = Arc::new(rcp_msgs::ros::create_action_client::<MoveHeadAction>(
+        &mut node,
+        &Name::new(ns, "move_head")?,
+        client_qos(),
+    )?);
     let strategies = rcp_msgs::ros::create_client::<ListGrabStrategiesService>(
         &mut node,
         &Name::new(ns, "list_grab_strategies")?,
@@ -219,19 +256,20 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                     Err(_) => emit(json!({"event": "error", "reason": "no response in time"})),
                 }
             }
-            Command::Grab { object_id, strategy, cancel_after_s } => {
-                run_goal::<GrabAction>(&grab, GrabGoal { object_id, strategy }, cancel_after_s).await;
+            Command::Grab { object_id, strategy, run } => {
+                spawn_or_wait(run.background, run_goal::<GrabAction>(Arc::clone(&grab), GrabGoal { object_id, strategy }, run)).await;
             }
-            Command::Drop { object_id, place, cancel_after_s } => {
+            Command::Drop { object_id, place, run } => {
                 let goal = DropGoal {
                     object_id,
                     use_place_position: place.is_some(),
                     place_position: place.map(|[x, y, z]| Point { x, y, z }).unwrap_or_default(),
                 };
-                run_goal::<DropAction>(&drop, goal, cancel_after_s).await;
+                spawn_or_wait(run.background, run_goal::<DropAction>(Arc::clone(&drop), goal, run)).await;
             }
-            Command::Head { relative, pan_deg, tilt_deg, cancel_after_s } => {
-                run_goal::<MoveHeadAction>(&head, MoveHeadGoal { relative, pan_deg, tilt_deg }, cancel_after_s).await;
+            Command::Head { relative, pan_deg, tilt_deg, run } => {
+                let goal = MoveHeadGoal { relative, pan_deg, tilt_deg };
+                spawn_or_wait(run.background, run_goal::<MoveHeadAction>(Arc::clone(&head), goal, run)).await;
             }
             Command::Truth => {
                 let got = tokio::time::timeout(DISCOVERY_TIMEOUT, async {
