@@ -153,7 +153,7 @@ impl Session {
                 out.push(Action::ToPage(ServerMsg::Rcp { dir: "in", text: line.clone(), index: None, t_ms: now_ms }));
                 if let Some(u) = self.tracker.received(&line) {
                     if let Some(c) = self.tracker.commands().get(u.index) {
-                        out.push(cmd_msg(u.index, Some(u.id), &c.text, &u.state));
+                        out.push(cmd_msg(u.index, Some(u.id), &mask_secret(&c.text), &u.state));
                     }
                 }
             }
@@ -278,6 +278,8 @@ mod tests {
         assert!(states(&a).is_empty());
         let a = s.handle(Input::TcpLine("OK COMMAND 1 COMPLETED SESSION 1 PROFILE operator CONTROL".into()), 3);
         assert_eq!(states(&a), vec![(0, "COMPLETED".into())]);
+        // The secret never reaches the page, in no message.
+        assert!(page(&a).iter().all(|m| !serde_json::to_string(m).expect("json").contains("hoap3")), "{a:?}");
     }
 
     #[test]
