@@ -111,10 +111,16 @@ after(async () => {
 });
 
 test('the page loads small, connects, shows the camera, and every command with its final state', async () => {
-  let bytes = 0;
-  page.on('response', async (r) => { if (r.url().startsWith(`http://127.0.0.1:${hmiPort}/`) && !r.url().endsWith('/ws')) bytes += (await r.body()).length; });
   await page.goto(`http://127.0.0.1:${hmiPort}/`, { waitUntil: 'load' });
   await waitText('hmi-state', /HMI: connected/);
+  // What the page loads: the resources the browser fetched, read again for their sizes.
+  const urls = await page.evaluate(() => [location.href, ...performance.getEntriesByType('resource').map((e) => e.name)]);
+  assert.deepEqual(urls.map((u) => new URL(u).pathname).sort(), ['/', '/app.js', '/style.css']);
+  const bytes = await page.evaluate(async (us) => {
+    let n = 0;
+    for (const u of us) n += (await (await fetch(u)).arrayBuffer()).byteLength;
+    return n;
+  }, urls);
   console.log(`page load size: ${bytes} bytes (HTML, JS, CSS)`);
   assert.ok(bytes > 1000 && bytes < 100000, `page load size ${bytes}`);
   assert.equal(await page.inputValue('[data-testid=addr]'), `127.0.0.1:${gatewayPort}`);
