@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, RwLock};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use futures::StreamExt;
+use futures::{FutureExt, StreamExt};
 use rcp_bagfile::TopicSpec;
 use rustdds::{DomainParticipant, RTPSEntity, Subscriber, TopicKind, GUID};
 use tokio::sync::mpsc;
@@ -62,6 +62,40 @@ struct ReaderContext {
     tx: mpsc::Sender<Event>,
     own: GUID,
     shutdown: rcp_common::Shutdown,
+}
+
+/// A sample as the file side takes it, or `None` for one that is not recorded (the recorder's own, a
+/// writer another reader of the topic keeps, a read error).
+fn to_event(
+    next: Result<rustdds::no_key::DataSample<RawCdr>, rustdds::dds::ReadError>,
+    ctx: &ReaderContext,
+    ownership: &RwLock<Ownership>,
+    reader_no: usize,
+    index: TopicIndex,
+    topic_name: &str,
+) -> Option<Event> {
+    let s = match next {
+        Ok(s) => s,
+        Err(e) => {
+            debug!(topic = %topic_name, error = %e, "read failed");
+            return None;
+        }
+    };
+    let log_time_ns = now_ns();
+    let info = s.sample_info();
+    let writer = info.writer_guid();
+    if writer.prefix == ctx.own.prefix {
+        return None;
+    }
+    let keep = {
+        let own = ownership.read().unwrap_or_else(|p| p.into_inner());
+        own.readers.len() == 1 || owner_of(&own.readers, own.writers.get(&writer).copied()) == Some(reader_no)
+    };
+    if !keep {
+        return None;
+    }
+    let publish_time_ns = info.source_timestamp().map_or(log_time_ns, rtps_time_ns);
+    Some(Event::Sample { topic: index, log_time_ns, publish_time_ns, data: s.into_value().bytes })
 }
 
 /// Finds topics and keeps one reader per topic and QoS class.
@@ -250,34 +284,20 @@ impl Discovery {
                     () = &mut stop => break,
                     s = samples.next() => s,
                 };
-                let s = match next {
-                    Some(Ok(s)) => s,
-                    Some(Err(e)) => {
-                        debug!(topic = %topic_name, error = %e, "read failed");
-                        continue;
-                    }
-                    None => break,
-                };
-                let log_time_ns = now_ns();
-                let info = s.sample_info();
-                let writer = info.writer_guid();
-                if writer.prefix == ctx.own.prefix {
-                    continue;
-                }
-                let keep = {
-                    let own = ownership.read().unwrap_or_else(|p| p.into_inner());
-                    own.readers.len() == 1 || owner_of(&own.readers, own.writers.get(&writer).copied()) == Some(reader_no)
-                };
-                if !keep {
-                    continue;
-                }
-                let publish_time_ns = info.source_timestamp().map_or(log_time_ns, rtps_time_ns);
-                let data = s.into_value().bytes;
-                let event = Event::Sample { topic: index, log_time_ns, publish_time_ns, data };
-                // A full queue makes this reader wait (and DDS flow control slow reliable writers)
-                // rather than drop: the file side is the bottleneck then, and says so in the figures.
+                let Some(next) = next else { return };
+                let Some(event) = to_event(next, &ctx, &ownership, reader_no, index, &topic_name) else { continue };
+                // A full queue makes this reader wait (and DDS flow control slow reliable writers) rather
+                // than drop: the file side is the bottleneck then.
                 if ctx.tx.send(event).await.is_err() {
-                    break;
+                    return;
+                }
+            }
+            // What the reader already holds (acknowledged to the writers) still goes into the bag.
+            while let Some(Some(next)) = samples.next().now_or_never() {
+                if let Some(event) = to_event(next, &ctx, &ownership, reader_no, index, &topic_name) {
+                    if ctx.tx.send(event).await.is_err() {
+                        return;
+                    }
                 }
             }
         }));

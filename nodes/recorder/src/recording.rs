@@ -46,9 +46,18 @@ pub struct Recording {
 }
 
 impl Recording {
-    /// Creates `<parent>/<UTC start>/` and its first file.
+    /// Creates `<parent>/<UTC start>/` and its first file; `<UTC start>-1/`, ... when a bag of the same
+    /// second exists (a recorder restarted at once after a crash).
     pub fn create_in(parent: &Path, start_ns: u64, opts: WriterOptions) -> Result<Self, BagError> {
-        let writer = BagWriter::create_in(parent, start_ns, opts)?;
+        let name = rcp_bagfile::writer::bag_dir_name(start_ns);
+        let mut attempt = 0u32;
+        let writer = loop {
+            let dir = if attempt == 0 { parent.join(&name) } else { parent.join(format!("{name}-{attempt}")) };
+            match BagWriter::create(&dir, opts.clone()) {
+                Err(BagError::AlreadyExists { .. }) if attempt < 100 => attempt += 1,
+                other => break other?,
+            }
+        };
         info!(dir = %writer.dir().display(), "recording");
         Ok(Self::with_writer(writer))
     }
@@ -180,6 +189,18 @@ mod tests {
         assert_eq!(msgs[0].data, hello);
         assert_eq!(msgs[0].log_time_ns, t0 + 10);
         assert_eq!(msgs[0].publish_time_ns, t0 + 9);
+    }
+
+    #[test]
+    fn a_second_bag_of_the_same_second_gets_its_own_folder() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let t = 1_700_000_000_000_000_000;
+        let a = Recording::create_in(dir.path(), t, WriterOptions::default()).expect("first");
+        let b = Recording::create_in(dir.path(), t + 1, WriterOptions::default()).expect("second");
+        assert_ne!(a.dir(), b.dir());
+        assert!(b.dir().to_string_lossy().ends_with("-1"), "{}", b.dir().display());
+        a.finish().expect("finish");
+        b.finish().expect("finish");
     }
 
     #[test]
