@@ -281,3 +281,16 @@ def test_a_long_walk_goes_out_whole_and_lands_every_step(robot):
     assert feedbacks(events)[-1]["steps_done"] == 30
     x1, _, _ = robot.pose("truth")
     assert abs((x1 - x0) - 30 * STEP_LENGTH_M) < TRUTH_TOL_M, f"advance {x1 - x0:.4f} m"
+
+
+def test_goto_a_point_walks_the_planned_route(robot):
+    # From a fresh start (estimate = truth) the route is planned on the estimate and executed by the joints:
+    # the true body ends on the point, and the estimate, which drifts as it walks, reports where it believes.
+    res = result_of(run_goal(robot, "goto", "--x", "0.5", "--y", "0.3"))
+    assert res["result"]["success"] and res["result"]["reason"] == "reached point (0.500, 0.300)", res
+    tx, ty = body_of(*robot.pose("truth"))
+    assert math.hypot(tx - 0.5, ty - 0.3) < TRUTH_TOL_M, (tx, ty)
+    # Drift over the 0.58 m walked: 3 % of the distance, 0.02 rad of heading per metre.
+    ox, oy = body_of(*robot.pose("odom"))
+    assert math.hypot(ox - 0.5, oy - 0.3) < 0.04, (ox, oy)
+    assert abs(res["result"]["distance_to_target_m"] - math.hypot(ox - 0.5, oy - 0.3)) < 2e-3, res
