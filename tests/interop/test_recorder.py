@@ -22,6 +22,9 @@ from conftest import binary, free_domain, wait_for
 UNKNOWN_TOPIC = "/probe/array"
 JOINT_TOPIC = "/probe/joint_states"
 HOAP3_JOINTS = 28
+# Types on the graph that rcp_msgs has no definition of (the probe's, and rcl_interfaces' of /rosout and
+# /parameter_events).
+WITHOUT_DEFINITION = {"std_msgs/msg/Float64MultiArray", "rcl_interfaces/msg/Log", "rcl_interfaces/msg/ParameterEvent"}
 
 
 class Peer:
@@ -61,7 +64,7 @@ class Peer:
 
 @pytest.fixture
 def peer(domain_id):
-    p = Peer(domain_id, "recorder_probe")
+    p = Peer(domain_id, "recorder_probe", spin=True)
     yield p
     p.close()
 
@@ -159,12 +162,18 @@ def test_live_run_with_the_simulator_and_an_unknown_type(procs, peer, domain_id,
     wait_matched(pub, UNKNOWN_TOPIC)
     assert pub.wait_for_all_acked(Duration(seconds=30)), "recorder never acked"
     wait_for(lambda: "topic=/joint_states" in procs.log_of(rec), 30, "the recorder to subscribe to /joint_states")
+    # Let the simulator's stream run a while under the recorder: 2 s of joint states seen by a probe.
+    from sensor_msgs.msg import JointState
+
+    seen = []
+    peer.node.create_subscription(JointState, "/joint_states", lambda m: seen.append(1), 100)
+    wait_for(lambda: len(seen) >= 400, 30, "400 joint states from the simulator at the probe")
     assert stop(rec) == 0, procs.log_of(rec)
     log = procs.log_of(rec)
     bag = bag_dir(out)
 
     read, declared, types = read_with_rosbags(bag)
-    assert read == declared, "metadata.yaml counts are what the files hold"
+    assert read == {t: c for t, c in declared.items() if c}, "metadata.yaml counts are what the files hold"
     meta = metadata(bag)
     assert meta["message_count"] == sum(read.values())
     assert meta["duration"]["nanoseconds"] > 0 and meta["starting_time"]["nanoseconds_since_epoch"] > 0
@@ -175,20 +184,25 @@ def test_live_run_with_the_simulator_and_an_unknown_type(procs, peer, domain_id,
     assert read[UNKNOWN_TOPIC] == n, "every published sample recorded, none twice"
     for topic in ("/joint_states", "/tf", "/tf_static", "/robot_description", "/odom"):
         assert read.get(topic, 0) > 0, f"{topic} from the simulator was not recorded"
-    assert log.count("no definition known for this type") == 1, "the unknown type is warned about once"
+    warnings = [ln for ln in log.splitlines() if "WARN no definition known" in ln and "Float64MultiArray" in ln]
+    assert len(warnings) == 1, f"the unknown type is warned about once: {warnings}"
 
     from mcap_ros2.decoder import DecoderFactory
 
     factory = DecoderFactory()
     decoded: dict[str, int] = {}
     unknown_raw: list[bytes] = []
+    without_schema: set[str] = set()
     stamps: list[int] = []
     for schema, channel, message in mcap_messages(bag):
         assert channel.message_encoding == "cdr"
         assert "offered_qos_profiles" in channel.metadata
-        if channel.topic == UNKNOWN_TOPIC:
-            assert schema.data == b"", "a type without definition has an empty schema"
-            unknown_raw.append(message.data)
+        if not schema.data:
+            # rcp_msgs has no definition of these: recorded as raw CDR with an empty schema.
+            assert schema.name in WITHOUT_DEFINITION, (channel.topic, schema.name)
+            without_schema.add(channel.topic)
+            if channel.topic == UNKNOWN_TOPIC:
+                unknown_raw.append(message.data)
             continue
         assert schema.encoding == "ros2msg" and schema.data, channel.topic
         assert channel.metadata.get("topic_type_hash", "").startswith("RIHS01_"), channel.topic
@@ -198,7 +212,8 @@ def test_live_run_with_the_simulator_and_an_unknown_type(procs, peer, domain_id,
         if channel.topic == "/joint_states":
             assert len(msg.name) == HOAP3_JOINTS and len(msg.position) == HOAP3_JOINTS
             stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-    assert decoded == {t: c for t, c in read.items() if t != UNKNOWN_TOPIC}, "every message with a schema decodes"
+    assert UNKNOWN_TOPIC in without_schema
+    assert decoded == {t: c for t, c in read.items() if t not in without_schema}, "every message with a schema decodes"
     assert array_values(unknown_raw) == [[float(i), i * 0.5, -1.0] for i in range(n)], "raw CDR kept exactly, in order"
     # The simulator's joint states arrive without a gap: each stamp follows the last by one period (200 Hz).
     steps = [b - a for a, b in zip(stamps, stamps[1:])]
@@ -329,7 +344,7 @@ def test_kill_9_then_recover_keeps_everything_up_to_the_last_flush(procs, peer, 
     assert "rebuilt" in r.stderr, r.stderr
 
     read, declared, _ = read_with_rosbags(bag)
-    assert read == declared, "recovered metadata.yaml matches the files"
+    assert read == {t: c for t, c in declared.items() if c}, "recovered metadata.yaml matches the files"
     raws = [m.data for _s, c, m in mcap_messages(bag) if c.topic == UNKNOWN_TOPIC]
     values = [int(v[0]) for v in array_values(raws)]
     assert values == list(range(len(values))), "a gapless prefix of what was sent"
