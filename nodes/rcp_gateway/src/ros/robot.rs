@@ -321,12 +321,15 @@ impl RosRobot {
     }
 }
 
+/// What a topic reader does with each message and its arrival time.
+type OnMessage<T> = Box<dyn FnMut(&Shared, StdInstant, T) + Send>;
+
 /// Reads one topic until `stop`, handing each message and its arrival time to `on`.
 async fn read_topic<T: DeserializeOwned + 'static>(
     sub: Subscription<T>,
     shared: Arc<Shared>,
     stop: CancellationToken,
-    mut on: Box<dyn FnMut(&Shared, StdInstant, T) + Send>,
+    mut on: OnMessage<T>,
 ) {
     let stream = sub.async_stream();
     futures::pin_mut!(stream);
@@ -404,6 +407,9 @@ impl Inner {
 
 /// One goal from request to result. Acceptance (or why not) goes to `accepted`; after that the goal's feedback,
 /// cancel and result go through the [`MotionDriver`](crate::robot::MotionDriver) handed over with it.
+/// How long a goal the gateway gave up on is still watched, so that a late acceptance can be cancelled.
+const LATE_ACCEPT_WAIT: Duration = Duration::from_secs(120);
+
 async fn run_goal<A: MotionAction>(
     inner: Arc<Inner>,
     port: fn(&Inner) -> &ActionPort<A>,
@@ -442,9 +448,17 @@ async fn run_goal<A: MotionAction>(
             return;
         }
         Err(_) => {
-            // The server may still accept it: ask it not to run a goal nobody follows.
-            let _ = p.client.cancel_goal(goal_id);
             let _ = accepted.send(Err(inner.unavailable(p.name)));
+            // The server may still accept the goal later (a planner that plans before it answers). A cancel sent
+            // now would reach it before the goal exists and be ignored, leaving the robot moving with nobody
+            // following: keep waiting for the answer, and cancel the goal once it is accepted.
+            let late = timeout(LATE_ACCEPT_WAIT, p.client.goal_client().async_receive_response(request)).await;
+            if let Ok(Ok(response)) = late {
+                if response.accepted {
+                    tracing::warn!(action = p.name, goal = ?goal_id, "goal accepted after the gateway gave up; cancelling it");
+                    let _ = timeout(inner.config.cancel_timeout, p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+                }
+            }
             return;
         }
     };
