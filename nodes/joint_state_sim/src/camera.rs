@@ -243,7 +243,7 @@ impl CameraRenderer {
             Surface::Floor { x, y } => {
                 let on_grid = |a: f64| {
                     let r = a.rem_euclid(FLOOR_GRID_M);
-                    r < 0.01 || r > FLOOR_GRID_M - 0.01
+                    !(0.01..=FLOOR_GRID_M - 0.01).contains(&r)
                 };
                 // Regolith: a fixed speckle per 4 cm cell, so the floor has texture without any randomness.
                 let cell = ((x / 0.04).floor() as i64, (y / 0.04).floor() as i64);

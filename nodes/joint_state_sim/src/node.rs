@@ -260,7 +260,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                 .collect();
             publish(&ep.detections, ObjectDetections { header: convert::header(stamp, "head_camera"), detections }, DETECTIONS);
         }
-        if camera_every.is_some_and(|n| k % n == 0) {
+        if camera_every.is_some_and(|n| k.is_multiple_of(n)) {
             camera.request(&world, stamp);
         }
     }
