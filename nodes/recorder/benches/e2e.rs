@@ -93,9 +93,11 @@ fn publish(w: &DataWriter<Body, Raw>, s: &Stream) -> Sent {
     sent
 }
 
-fn wait_matched(w: &DataWriter<Body, Raw>, topic: &str) -> anyhow::Result<()> {
+/// Waits until the recorder's reader of `topic` is in discovery (the writer matches it then).
+fn wait_matched(participant: &DomainParticipant, topic: &str) -> anyhow::Result<()> {
+    let dds_topic = format!("rt{topic}");
     let t = Instant::now();
-    while w.get_matched_subscriptions().is_empty() {
+    while !participant.discovered_readers().iter().any(|r| r.subscription_topic_data.topic_name() == &dds_topic) {
         if t.elapsed() > Duration::from_secs(20) {
             bail!("the recorder never subscribed to {topic}");
         }
@@ -190,15 +192,15 @@ fn main() -> anyhow::Result<()> {
     let mut results: Vec<(Stream, Sent)> = Vec::new();
     for case in &cases {
         let writers: Vec<_> = case.iter().map(|s| writer(&participant, &publisher, s)).collect::<Result<_, _>>()?;
-        for (w, s) in writers.iter().zip(case) {
-            wait_matched(w, &s.topic)?;
+        for s in case {
+            wait_matched(&participant, &s.topic)?;
         }
         let sent: Vec<Sent> = std::thread::scope(|scope| {
             let handles: Vec<_> = writers.iter().zip(case).map(|(w, s)| scope.spawn(move || publish(w, s))).collect();
             handles.into_iter().map(|h| h.join().unwrap_or_default()).collect()
         });
         for w in &writers {
-            let _ = w.wait_for_acknowledgments(rustdds::Duration::from_secs(30));
+            let _ = w.wait_for_acknowledgments(Duration::from_secs(30));
         }
         results.extend(case.iter().cloned().zip(sent));
     }
