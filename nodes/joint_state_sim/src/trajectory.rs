@@ -1,9 +1,10 @@
 //! Joint trajectories as the simulator executes them: validation against the robot's joints and limits
 //! (a bad trajectory is rejected with its reason, never clamped), and interpolation in time.
 //!
-//! Semantics follow ros2_control's joint_trajectory_controller: a new trajectory replaces the running one from
-//! its start time; joints it does not name keep their current motion or hold; an empty trajectory means "hold
-//! still now". Points carry positions and, optionally, velocities: with velocities the segments are cubic
+//! Semantics follow ros2_control's joint_trajectory_controller with partial goals allowed: a new trajectory
+//! takes the joints it names from the running ones at its start time; joints it does not name keep their
+//! current motion or hold (so the head can move while the legs walk); an empty trajectory means "hold still
+//! now". Points carry positions and, optionally, velocities: with velocities the segments are cubic
 //! Hermite splines, without them linear.
 
 use std::collections::BTreeMap;
@@ -144,6 +145,22 @@ impl ActiveTrajectory {
             _ => now_ns,
         };
         Ok(Some(Self { start_ns, joints, times_s, positions, velocities: with_velocities.then_some(velocities) }))
+    }
+
+    /// The same trajectory without the joints in `taken` (another trajectory drives them now); `None` when no
+    /// joint is left.
+    pub fn without_joints(mut self, taken: &[usize]) -> Option<Self> {
+        let keep: Vec<usize> = (0..self.joints.len()).filter(|&k| !taken.contains(&self.joints[k])).collect();
+        if keep.is_empty() {
+            return None;
+        }
+        let pick = |v: &Vec<f64>| keep.iter().map(|&k| v[k]).collect::<Vec<f64>>();
+        self.positions = self.positions.iter().map(pick).collect();
+        if let Some(vel) = &self.velocities {
+            self.velocities = Some(vel.iter().map(pick).collect());
+        }
+        self.joints = keep.iter().map(|&k| self.joints[k]).collect();
+        Some(self)
     }
 
     /// Total duration in seconds.

@@ -283,9 +283,9 @@ impl SimWorld {
         !self.trajectories.is_empty()
     }
 
-    /// Accepts a trajectory (replacing the running ones on the joints it names) or says why not. An empty
+    /// Accepts a trajectory (taking the joints it names from the running ones) or says why not. An empty
     /// trajectory stops every running one where it is. Returns the new trajectory's id (none for an empty
-    /// one) and the ids of the trajectories it preempted.
+    /// one) and the ids of the trajectories it preempted (left with no joint).
     pub fn command(&mut self, req: &TrajectoryRequest) -> Result<(Option<u64>, Vec<u64>), Rejection> {
         match ActiveTrajectory::accept(req, &self.specs, &self.q, self.now_ns)? {
             None => {
@@ -296,18 +296,23 @@ impl SimWorld {
             Some(t) => {
                 let id = self.next_id;
                 self.next_id += 1;
-                // Joints the new trajectory drives are taken from the older ones, which then end: a
-                // trajectory is all or nothing, like ros2_control's controller.
+                // Joints the new trajectory drives are taken from the older ones, which go on with the joints
+                // they keep; one left with none is preempted.
                 let taken = t.joints.clone();
                 let mut preempted = vec![];
-                self.trajectories.retain(|(old_id, old)| {
-                    let keep = !old.joints.iter().any(|j| taken.contains(j));
-                    if !keep {
-                        preempted.push(*old_id);
+                let mut kept = Vec::with_capacity(self.trajectories.len() + 1);
+                for (old_id, old) in self.trajectories.drain(..) {
+                    if !old.joints.iter().any(|j| taken.contains(j)) {
+                        kept.push((old_id, old));
+                    } else {
+                        match old.without_joints(&taken) {
+                            Some(rest) => kept.push((old_id, rest)),
+                            None => preempted.push(old_id),
+                        }
                     }
-                    keep
-                });
-                self.trajectories.push((id, t));
+                }
+                kept.push((id, t));
+                self.trajectories = kept;
                 Ok((Some(id), preempted))
             }
         }

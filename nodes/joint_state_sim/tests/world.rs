@@ -153,3 +153,30 @@ fn an_operator_fix_resets_estimate_and_uncertainty() {
     assert!((e.x - 1.5).abs() < 1e-9 && (e.y + 0.2).abs() < 1e-9 && (e.yaw - 0.3).abs() < 1e-9);
     assert!((e.sigma_m - 0.02).abs() < 1e-9);
 }
+
+#[test]
+fn a_head_trajectory_during_a_leg_motion_leaves_the_legs_moving() {
+    let mut w = world_with(&Scenario::lunar().expect("scenario"));
+    run_to(&mut w, 10 * MS);
+    let legs = TrajectoryRequest {
+        joint_names: vec!["l_knee".into(), "r_knee".into(), "head_tilt".into()],
+        points: vec![PointRequest { time_from_start_s: 1.0, positions: vec![0.6, 0.6, 0.1], velocities: vec![] }],
+        start_ns: None,
+    };
+    let (walk, _) = w.command(&legs).expect("accepted");
+    let until = w.now_ns() + 200 * MS;
+    run_to(&mut w, until);
+    let head = TrajectoryRequest {
+        joint_names: vec!["head_pan".into(), "head_tilt".into()],
+        points: vec![PointRequest { time_from_start_s: 0.3, positions: vec![0.4, -0.2], velocities: vec![] }],
+        start_ns: None,
+    };
+    let (_, preempted) = w.command(&head).expect("accepted");
+    assert!(preempted.is_empty(), "the leg motion keeps its knees");
+    let until = w.now_ns() + 1_200 * MS;
+    let events = run_to(&mut w, until);
+    assert!(events.iter().any(|e| matches!(e, SimEvent::TrajectoryDone { id } if Some(*id) == walk)));
+    let q = |name: &str| w.positions()[w.robot().joint_index(name).expect("joint").get()];
+    assert!((q("l_knee") - 0.6).abs() < 1e-9 && (q("r_knee") - 0.6).abs() < 1e-9);
+    assert!((q("head_pan") - 0.4).abs() < 1e-9 && (q("head_tilt") + 0.2).abs() < 1e-9);
+}
