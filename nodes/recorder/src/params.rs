@@ -107,7 +107,7 @@ impl RecorderParams {
         let positive = |v: i64| u64::try_from(v).ok().filter(|v| *v > 0);
         Ok(WriterOptions {
             split_max_bytes: positive(self.split_max_bytes),
-            split_max_duration_ns: (self.split_max_duration_s > 0.0).then(|| (self.split_max_duration_s * 1e9) as u64),
+            split_max_duration_ns: (self.split_max_duration_s > 0.0).then_some((self.split_max_duration_s * 1e9) as u64),
             chunk_size_bytes: positive(self.chunk_size_bytes).unwrap_or(1024 * 1024),
             flush_interval_ns: (self.flush_interval_s.clamp(0.01, 1.0) * 1e9) as u64,
             compression: self.chunk_compression()?,
