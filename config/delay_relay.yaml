@@ -28,6 +28,7 @@ downlink:                    # robot -> ground (telemetry)
     - /odom
     - /detections
     - /joint_trajectory_status
+    - /camera/.*
     - /rcp/.*
 rcp:
   enabled: true

@@ -45,3 +45,5 @@ launch:
     - name: rcp_gateway
     - name: delay_relay
     - name: recorder
+    # The operator's web HMI, on the ground side of the link: http://127.0.0.1:8047/
+    - name: rcp_hmi
