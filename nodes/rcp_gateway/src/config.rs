@@ -237,7 +237,7 @@ impl Default for GatewayConfig {
             output_queue_lines: 1024,
             write_timeout_s: 30.0,
             queue_capacity: 32,
-            robot_timeout_s: 5.0,
+            robot_timeout_s: 15.0,
             cancel_timeout_s: 10.0,
             progress_interval_s: 1.0,
             strategy: StrategyConfig::default(),

@@ -58,7 +58,7 @@ impl Default for GatewayParams {
         GatewayParams {
             gateway_config: String::new(),
             listen: String::new(),
-            detection_hold_off_s: 0.5,
+            detection_hold_off_s: 2.0,
             link_degraded_s: 5.0,
             presence_period_s: 1.0,
             watched_nodes: vec!["/gait_planner".into(), "/arm_planner".into(), "/joint_state_sim".into()],

@@ -405,10 +405,11 @@ impl Inner {
     }
 }
 
-/// One goal from request to result. Acceptance (or why not) goes to `accepted`; after that the goal's feedback,
-/// cancel and result go through the [`MotionDriver`](crate::robot::MotionDriver) handed over with it.
 /// How long a goal the gateway gave up on is still watched, so that a late acceptance can be cancelled.
 const LATE_ACCEPT_WAIT: Duration = Duration::from_secs(120);
+
+/// One goal from request to result. Acceptance (or why not) goes to `accepted`; after that the goal's feedback,
+/// cancel and result go through the [`MotionDriver`](crate::robot::MotionDriver) handed over with it.
 
 async fn run_goal<A: MotionAction>(
     inner: Arc<Inner>,

@@ -60,7 +60,7 @@ pub struct OdomSample {
 /// identity.
 pub fn euler(q: &Quaternion) -> (f64, f64, f64) {
     let n = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
-    if !(n > 1e-9) || !n.is_finite() {
+    if !n.is_finite() || n <= 1e-9 {
         return (0.0, 0.0, 0.0);
     }
     let (x, y, z, w) = (q.x / n, q.y / n, q.z / n, q.w / n);
