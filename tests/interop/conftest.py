@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-BIN_DIR = Path(os.environ.get("RCP_BIN_DIR", REPO / "target" / "release"))
+BIN_DIR = Path(os.environ.get("RCP_BIN_DIR", Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target")) / "release"))
 CONFIG = REPO / "config"
 
 
