@@ -72,10 +72,9 @@ fn emit_tagged(tag: &str, mut v: Value) {
     emit(v);
 }
 
+/// ROS 2's service default (reliable, volatile), as the gateway and rclpy use.
 fn service_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 10 })
+    reliable()
 }
 
 fn reliable() -> QosProfile {

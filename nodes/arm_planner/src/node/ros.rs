@@ -18,7 +18,7 @@ use rcp_msgs::tf2_msgs::TFMessage;
 use rcp_msgs::trajectory_msgs::JointTrajectory as RosTrajectory;
 use rcp_msgs::RosAction;
 use ros2_client::action::{ActionServerQosPolicies, GoalEndStatus, GoalId};
-use ros2_client::qos::{Durability, QosProfile};
+use ros2_client::qos::QosProfile;
 use ros2_client::{AsyncActionServer, Message, Name, Subscription};
 use tokio::sync::{mpsc, watch};
 
@@ -45,10 +45,11 @@ const LIST_STRATEGIES: &str = "list_grab_strategies";
 /// A finished goal's result waits this long for the client to ask for it.
 const RESULT_TIMEOUT: Duration = Duration::from_secs(60);
 
-/// Services and action services: reliable and transient local, because a client can see the server before
-/// the server's response writer has matched the client's reader, and a volatile writer would drop the answer.
+/// Services and action services: reliable and volatile, ROS 2's service default. A transient-local request
+/// reader matches no volatile client writer (DDS refuses a reader asking more durability than the writer
+/// offers), so the gateway's and rclpy's default clients would never reach the server.
 fn service_qos() -> QosProfile {
-    qos::reliable(10).durability(Durability::TransientLocal)
+    qos::reliable(10)
 }
 
 fn action_qos() -> ActionServerQosPolicies {
