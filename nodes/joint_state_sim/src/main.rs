@@ -19,13 +19,9 @@ struct Args {
 async fn main() -> anyhow::Result<()> {
     rcp_common::logging::init();
     let args = Args::parse();
-    let scenario = args.common.scenario()?;
-    let node = args.common.node_builder(NODE_NAME, &scenario);
-    if args.common.print_params {
-        let (p, _) = node.resolve_params::<SimParams>()?;
-        print!("{}", rcp_common::params::to_params_yaml(NODE_NAME, &p));
+    let Some((scenario, node)) = args.common.prepare::<SimParams>(NODE_NAME)? else {
         return Ok(());
-    }
+    };
     let shutdown = rcp_common::Shutdown::new();
     shutdown.on_signals()?;
     run(SimConfig { scenario, node, time_scale: args.time_scale }, shutdown).await?;

@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::params::NodeParams;
 use crate::{CommonError, RosNodeBuilder, Scenario};
 
 /// `--config`, `--params`, `--use-sim-time`, `--domain`, `--print-params`: flatten into each node's arguments.
@@ -61,5 +62,18 @@ impl NodeArgs {
             b = b.domain(d);
         }
         b
+    }
+
+    /// What every node's `main` does before it runs: load the scenario and make the node builder, or, with
+    /// `--print-params`, print the resolved parameters of `P` and return `None` (the node should exit).
+    pub fn prepare<P: NodeParams>(&self, name: &str) -> Result<Option<(Scenario, RosNodeBuilder)>, CommonError> {
+        let scenario = self.scenario()?;
+        let node = self.node_builder(name, &scenario);
+        if self.print_params {
+            let (p, _) = node.resolve_params::<P>()?;
+            print!("{}", crate::params::to_params_yaml(name, &p));
+            return Ok(None);
+        }
+        Ok(Some((scenario, node)))
     }
 }

@@ -22,13 +22,9 @@ struct Args {
 async fn main() -> anyhow::Result<()> {
     rcp_common::logging::init();
     let args = Args::parse();
-    let scenario = args.common.scenario()?;
-    let node = args.common.node_builder(NODE_NAME, &scenario);
-    if args.common.print_params {
-        let (p, _) = node.resolve_params::<RecorderParams>()?;
-        print!("{}", rcp_common::params::to_params_yaml(NODE_NAME, &p));
+    let Some((_, node)) = args.common.prepare::<RecorderParams>(NODE_NAME)? else {
         return Ok(());
-    }
+    };
     let cwd = std::env::current_dir().context("reading the working directory")?;
     let base = base_dir(args.common.scenario_path().as_deref(), &cwd);
     let shutdown = rcp_common::Shutdown::new();
