@@ -14,6 +14,13 @@ from pathlib import Path
 
 import pytest
 
+# rclpy's Fast DDS on UDP only. With its default transports (shared memory + UDP) a Fast DDS participant now
+# and then never learns some endpoints of a RustDDS participant on the same host (no samples, or a service that
+# never becomes available, for as long as the test waits); over UDP alone that was never seen in 64 runs of the
+# arm node suite under load, against about one failing run in three before. README "Known issues" has the
+# same setting for users.
+os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+
 REPO = Path(__file__).resolve().parents[2]
 BIN_DIR = Path(os.environ.get("RCP_BIN_DIR", Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target")) / "release"))
 CONFIG = REPO / "config"
@@ -44,10 +51,12 @@ _used_domains: set[int] = set()
 
 
 def free_domain() -> int:
-    """A DDS domain id nobody on this machine is using now (1..200, never 0, the user's default)."""
+    """A DDS domain id nobody on this machine is using now: 1..101, never 0 (the user's default) and never above
+    101, whose RTPS ports fall in Linux's ephemeral range (32768-60999) where any socket may take them
+    (the limit the ROS 2 documentation gives for domain ids)."""
     rng = random.Random(os.getpid() ^ time.monotonic_ns())
     for _ in range(400):
-        d = rng.randint(1, 200)
+        d = rng.randint(1, 101)
         if d not in _used_domains and _domain_ports_free(d):
             _used_domains.add(d)
             return d
@@ -109,11 +118,26 @@ class Processes:
                 p.wait()
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    setattr(item, f"report_{report.when}", report)
+
+
 @pytest.fixture
-def procs(tmp_path):
+def procs(request, tmp_path):
     ps = Processes(tmp_path)
     yield ps
     ps.stop_all()
+    failed = any(getattr(getattr(request.node, f"report_{when}", None), "failed", False)
+                 for when in ("setup", "call"))
+    if failed:
+        # The report then shows what every process said, which is what a CI log needs to explain the failure.
+        for log in sorted(tmp_path.glob("*.log")):
+            text = log.read_text(errors="replace").splitlines()
+            print(f"----- {log.name} (last {min(40, len(text))} of {len(text)} lines) -----")
+            print("\n".join(text[-40:]))
 
 
 def wait_for(cond, timeout: float, what: str, interval: float = 0.05):

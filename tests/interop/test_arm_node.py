@@ -200,7 +200,14 @@ def rig(procs, domain_id, rclpy_node, tmp_path):
     client = None
     try:
         client = ArmClient(domain_id, tmp_path / "arm_client.log")
-        wait_for(lambda: observer.joints and observer.base, 20, "/joint_states and /sim/ground_truth")
+        try:
+            wait_for(lambda: observer.joints and observer.base, 20, "/joint_states and /sim/ground_truth")
+        except AssertionError as e:
+            # Whether rclpy's DDS discovered the simulator's writers tells a discovery failure from a data one.
+            seen = {t: [(i.node_name, str(i.qos_profile.reliability)) for i in rclpy_node.get_publishers_info_by_topic(t)]
+                    for t in ("/joint_states", "/sim/ground_truth")}
+            raise AssertionError(f"{e}; writers rclpy knows of: {seen}; nodes: "
+                                 f"{rclpy_node.get_node_names_and_namespaces()}") from None
         # The planner hears /detections (10 Hz) once its subscription matches the simulator's publisher.
         wait_for(lambda: client.call(cmd="strategies", object_id="antenna")[0]["response"]["success"], 20,
                  "the planner to have seen the antenna")

@@ -41,10 +41,7 @@ const GROUND_OFFSET_ENV: &str = "RCP_GROUND_DOMAIN_OFFSET";
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .init();
+    rcp_common::logging::init();
     if args.print_default_config {
         print!("{}", serde_yaml::to_string(&delay_relay::Config::default())?);
         return Ok(());

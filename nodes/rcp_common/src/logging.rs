@@ -12,13 +12,31 @@ use tracing_subscriber::{EnvFilter, Layer};
 
 static ROSOUT: Mutex<Option<NodeLoggingHandle>> = Mutex::new(None);
 
-/// The default filter: our crates at info, the DDS stack only when it warns (it is chatty at info).
+/// The default filter: our crates at info, the DDS stack only when it errs (it is chatty at info).
 pub const DEFAULT_FILTER: &str = "info,rustdds=error,ros2_client=error";
 
-/// Installs stderr output (filter from `RUST_LOG`, else [`DEFAULT_FILTER`]) and the `/rosout` forwarder.
+/// The DDS stack's crates, kept at `error` unless `RUST_LOG` names them: `RUST_LOG=debug` is about our nodes,
+/// and would otherwise bury them under every discovery packet and echo each `/rosout` line twice.
+const DDS_TARGETS: [&str; 2] = ["rustdds", "ros2_client"];
+
+/// The filter for `RUST_LOG` (empty or unset: [`DEFAULT_FILTER`]), with the DDS stack kept quiet unless named.
+pub fn filter_for(rust_log: Option<&str>) -> EnvFilter {
+    let spec = rust_log.map(str::trim).filter(|s| !s.is_empty()).unwrap_or(DEFAULT_FILTER);
+    let mut filter = EnvFilter::builder().parse_lossy(spec);
+    for target in DDS_TARGETS {
+        if !spec.contains(target) {
+            if let Ok(directive) = format!("{target}=error").parse() {
+                filter = filter.add_directive(directive);
+            }
+        }
+    }
+    filter
+}
+
+/// Installs stderr output (filter from `RUST_LOG` through [`filter_for`]) and the `/rosout` forwarder.
 /// Calling it twice is harmless (the second call does nothing).
 pub fn init() {
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_FILTER));
+    let filter = filter_for(std::env::var("RUST_LOG").ok().as_deref());
     use std::io::IsTerminal;
     let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
@@ -101,5 +119,45 @@ impl Visit for MessageText {
             name if name.starts_with("log.") => {}
             name => self.text.push_str(&format!(" {name}={value}")),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Arc;
+
+    /// Counts the events that pass the filter, by whether they came from the DDS stack.
+    struct Count(Arc<[AtomicUsize; 2]>);
+
+    impl<S: Subscriber> Layer<S> for Count {
+        fn on_event(&self, event: &Event<'_>, _ctx: Context<'_, S>) {
+            let dds = usize::from(event.metadata().target().starts_with("rustdds"));
+            self.0[dds].fetch_add(1, Ordering::SeqCst);
+        }
+    }
+
+    fn passed(rust_log: Option<&str>) -> [usize; 2] {
+        let counts = Arc::new([AtomicUsize::new(0), AtomicUsize::new(0)]);
+        let subscriber = tracing_subscriber::registry().with(filter_for(rust_log)).with(Count(counts.clone()));
+        tracing::subscriber::with_default(subscriber, || {
+            tracing::debug!(target: "rcp_gateway::core", "ours");
+            tracing::info!(target: "rustdds::discovery", "theirs");
+        });
+        [counts[0].load(Ordering::SeqCst), counts[1].load(Ordering::SeqCst)]
+    }
+
+    #[test]
+    fn a_global_level_raises_our_crates_but_not_the_dds_stack() {
+        assert_eq!(passed(Some("debug")), [1, 0]);
+        assert_eq!(passed(Some("info")), [0, 0]);
+        assert_eq!(passed(None), [0, 0]);
+        assert_eq!(passed(Some("  ")), [0, 0]);
+    }
+
+    #[test]
+    fn naming_the_dds_stack_lets_it_through() {
+        assert_eq!(passed(Some("debug,rustdds=info")), [1, 1]);
     }
 }
