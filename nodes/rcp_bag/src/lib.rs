@@ -1,7 +1,9 @@
 //! rcp_bag: info, play, sessions and recover on rosbag2 MCAP bags.
 //!
 //! `main.rs` parses [`Cli`] and calls [`run`]; everything here is callable in-process by tests.
-//! Long operations print a progress line a second on stderr.
+//! Results go to the writer `run` is given (stdout in the binary); long operations print a progress
+//! line a second on stderr. A reader that goes away (`rcp_bag info BAG | head -1`) ends the command
+//! with an error [`is_broken_pipe`] recognises, never a panic.
 pub mod dds;
 pub mod pacing;
 
@@ -17,6 +19,14 @@ use clap::{Parser, Subcommand};
 use rcp_bagfile::{Bag, MessageFilter, TopicInfo};
 
 use crate::pacing::{due_after, next_step, progress_due, Step};
+
+/// Writes a progress or diagnostic line on stderr. Best effort: `eprintln!` would panic when
+/// stderr is a closed pipe, and a lost progress line must not stop a play or a recovery.
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
 
 /// Topic and type of the simulated clock `--clock` publishes.
 pub const CLOCK_TOPIC: &str = "/clock";
@@ -101,23 +111,34 @@ impl Sink for CountingSink {
     }
 }
 
-/// Runs one command. `stop` ends playback (set from SIGINT/SIGTERM by `main`).
-pub fn run(cli: Cli, stop: Arc<AtomicBool>) -> Result<()> {
+/// Runs one command, writing its results to `out`. `stop` ends playback (set from SIGINT/SIGTERM
+/// by `main`).
+pub fn run(cli: Cli, stop: Arc<AtomicBool>, out: &mut dyn Write) -> Result<()> {
     match cli.command {
         Command::Info { bag } => {
             let info = Bag::open(&bag)?.info().with_context(|| format!("reading {}", bag.display()))?;
-            print!("{info}");
-            Ok(())
+            write!(out, "{info}")?;
         }
-        Command::Sessions { bag, json } => sessions(&bag, json),
-        Command::Recover { bag } => recover(&bag),
-        Command::Play(args) => play(&args, &stop),
+        Command::Sessions { bag, json } => sessions(&bag, json, out)?,
+        Command::Recover { bag } => recover(&bag, out)?,
+        Command::Play(args) => play(&args, &stop)?,
     }
+    // A buffered writer's last bytes may fail only here; flushing on drop would lose that error.
+    out.flush()?;
+    Ok(())
 }
 
-fn sessions(bag: &std::path::Path, json: bool) -> Result<()> {
+/// Whether the command failed only because the reader of its output went away (a closed pipe):
+/// the reader has all it wanted, so the binary ends quietly instead of reporting an error.
+pub fn is_broken_pipe(error: &anyhow::Error) -> bool {
+    error
+        .chain()
+        .any(|e| e.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+}
+
+
+fn sessions(bag: &std::path::Path, json: bool, out: &mut dyn Write) -> Result<()> {
     let s = Bag::open(bag)?.sessions()?;
-    let mut out = std::io::stdout().lock();
     if json {
         let v: Vec<_> = s
             .iter()
@@ -138,26 +159,26 @@ fn sessions(bag: &std::path::Path, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn recover(bag: &std::path::Path) -> Result<()> {
+fn recover(bag: &std::path::Path, out: &mut dyn Write) -> Result<()> {
     let mut last = Instant::now();
     let report = rcp_bagfile::recover_bag(bag, &mut |p| {
         if progress_due(Duration::ZERO, last.elapsed(), PROGRESS_EVERY) || p.done_bytes == p.total_bytes {
             last = Instant::now();
-            eprintln!("recover: {} {:.0}%", p.file.display(), 100.0 * p.done_bytes as f64 / p.total_bytes.max(1) as f64);
+            note!("recover: {} {:.0}%", p.file.display(), 100.0 * p.done_bytes as f64 / p.total_bytes.max(1) as f64);
         }
     })?;
     for f in &report.files {
         match f {
-            rcp_bagfile::FileRecovery::Complete { path } => eprintln!("{}: complete, untouched", path.display()),
+            rcp_bagfile::FileRecovery::Complete { path } => note!("{}: complete, untouched", path.display()),
             rcp_bagfile::FileRecovery::Rebuilt { path, messages, chunks, stopped_at } => {
-                eprintln!("{}: rebuilt, {messages} messages in {chunks} chunks", path.display());
+                note!("{}: rebuilt, {messages} messages in {chunks} chunks", path.display());
                 if let Some(e) = stopped_at {
-                    eprintln!("  ended at: {e}");
+                    note!("  ended at: {e}");
                 }
             }
         }
     }
-    println!("{} messages, metadata.yaml rebuilt", report.metadata.message_count);
+    writeln!(out, "{} messages, metadata.yaml rebuilt", report.metadata.message_count)?;
     Ok(())
 }
 
@@ -203,7 +224,7 @@ fn play(args: &PlayArgs, stop: &AtomicBool) -> Result<()> {
     if args.dry_run {
         let mut sink = CountingSink::default();
         play_once(&bag, args, window, topics.clone(), &mut sink, stop)?;
-        eprintln!("dry run: {} messages", sink.count);
+        note!("dry run: {} messages", sink.count);
         return Ok(());
     }
     let domain = match args.domain {
@@ -278,7 +299,7 @@ pub fn play_once(
         let now = start.elapsed();
         if progress_due(last_progress, now, PROGRESS_EVERY) {
             last_progress = now;
-            eprintln!("play: {sent} messages, bag time +{:.1}s", m.log_time_ns.saturating_sub(window.origin_ns) as f64 / 1e9);
+            note!("play: {sent} messages, bag time +{:.1}s", m.log_time_ns.saturating_sub(window.origin_ns) as f64 / 1e9);
         }
     }
     Ok(sent)

@@ -1,18 +1,38 @@
 //! Binary entry point of `rcp_bag`: parses arguments and calls [`rcp_bag::run`].
+use std::io::Write as _;
+use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
+use anyhow::Context as _;
 use clap::Parser;
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
+        // Its own report of a failed log write goes through `eprintln!`, which panics on a closed stderr.
+        .log_internal_errors(false)
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .init();
     let cli = rcp_bag::Cli::parse();
+    let result = register_signals().and_then(|stop| rcp_bag::run(cli, stop, &mut std::io::stdout().lock()));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        // `rcp_bag info BAG | head -1`: the reader took what it wanted and left, which is no failure
+        // (as ripgrep and friends treat it).
+        Err(e) if rcp_bag::is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "Error: {e:?}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// SIGINT and SIGTERM set the flag that ends playback.
+fn register_signals() -> anyhow::Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone())?;
+        signal_hook::flag::register(sig, stop.clone()).context("installing the signal handlers")?;
     }
-    rcp_bag::run(cli, stop)
+    Ok(stop)
 }
