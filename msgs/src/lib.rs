@@ -17,6 +17,7 @@ mod definitions;
 mod fixed_array;
 pub mod geometry_msgs;
 pub mod nav_msgs;
+pub mod rcl_interfaces;
 pub mod rcp;
 pub mod ros;
 pub mod rosgraph_msgs;
@@ -132,6 +133,10 @@ macro_rules! for_each_message_type {
             $crate::trajectory_msgs::JointTrajectory,
             $crate::trajectory_msgs::JointTrajectoryPoint,
             $crate::rosgraph_msgs::Clock,
+            $crate::rcl_interfaces::Log,
+            $crate::rcl_interfaces::ParameterValue,
+            $crate::rcl_interfaces::Parameter,
+            $crate::rcl_interfaces::ParameterEvent,
             $crate::unique_identifier_msgs::UUID,
             $crate::action_msgs::GoalInfo,
             $crate::action_msgs::GoalStatus,

@@ -5,6 +5,7 @@ use std::collections::BTreeSet;
 
 use rcp_msgs::cdr;
 use rcp_msgs::geometry_msgs::Quaternion;
+use rcp_msgs::rcl_interfaces::Log;
 use rcp_msgs::rcp::{self, RcpLine, TrajectoryStatus};
 use rcp_msgs::sample::{sample, serde_fields};
 use rcp_msgs::sensor_msgs::JointState;
@@ -174,6 +175,15 @@ fn rust_constants_equal_the_definitions() {
             ("STATUS_CANCELED", GoalStatus::STATUS_CANCELED.into()),
             ("STATUS_ABORTED", GoalStatus::STATUS_ABORTED.into()),
         ])
+    );    assert_eq!(
+        constants(Log::TYPE_NAME),
+        pairs(&[
+            ("DEBUG", Log::DEBUG.into()),
+            ("INFO", Log::INFO.into()),
+            ("WARN", Log::WARN.into()),
+            ("ERROR", Log::ERROR.into()),
+            ("FATAL", Log::FATAL.into()),
+        ])
     );
 }
 
@@ -274,6 +284,17 @@ fn feedback_message_schema_reaches_the_feedback_and_uuid() {
     let schema = schema_text("rcp_msgs/action/Walk_FeedbackMessage").unwrap_or_default();
     let msg_lines: Vec<&str> = schema.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
     assert_eq!(msg_lines, ["unique_identifier_msgs/UUID", "rcp_msgs/Walk_Feedback"]);
+}
+
+#[test]
+fn parameter_event_schema_resolves_same_package_names() {
+    // `Parameter[]` and `ParameterValue` are written without a package: rcl_interfaces' own types.
+    let schema = schema_text("rcl_interfaces/msg/ParameterEvent").unwrap_or_default();
+    let msg_lines: Vec<&str> = schema.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
+    assert_eq!(msg_lines, ["builtin_interfaces/Time", "rcl_interfaces/Parameter", "rcl_interfaces/ParameterValue"]);
+    let log = schema_text("rcl_interfaces/msg/Log").unwrap_or_default();
+    let msg_lines: Vec<&str> = log.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
+    assert_eq!(msg_lines, ["builtin_interfaces/Time"]);
 }
 
 #[test]

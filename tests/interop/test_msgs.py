@@ -123,7 +123,10 @@ def test_standard_definitions_equal_the_wheel_files(dump):
         assert (MSGS / "std" / pkg / "msg" / f"{typ}.msg").read_text() == wheel_file.read_text()
         compared.append(name)
     for must in ("sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry", "geometry_msgs/msg/TransformStamped",
-                 "std_msgs/msg/Header", "trajectory_msgs/msg/JointTrajectory", "rosgraph_msgs/msg/Clock"):
+                 "std_msgs/msg/Header", "trajectory_msgs/msg/JointTrajectory", "rosgraph_msgs/msg/Clock",
+                 # what every node publishes on /rosout and /parameter_events, and its dependencies
+                 "rcl_interfaces/msg/Log", "rcl_interfaces/msg/ParameterEvent", "rcl_interfaces/msg/Parameter",
+                 "rcl_interfaces/msg/ParameterValue"):
         assert must in compared
     # tf2_msgs has no wheel; its definition is the ROS one, one line.
     assert dump["tf2_msgs/msg/TFMessage"]["definition"] == "geometry_msgs/TransformStamped[] transforms\n"
@@ -158,6 +161,9 @@ def _to_python(field_type: str, value):
     m = re.fullmatch(r"sequence<([^,>]+)(?:, ?\d+)?>", field_type) or re.fullmatch(r"(.+)\[(\d+)\]", field_type)
     if m:
         element = m.group(1)
+        if element == "octet":
+            # rclpy holds a `byte[]` as one-byte bytes objects and reads it back that way.
+            return [bytes([v]) for v in value]
         if "/" in element:
             cls = _python_class(element)
             return [_build(cls, v) for v in value]
@@ -266,7 +272,7 @@ def test_cdr_equals_rclpy_serialization(dump):
     assert not failures, "\n".join(failures)
     for must in ("sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseWithCovarianceStamped",
                  "trajectory_msgs/msg/JointTrajectory", "std_msgs/msg/Empty", "sensor_msgs/msg/CompressedImage",
-                 "action_msgs/msg/GoalStatusArray"):
+                 "action_msgs/msg/GoalStatusArray", "rcl_interfaces/msg/Log", "rcl_interfaces/msg/ParameterEvent"):
         assert must in checked, f"{must} was not compared with rclpy"
 
 
@@ -298,8 +304,15 @@ def _assert_same(decoded, expected, path: str):
         assert len(got) == len(expected), f"{path}: {len(got)} elements, expected {len(expected)}"
         for i, (g, e) in enumerate(zip(got, expected)):
             _assert_same(g, e, f"{path}[{i}]")
+    elif _is_signed_byte(decoded) and isinstance(expected, int) and 128 <= expected <= 255:
+        # rosbags reads a `byte` (an octet) as int8: the same bit pattern, shown signed.
+        assert int(decoded) & 0xFF == expected, f"{path}: {decoded!r} != {expected!r}"
     else:
         assert decoded == expected, f"{path}: {decoded!r} != {expected!r}"
+
+
+def _is_signed_byte(value) -> bool:
+    return getattr(getattr(value, "dtype", None), "name", None) == "int8"
 
 
 def test_schema_text_form(dump):
@@ -328,7 +341,8 @@ def test_mcap_ros2_decodes_and_encodes_our_cdr(dump, tmp_path):
     names = [n for n, e in dump.items() if _mcap_ros2_can_parse(n, e["schema"])]
     for must in ("sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage",
                  "rcp_msgs/msg/RcpLine", "rcp_msgs/msg/ObjectDetections", "rcp_msgs/msg/TrajectoryStatus",
-                 "rcp_msgs/msg/Notification", "rcp_msgs/msg/LinkState"):
+                 "rcp_msgs/msg/Notification", "rcp_msgs/msg/LinkState", "rcl_interfaces/msg/Log",
+                 "rcl_interfaces/msg/ParameterEvent"):
         assert must in names
 
     path = tmp_path / "all_types.mcap"

@@ -22,9 +22,10 @@ from conftest import binary, free_domain, wait_for
 UNKNOWN_TOPIC = "/probe/array"
 JOINT_TOPIC = "/probe/joint_states"
 HOAP3_JOINTS = 28
-# Types on the graph that rcp_msgs has no definition of (the probe's, and rcl_interfaces' of /rosout and
-# /parameter_events).
-WITHOUT_DEFINITION = {"std_msgs/msg/Float64MultiArray", "rcl_interfaces/msg/Log", "rcl_interfaces/msg/ParameterEvent"}
+# Types on the graph that rcp_msgs has no definition of (only the probe's: what every node publishes on
+# /rosout and /parameter_events has one).
+WITHOUT_DEFINITION = {"std_msgs/msg/Float64MultiArray"}
+PROBE_LOG = "probe line for the recorder"
 
 
 class Peer:
@@ -131,6 +132,40 @@ def mcap_messages(bag: Path):
     return out
 
 
+# What publish_graph_messages sends, as graph_values reads it back from a decoded message.
+PROBED_GRAPH_VALUES = {
+    ("/rosout", 30, "recorder_probe", PROBE_LOG, "test_recorder.py", "publish_graph_messages", 7),
+    ("/parameter_events", "/recorder_probe", "gain", 8, (0.5, 2.0), "mode", 4, "walk"),
+}
+
+
+def publish_graph_messages(peer) -> list:
+    """One rcl_interfaces/Log on /rosout and one ParameterEvent on /parameter_events, with every field the
+    check reads set, from latched publishers, so the recorder gets them whenever its readers match."""
+    from rcl_interfaces.msg import Log, Parameter, ParameterEvent, ParameterType, ParameterValue
+
+    log_pub = peer.node.create_publisher(Log, "/rosout", latched_qos(10))
+    log_pub.publish(Log(level=Log.WARN, name="recorder_probe", msg=PROBE_LOG, file="test_recorder.py",
+                        function="publish_graph_messages", line=7))
+    event_pub = peer.node.create_publisher(ParameterEvent, "/parameter_events", latched_qos(10))
+    gains = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.5, 2.0])
+    mode = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="walk")
+    event_pub.publish(ParameterEvent(node="/recorder_probe", new_parameters=[Parameter(name="gain", value=gains)],
+                                     changed_parameters=[Parameter(name="mode", value=mode)]))
+    return [log_pub, event_pub]
+
+
+def graph_values(topic: str, msg) -> list[tuple]:
+    """The fields PROBED_GRAPH_VALUES compares, of a /rosout or /parameter_events message decoded by mcap_ros2."""
+    if topic == "/rosout":
+        return [(topic, msg.level, msg.name, msg.msg, msg.file, msg.function, msg.line)]
+    if topic == "/parameter_events" and msg.new_parameters and msg.changed_parameters:
+        new, changed = msg.new_parameters[0], msg.changed_parameters[0]
+        return [(topic, msg.node, new.name, new.value.type, tuple(new.value.double_array_value), changed.name,
+                 changed.value.type, changed.value.string_value)]
+    return []
+
+
 def array_values(raws: list[bytes]) -> list[list[float]]:
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
@@ -161,6 +196,10 @@ def test_live_run_with_the_simulator_and_an_unknown_type(procs, peer, domain_id,
     publish_arrays(pub, n, 0.005)
     wait_matched(pub, UNKNOWN_TOPIC)
     assert pub.wait_for_all_acked(Duration(seconds=30)), "recorder never acked"
+    graph_pubs = publish_graph_messages(peer)
+    for p in graph_pubs:
+        wait_matched(p, p.topic_name)
+        assert p.wait_for_all_acked(Duration(seconds=30)), f"recorder never acked {p.topic_name}"
     wait_for(lambda: "topic=/joint_states" in procs.log_of(rec), 30, "the recorder to subscribe to /joint_states")
     # Let the simulator's stream run a while under the recorder: 2 s of joint states seen by a probe.
     from sensor_msgs.msg import JointState
@@ -186,6 +225,7 @@ def test_live_run_with_the_simulator_and_an_unknown_type(procs, peer, domain_id,
         assert read.get(topic, 0) > 0, f"{topic} from the simulator was not recorded"
     warnings = [ln for ln in log.splitlines() if "WARN no definition known" in ln and "Float64MultiArray" in ln]
     assert len(warnings) == 1, f"the unknown type is warned about once: {warnings}"
+    assert not [ln for ln in log.splitlines() if "no definition known" in ln and "rcl_interfaces" in ln], log
 
     from mcap_ros2.decoder import DecoderFactory
 
@@ -194,6 +234,7 @@ def test_live_run_with_the_simulator_and_an_unknown_type(procs, peer, domain_id,
     unknown_raw: list[bytes] = []
     without_schema: set[str] = set()
     stamps: list[int] = []
+    graph_seen: list[tuple] = []
     for schema, channel, message in mcap_messages(bag):
         assert channel.message_encoding == "cdr"
         assert "offered_qos_profiles" in channel.metadata
@@ -212,7 +253,10 @@ def test_live_run_with_the_simulator_and_an_unknown_type(procs, peer, domain_id,
         if channel.topic == "/joint_states":
             assert len(msg.name) == HOAP3_JOINTS and len(msg.position) == HOAP3_JOINTS
             stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        graph_seen.extend(graph_values(channel.topic, msg))
     assert UNKNOWN_TOPIC in without_schema
+    assert {"/rosout", "/parameter_events"} <= decoded.keys(), "rcl_interfaces topics decode from their schemas"
+    assert PROBED_GRAPH_VALUES <= set(graph_seen), f"the probe's Log and ParameterEvent decode as sent: {graph_seen}"
     assert decoded == {t: c for t, c in read.items() if t not in without_schema}, "every message with a schema decodes"
     assert array_values(unknown_raw) == [[float(i), i * 0.5, -1.0] for i in range(n)], "raw CDR kept exactly, in order"
     # The simulator's joint states arrive without a gap: each stamp follows the last by one period (200 Hz).
