@@ -1,13 +1,14 @@
 """Bags written by the project's code, read by the tools ROS users have: rosbags (rosbag2 directory reader) and
 mcap / mcap-ros2-support (MCAP reader and ROS 2 CDR decoder), plus rcp_bag's own commands on the same bags."""
 import json
+import os
 import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
 
-from conftest import BIN_DIR, binary
+from conftest import BIN_DIR, binary, spin_until
 
 UNKNOWN_TOPIC = "/unknown_thing"
 
@@ -125,3 +126,94 @@ def test_a_truncated_bag_is_refused_clearly_then_recovered(tmp_path):
         n = sum(1 for _ in reader.messages())
         assert n == reader.message_count
     assert 0 < n < sum(written["counts"].values()) + len(files)
+
+
+def test_rcp_bag_output_into_a_closed_pipe_ends_quietly(tmp_path):
+    """`rcp_bag info BAG | head -1`: head leaves after one line, rcp_bag ends without a panic or an error."""
+    bag, _ = sample_bag(tmp_path, 30)
+    for args in (["info", str(bag)], ["sessions", str(bag)], ["sessions", "--json", str(bag)]):
+        # The reading end is closed before rcp_bag writes anything, so every write of it fails with EPIPE.
+        read_fd, write_fd = os.pipe()
+        os.close(read_fd)
+        try:
+            out = subprocess.run([str(binary("rcp_bag")), *args], stdout=write_fd, stderr=subprocess.PIPE, text=True,
+                                 timeout=60)
+        finally:
+            os.close(write_fd)
+        assert out.returncode == 0, (args, out.returncode, out.stderr)
+        assert "panicked" not in out.stderr and "Error" not in out.stderr, (args, out.stderr)
+
+
+LATCHED_TOPIC = "/probe/latched"
+TICK_TOPIC = "/probe/tick"
+STRING_SCHEMA = b"string data\n"
+
+
+def _qos_yaml(durability: str, publishers: int) -> str:
+    """offered_qos_profiles as rosbag2 writes them for publishers whose history discovery did not report."""
+    inf = "\n    sec: 9223372036\n    nsec: 854775807"
+    one = (f"- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: {durability}\n"
+           f"  deadline:{inf}\n  lifespan:{inf}\n  liveliness: automatic\n  liveliness_lease_duration:{inf}\n"
+           f"  avoid_ros_namespace_conventions: false")
+    return "\n".join([one] * publishers)
+
+
+def latched_bag(path: Path, latched: list[str], ticks: int, tick_period_ns: int) -> Path:
+    """One MCAP file: the `latched` strings on a transient-local topic recorded from as many publishers (like
+    /tf_static from several static broadcasters), then `ticks` volatile messages that keep the player going."""
+    from mcap.writer import Writer
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    t0 = 1_760_000_000_000_000_000
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="interop test")
+        schema = w.register_schema(name="std_msgs/msg/String", encoding="ros2msg", data=STRING_SCHEMA)
+        latched_ch = w.register_channel(LATCHED_TOPIC, "cdr", schema,
+                                        {"offered_qos_profiles": _qos_yaml("transient_local", len(latched))})
+        tick_ch = w.register_channel(TICK_TOPIC, "cdr", schema, {"offered_qos_profiles": _qos_yaml("volatile", 1)})
+        for i, text in enumerate(latched):
+            t = t0 + i * 1_000_000
+            w.add_message(latched_ch, log_time=t, publish_time=t, data=serialize_message(String(data=text)), sequence=i)
+        for i in range(ticks):
+            t = t0 + (i + 1) * tick_period_ns
+            w.add_message(tick_ch, log_time=t, publish_time=t, data=serialize_message(String(data=f"tick {i}")),
+                          sequence=i)
+        w.finish()
+    return path
+
+
+def test_play_keeps_every_latched_sample_for_a_late_joiner(procs, rclpy_node, domain_id, tmp_path):
+    """A subscriber that joins after the latched samples were played and acknowledged still gets every one of
+    them, as it would from their publishers (each kept its own), not only the last one played."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    latched = [f"static transform {i}" for i in range(5)]
+    tick_period_ns = 100_000_000
+    # Ticks for 60 s of bag time: the player is still up whenever the late subscriber matches.
+    bag = latched_bag(tmp_path / "latched.mcap", latched, ticks=600, tick_period_ns=tick_period_ns)
+    ticks: list[str] = []
+    early: list[str] = []
+    got: list[str] = []
+    latched_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    rclpy_node.create_subscription(String, TICK_TOPIC, lambda m: ticks.append(m.data),
+                                   QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    # An early reader acknowledges every latched sample: only acknowledged samples beyond the writer's history
+    # depth are dropped, so without it even a depth of 1 would keep them all.
+    rclpy_node.create_subscription(String, LATCHED_TOPIC, lambda m: early.append(m.data), latched_qos)
+    player = procs.start("rcp_bag", "play", str(bag), "--domain", str(domain_id), "--wait-for-subscribers-s", "2")
+    spin_until(rclpy_node, lambda: len(early) >= len(latched) or player.poll() is not None, 30,
+               f"{len(latched)} latched samples at the early subscriber (got {early})")
+    assert early == latched, procs.log_of(player)
+    # RustDDS trims a writer's acknowledged history on a 6 s timer: the late subscriber joins after 7 s of
+    # played ticks (bag time, which the player follows), when a too shallow history has been trimmed.
+    seen = len(ticks)
+    spin_until(rclpy_node, lambda: len(ticks) >= seen + 7_000_000_000 // tick_period_ns or player.poll() is not None,
+               30, "7 s of ticks from the player")
+    assert player.poll() is None, procs.log_of(player)
+    rclpy_node.create_subscription(String, LATCHED_TOPIC, lambda m: got.append(m.data), latched_qos)
+    spin_until(rclpy_node, lambda: len(got) >= len(latched), 30, f"{len(latched)} latched samples (got {got})")
+    assert got == latched, "every latched sample, in the order played, none twice"

@@ -234,14 +234,15 @@ fn play(args: &PlayArgs, stop: &AtomicBool) -> Result<()> {
     let mut sink = dds::DdsSink::new(domain)?;
     for t in bag.info()?.topics {
         if topics.as_ref().is_none_or(|s| s.contains(&t.name)) {
-            sink.prepare(&TopicInfo {
+            let info = TopicInfo {
                 name: t.name.clone(),
                 type_name: t.type_name.clone(),
                 message_encoding: t.serialization_format.clone(),
                 transient_local: false,
                 qos_yaml: t.qos_yaml.clone(),
                 type_hash: String::new(),
-            })?;
+            };
+            sink.prepare(&info, t.message_count)?;
         }
     }
     tracing::info!(node = PLAYER_NODE, domain, "writers created; waiting for subscribers to match");
