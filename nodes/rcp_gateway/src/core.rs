@@ -176,6 +176,8 @@ struct Session {
     may_control: bool,
     subscriptions: NotificationSet,
     last_input: Instant,
+    /// First answers go out in the order of the lines (a client tells ids apart by it).
+    order: crate::reply_order::ReplyOrder,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -289,7 +291,7 @@ impl GatewayCore {
         let session = SessionId(self.next_session);
         self.next_session += 1;
         let subscriptions = self.config.default_subscription_set();
-        self.sessions.insert(session, Session { profile: None, may_control: false, subscriptions, last_input: now });
+        self.sessions.insert(session, Session { profile: None, may_control: false, subscriptions, last_input: now, order: Default::default() });
         let deadline = now + self.config.idle_timeout();
         self.idle_check = Some(self.idle_check.map_or(deadline, |d| d.min(deadline)));
         let profiles: Vec<&str> = self.config.profiles.keys().map(String::as_str).collect();
@@ -307,6 +309,7 @@ impl GatewayCore {
         state.last_input = now;
         let id = CommandId(self.next_command);
         self.next_command += 1;
+        state.order.received(id);
         let bytes = match event {
             FrameEvent::Overlong { len } => {
                 out.push(Action::Received { session, command: id, text: format!("<line of {len}+ bytes discarded>") });
@@ -897,25 +900,29 @@ impl GatewayCore {
         }
     }
 
-    fn notify(&self, out: &mut Vec<Action>, except: Option<SessionId>, command: Option<CommandId>, notification: &Notification) {
+    fn notify(&mut self, out: &mut Vec<Action>, except: Option<SessionId>, command: Option<CommandId>, notification: &Notification) {
         let kind = notification.kind();
         let text = notification.to_string();
-        for (session, state) in &self.sessions {
+        for (session, state) in &mut self.sessions {
             let wanted = state.profile.is_some() && kind.is_none_or(|k| state.subscriptions.contains(k));
             if wanted && Some(*session) != except {
-                out.push(Action::Send { session: *session, command, text: text.clone() });
+                for (command, text) in state.order.deliver(command, text.clone()) {
+                    out.push(Action::Send { session: *session, command, text });
+                }
             }
         }
     }
 
-    fn reply(&self, out: &mut Vec<Action>, session: SessionId, reply: Reply) {
+    fn reply(&mut self, out: &mut Vec<Action>, session: SessionId, reply: Reply) {
         self.send(out, session, Some(reply.id), reply.to_string());
     }
 
-    fn send(&self, out: &mut Vec<Action>, session: SessionId, command: Option<CommandId>, text: String) {
+    fn send(&mut self, out: &mut Vec<Action>, session: SessionId, command: Option<CommandId>, text: String) {
         // Replies to a closed session go nowhere: its motions still run and end (supervisory control).
-        if self.sessions.contains_key(&session) {
-            out.push(Action::Send { session, command, text });
+        if let Some(state) = self.sessions.get_mut(&session) {
+            for (command, text) in state.order.deliver(command, text) {
+                out.push(Action::Send { session, command, text });
+            }
         }
     }
 }
@@ -924,7 +931,7 @@ fn ko_body(error: &RobotError) -> ReplyBody {
     let code = match error {
         RobotError::Rejected { .. } => KoCode::Rejected,
         RobotError::Failed { .. } | RobotError::Cancelled => KoCode::Failed,
-        RobotError::Unavailable { .. } => KoCode::Unavailable,
+        RobotError::Unavailable { .. } | RobotError::Silent { .. } => KoCode::Unavailable,
         RobotError::ParamRefused { .. } | RobotError::ParamType { .. } => KoCode::BadValue,
     };
     ReplyBody::Ko { code, text: error.to_string() }

@@ -281,13 +281,18 @@ fn combine_runs_alongside_when_body_parts_differ() {
     let out = h.line(s, "COMBINE MOVE HEAD LEFT 20 DEGREES");
     let head = started_goal(&out).id;
     assert!(replies(&out, s).is_empty(), "COMBINE skips QUEUED");
-    let out = h.line(s, "COMBINE MOVE TURNING LEFT 20 DEGREES");
-    assert_eq!(ko_code(&out, s), KoCode::BodyBusy);
-    assert!(texts(&out, s)[0].contains("needs the legs, used by MOVE WALKING"), "{out:?}");
-    assert_eq!(ko_code(&h.line(s, "COMBINE GRAB OBJECT(antenna)"), s), KoCode::BodyBusy);
-    assert_eq!(ko_code(&h.line(s, "COMBINE MOVE HEAD UP 5 DEGREES"), s), KoCode::BodyBusy);
+    // Refused at once, but answered after the head move's first answer: first answers keep the order of lines.
+    for line in ["COMBINE MOVE TURNING LEFT 20 DEGREES", "COMBINE GRAB OBJECT(antenna)", "COMBINE MOVE HEAD UP 5 DEGREES"] {
+        let out = h.line(s, line);
+        assert!(replies(&out, s).is_empty() && requests(&out).is_empty(), "{line}: {out:?}");
+    }
     let out = h.robot(RobotReply::MotionAccepted { id: head });
-    assert_eq!(replies(&out, s), vec![(head, ReplyBody::Started)]);
+    let answers = replies(&out, s);
+    assert_eq!(answers[0], (head, ReplyBody::Started));
+    assert_eq!(answers.len(), 4, "{answers:?}");
+    assert!(answers[1..].iter().all(|(_, b)| matches!(b, ReplyBody::Ko { code: KoCode::BodyBusy, .. })), "{answers:?}");
+    assert!(texts(&out, s)[1].contains("needs the legs, used by MOVE WALKING"), "{out:?}");
+    assert!(answers.windows(2).all(|w| w[0].0 < w[1].0), "in the order of the lines: {answers:?}");
     // A queued head move waits for the combined one even after the walk ends.
     let next = replies(&h.line(s, "MOVE HEAD DOWN 5 DEGREES"), s)[0].0;
     let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Ok(None) });
@@ -499,4 +504,30 @@ fn shutdown_cancels_motions_and_closes_everyone() {
     assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: walk }]);
     assert!(texts(&out, s).contains(&"NOTIFY SESSION CLOSING gateway shutting down".to_owned()));
     assert!(out.contains(&Action::Close { session: s }));
+}
+
+#[test]
+fn a_quick_answer_never_overtakes_a_slow_one_sent_before_it() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    // QUERY PARAM needs a round trip to the node; QUERY SENSOR and a motion's QUEUED are answered at once.
+    let out = h.line(s, "QUERY PARAM step_length");
+    let id = match requests(&out).as_slice() {
+        [RobotRequest::GetParam { id, .. }] => *id,
+        other => panic!("{other:?}"),
+    };
+    assert!(replies(&h.line(s, "QUERY SENSOR"), s).is_empty());
+    let out = h.line(s, "MOVE WALKING FORWARD 2 STEPS");
+    assert!(replies(&out, s).is_empty(), "QUEUED waits for the param answer: {out:?}");
+    let walk = started_goal(&out).id;
+    assert!(replies(&h.robot(RobotReply::MotionAccepted { id: walk }), s).is_empty());
+    let out = h.robot(RobotReply::Param { id, result: Ok(ParamValue::Float(0.05)) });
+    let answers = replies(&out, s);
+    assert_eq!(answers.iter().map(|(c, _)| c.0).collect::<Vec<_>>(), [id.0, id.0 + 1, walk.0, walk.0], "{answers:?}");
+    assert_eq!(answers[0].1, ReplyBody::Completed(Some("PARAM step_length 0.05".into())));
+    assert_eq!(answers[2].1, ReplyBody::Queued);
+    assert_eq!(answers[3].1, ReplyBody::Started);
+    // Once answered, later lines of the walk go out at once.
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Ok(None) });
+    assert_eq!(replies(&out, s), vec![(walk, ReplyBody::Completed(None))]);
 }

@@ -7,6 +7,7 @@
 
 pub mod config;
 pub mod core;
+pub mod reply_order;
 pub mod robot;
 pub mod ros;
 pub mod server;

@@ -46,6 +46,15 @@ pub enum RobotError {
         /// How long was waited.
         timeout_s: f64,
     },
+    /// A running goal's planner stopped talking: no feedback and no result for this long. The planners send
+    /// feedback several times a second while a goal runs, so this is a planner that died or hangs.
+    #[error("{planner} went silent: no feedback and no result for {timeout_s} s (the planner stopped or hangs)")]
+    Silent {
+        /// Action name.
+        planner: String,
+        /// How long it was silent.
+        timeout_s: f64,
+    },
     /// The motion ended because it was cancelled (ROS: canceled).
     #[error("cancelled")]
     Cancelled,

@@ -479,6 +479,11 @@ async fn run_goal<A: MotionAction>(
     let feedback = p.client.feedback_stream(goal_id);
     futures::pin_mut!(feedback);
     let mut give_up: Option<Instant> = None;
+    // A planner killed mid-goal never answers, and DDS notices its absence only when its lease (50 s) runs out;
+    // its restarted successor knows nothing of the goal. The planners send feedback several times a second while
+    // a goal runs, so silence for `robot_timeout` ends the goal with a reason instead of hanging the command.
+    let silence_limit = inner.config.robot_timeout;
+    let mut silent_after = Instant::now() + silence_limit;
     let outcome = loop {
         let stall = async {
             match give_up {
@@ -488,7 +493,14 @@ async fn run_goal<A: MotionAction>(
         };
         tokio::select! {
             ended = &mut result => break outcome_of::<A>(p.name, ended),
+            () = tokio::time::sleep_until(silent_after), if give_up.is_none() => {
+                warn!(action = p.name, timeout_s = silence_limit.as_secs_f64(), "goal silent: giving it up");
+                // Best effort: a planner that hangs rather than died should stop the motion too.
+                let _ = timeout(Duration::from_secs(1), p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+                break Err(RobotError::Silent { planner: p.name.to_owned(), timeout_s: silence_limit.as_secs_f64() });
+            }
             Some(fb) = feedback.next() => {
+                silent_after = Instant::now() + silence_limit;
                 if let Ok(fb) = fb {
                     let (fraction, text) = A::progress(&fb);
                     driver.feedback(fraction, text);
