@@ -14,13 +14,6 @@ from pathlib import Path
 
 import pytest
 
-# rclpy's Fast DDS on UDP only. With its default transports (shared memory + UDP) a Fast DDS participant now
-# and then never learns some endpoints of a RustDDS participant on the same host (no samples, or a service that
-# never becomes available, for as long as the test waits); over UDP alone that was never seen in 64 runs of the
-# arm node suite under load, against about one failing run in three before. README "Known issues" has the
-# same setting for users.
-os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
-
 REPO = Path(__file__).resolve().parents[2]
 BIN_DIR = Path(os.environ.get("RCP_BIN_DIR", Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target")) / "release"))
 CONFIG = REPO / "config"
@@ -153,7 +146,11 @@ def wait_for(cond, timeout: float, what: str, interval: float = 0.05):
 
 @pytest.fixture
 def rclpy_node(domain_id):
-    """A real rclpy node (Kilted, Fast DDS) in the test's own domain."""
+    """A real rclpy node (Kilted, Fast DDS) in the test's own domain.
+
+    Tests that start several project processes at once ask for it after starting them
+    (`request.getfixturevalue("rclpy_node")`): a Fast DDS participant that is already running when many RustDDS
+    participants start together now and then never discovers one of them (README, "Known issues")."""
     import rclpy
     from rclpy.context import Context
 

@@ -192,10 +192,12 @@ class Observer:
 
 
 @pytest.fixture
-def rig(procs, domain_id, rclpy_node, tmp_path):
+def rig(procs, domain_id, request, tmp_path):
     scenario, antenna = write_scenario(tmp_path)
     procs.start("joint_state_sim", "--config", str(scenario), domain=domain_id)
     planner = procs.start("arm_planner", "--config", str(scenario), domain=domain_id)
+    # rclpy joins after the nodes (conftest.rclpy_node says why).
+    rclpy_node = request.getfixturevalue("rclpy_node")
     observer = Observer(rclpy_node)
     client = None
     try:

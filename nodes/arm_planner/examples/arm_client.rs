@@ -11,7 +11,7 @@
 //! {"cmd": "quit"}
 //! ```
 //! Final lines: `{"event": "response", ...}`, `{"event": "result", "status": ..., "result": {...}}`,
-//! `{"event": "truth", "objects": {...}}` or `{"event": "error", "reason": ...}`. The first line is
+//! `{"event": "truth", "objects": {...}, "base": {...} or null}` (base: `/sim/ground_truth`) or `{"event": "error", "reason": ...}`. The first line is
 //! `{"event": "ready"}` once the node's service and actions are discovered. A goal command with
 //! `"background": true` runs alongside the next commands (the gateway's COMBINE); give it a `"tag"`, which every
 //! line about it carries.
@@ -20,7 +20,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use futures::StreamExt;
-use rcp_msgs::geometry_msgs::Point;
+use rcp_msgs::geometry_msgs::{Point, PoseStamped};
 use rcp_msgs::rcp::{DropAction, DropGoal, GrabAction, GrabGoal, ListGrabStrategiesRequest, ListGrabStrategiesService, MoveHeadAction, MoveHeadGoal};
 use rcp_msgs::tf2_msgs::TFMessage;
 use rcp_msgs::RosAction;
@@ -208,6 +208,23 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     });
 
+    // The robot's true base pose (`/sim/ground_truth`), reported with the object truth as the `"base"` entry.
+    let base_topic = rcp_msgs::ros::create_topic::<PoseStamped>(&node, &Name::new("/sim", "ground_truth")?, &reliable())?;
+    let base_sub = node.create_subscription::<PoseStamped>(&base_topic, Some(reliable()))?;
+    let base: Arc<Mutex<Option<Value>>> = Arc::default();
+    tokio::spawn({
+        let base = Arc::clone(&base);
+        async move {
+            let stream = base_sub.async_stream();
+            futures::pin_mut!(stream);
+            while let Some(Ok((m, _))) = stream.next().await {
+                let (p, q) = (&m.pose.position, &m.pose.orientation);
+                *base.lock().unwrap_or_else(std::sync::PoisonError::into_inner) =
+                    Some(json!({"position": [p.x, p.y, p.z], "quaternion_xyzw": [q.x, q.y, q.z, q.w]}));
+            }
+        }
+    });
+
     let discovered = tokio::time::timeout(DISCOVERY_TIMEOUT, async {
         grab.goal_client().wait_for_service(&node).await;
         grab.result_client().wait_for_service(&node).await;
@@ -281,7 +298,10 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                 })
                 .await;
                 match got {
-                    Ok(objects) => emit(json!({"event": "truth", "objects": objects})),
+                    Ok(objects) => {
+                        let base = base.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone();
+                        emit(json!({"event": "truth", "objects": objects, "base": base}));
+                    }
                     Err(_) => emit(json!({"event": "error", "reason": "no /sim/object_poses"})),
                 }
             }

@@ -19,6 +19,8 @@ pub enum CommonError {
         #[source]
         source: ros2_client::ros2::CreateError,
     },
+    #[error("cannot create DDS entity {what}: {reason}")]
+    Dds { what: String, reason: String },
     #[error("bad ROS 2 name {name:?}: {reason}")]
     Name { name: String, reason: String },
     #[error("cannot read {path}: {source}")]

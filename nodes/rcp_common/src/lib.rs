@@ -9,6 +9,7 @@ pub mod cli;
 pub mod clock;
 pub mod context;
 pub mod estimate;
+pub mod graph_refresh;
 pub mod error;
 pub mod logging;
 pub mod node;

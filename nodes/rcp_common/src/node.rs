@@ -129,8 +129,9 @@ impl RosNodeBuilder {
         if self.rosout {
             crate::logging::attach_rosout(node.logging_handle());
         }
+        let graph_refresh = Some(crate::graph_refresh::spawn(&context)?);
         tracing::info!(node = %self.name, domain, use_sim_time, "node up");
-        Ok((RosNode { name: self.name, domain, use_sim_time, context, node, spin_task: Some(spin_task) }, handle))
+        Ok((RosNode { name: self.name, domain, use_sim_time, context, node, spin_task: Some(spin_task), graph_refresh }, handle))
     }
 }
 
@@ -142,6 +143,8 @@ pub struct RosNode {
     context: Context,
     node: Node,
     spin_task: Option<tokio::task::JoinHandle<()>>,
+    /// Repeats of this participant's `ros_discovery_info` (see [`crate::graph_refresh`]).
+    graph_refresh: Option<tokio::task::JoinHandle<()>>,
 }
 
 impl std::fmt::Debug for RosNode {
@@ -213,6 +216,9 @@ impl RosNode {
     /// Stops the spinner and drops the node, so DDS announces the departure before the process ends.
     pub async fn shutdown(mut self) {
         crate::logging::detach_rosout();
+        if let Some(task) = self.graph_refresh.take() {
+            task.abort();
+        }
         self.node.stop_spinner();
         if let Some(task) = self.spin_task.take() {
             let _ = tokio::time::timeout(std::time::Duration::from_secs(2), task).await;
