@@ -196,12 +196,14 @@ def rig(procs, domain_id, request, tmp_path):
     scenario, antenna = write_scenario(tmp_path)
     procs.start("joint_state_sim", "--config", str(scenario), domain=domain_id)
     planner = procs.start("arm_planner", "--config", str(scenario), domain=domain_id)
-    # rclpy joins after the nodes (conftest.rclpy_node says why).
-    rclpy_node = request.getfixturevalue("rclpy_node")
-    observer = Observer(rclpy_node)
-    client = None
+    client = ArmClient(domain_id, tmp_path / "arm_client.log")
+    observer = None
     try:
-        client = ArmClient(domain_id, tmp_path / "arm_client.log")
+        # rclpy joins once the nodes are up and have found each other (the client saw the planner's actions,
+        # which needs the simulator's /joint_states there too); conftest.rclpy_node says why.
+        wait_for(lambda: client.call(cmd="truth")[0]["event"] == "truth", 30, "the simulator's truth at the client")
+        rclpy_node = request.getfixturevalue("rclpy_node")
+        observer = Observer(rclpy_node)
         try:
             wait_for(lambda: observer.joints and observer.base, 20, "/joint_states and /sim/ground_truth")
         except AssertionError as e:
@@ -216,9 +218,9 @@ def rig(procs, domain_id, request, tmp_path):
         yield {"client": client, "observer": observer, "antenna": antenna, "planner": planner, "procs": procs,
                "node": rclpy_node}
     finally:
-        if client is not None:
-            client.close()
-        observer.close()
+        client.close()
+        if observer is not None:
+            observer.close()
 
 
 def truth(client, object_id):
