@@ -18,14 +18,13 @@ import shutil
 import signal
 import socket
 import subprocess
-import threading
 import time
 from pathlib import Path
 
 import pytest
 import yaml
 from conftest import BIN_DIR, CONFIG, REPO, binary, free_domain, free_tcp_port, wait_for
-from rcp_client import REPLY, RcpClient
+from rcp_client import RcpClient
 from test_arm_node import ArmClient
 from test_arm_node import write_scenario as write_arm_scenario
 
@@ -189,10 +188,6 @@ def mission(procs, domain_id, tmp_path, request):
         arm.close()
 
 
-def motion_lines(c: RcpClient, cid: int) -> list[str]:
-    return [l.split(" ", 3)[3] if l.count(" ") >= 3 else "" for l in c.replies(cid)]
-
-
 def assert_motion_sequence(c: RcpClient, cid: int, last: str):
     """QUEUED, STARTED, then the end, in that order (DIRECT motions skip QUEUED)."""
     words = [l.split()[3] if l.startswith("OK") else "KO" for l in c.replies(cid)]
@@ -261,7 +256,7 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
         assert op.wait_reply(stop, lambda l: True, rtt(), "the stop's answer").endswith("COMPLETED")
         for t in (head, left, right):
             assert_motion_sequence(op, op.id_of(t, 1), "COMPLETED")
-        assert_motion_sequence(op, walk["id"], f"INTERRUPTEDBY")
+        assert_motion_sequence(op, walk["id"], "INTERRUPTEDBY")
         walked = truth.xy()[0] - x0
         assert 0.06 < walked < 40 * STEP_LENGTH_M * 0.9, f"walked {walked:.2f} m of the 2 m asked"
 

@@ -13,6 +13,8 @@ use crate::style;
 use crate::CliError;
 
 pub const PROMPT: &str = "rcp> ";
+/// How long the console waits for the greeting before it shows the prompt.
+const GREETING_WAIT: std::time::Duration = std::time::Duration::from_millis(1500);
 const HELP: &str = "Type RCP commands (CONNECT operator <secret>, CONTROL BEGIN, MOVE WALKING FORWARD 2 STEPS, ...). \
 Up/down: history. /quit or Ctrl-D: leave. Ctrl-C: clear the line.";
 
@@ -22,6 +24,19 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     let mut rl: Editor<(), FileHistory> = Editor::with_config(config).map_err(|e| CliError::Terminal { reason: e.to_string() })?;
     if let Some(h) = &history {
         let _ = rl.load_history(h);
+    }
+    // The greeting comes at once on connect: print it (and whatever came with it) before the line editor starts,
+    // since a line handed to the external printer before the first prompt was seen to vanish now and then.
+    // Through a delayed link it may come later, and then goes through the printer like every other line.
+    match events.recv_timeout(GREETING_WAIT) {
+        Ok(ServerEvent::Line(line)) => println!("{}", style::render(&style::sanitise(&line), colour)),
+        Ok(ServerEvent::Overlong) => println!("(a gateway line too long to show was dropped)"),
+        Ok(ServerEvent::Closed(reason)) => {
+            let why = reason.unwrap_or_else(|| "closed by the gateway".into());
+            println!("{}", style::render(&format!("KO connection ended: {why}"), colour));
+            return Ok(());
+        }
+        Err(_) => {}
     }
     let mut printer = rl.create_external_printer().map_err(|e| CliError::Terminal { reason: e.to_string() })?;
     let closed = Arc::new(AtomicBool::new(false));

@@ -118,7 +118,11 @@ fn run_batch(addr: &str, extra: &[&str], input: &str) -> (i32, String, String) {
         .stderr(Stdio::piped())
         .spawn()
         .expect("rcp starts");
-    child.stdin.take().expect("stdin").write_all(input.as_bytes()).expect("input written");
+    // rcp may end before reading its input (a refused connection): a closed pipe is no test failure.
+    match child.stdin.take().expect("stdin").write_all(input.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => panic!("input not written: {e}"),
+        _ => {}
+    }
     let out = wait_output(child, Duration::from_secs(20));
     (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
