@@ -69,6 +69,10 @@ def domain_id():
     return free_domain()
 
 
+# Nodes that log "node up" once their DDS participant and ROS node exist.
+STAGGERED = {"joint_state_sim", "gait_planner", "arm_planner", "rcp_gateway", "recorder"}
+
+
 class Processes:
     """Starts project binaries and guarantees they are gone when the test ends."""
 
@@ -87,6 +91,12 @@ class Processes:
         p = subprocess.Popen([str(binary(name)), *args], env=full_env, stdout=log, stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL, start_new_session=True)
         self.procs.append((name, p))
+        if name in STAGGERED:
+            # One node at a time: participants started within the same few milliseconds were seen to miss some
+            # of each other's endpoints for good (README, "Known issues"). Waits for the node's own log line.
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline and p.poll() is None and "node up" not in self.log_of(p):
+                time.sleep(0.02)
         return p
 
     def log_of(self, p: subprocess.Popen) -> str:
