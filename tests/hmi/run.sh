@@ -14,5 +14,7 @@ npm ci --no-audit --no-fund --silent
 
 export RCP_BIN_DIR=${RCP_BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/release}
 (cd "$ROOT" && cargo build --release --bin joint_state_sim --bin rcp_hmi)
-export RCP_PYTHON=${RCP_PYTHON:-$ROOT/${RCP_VENV:-.venv}/bin/python}
+VENV=${RCP_VENV:-.venv}
+case "$VENV" in /*) ;; *) VENV="$ROOT/$VENV" ;; esac   # an absolute RCP_VENV is taken as it is
+export RCP_PYTHON=${RCP_PYTHON:-$VENV/bin/python}
 node --test --test-concurrency=1 hmi.test.mjs
