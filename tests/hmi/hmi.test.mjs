@@ -1,6 +1,7 @@
 // Browser tests of the operator HMI: a real headless Chromium (Debian's) driven by playwright-core, against the
-// real rcp_hmi binary and the real simulator (camera pictures and detections from its renderer), with a
-// scripted gateway (fake_gateway.py) that turns the simulator's head for MOVE HEAD and makes the link delay felt.
+// whole stack: the simulator (camera pictures and detections from its renderer), the gait and arm planners, the
+// gateway, and the delay relay between the robot's DDS domain and the ground's, whose delayed RCP port the page
+// uses and whose link delay the page sets. Nodes start one at a time, each once the one before is on the graph.
 // Screenshots of the main states go to docs/screenshots/.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -13,15 +14,17 @@ import { chromium } from 'playwright-core';
 
 const ROOT = path.resolve(import.meta.dirname, '../..');
 const BIN = process.env.RCP_BIN_DIR || path.join(ROOT, 'target/release');
-const PYTHON = process.env.RCP_PYTHON || path.join(ROOT, '.venv/bin/python');
 const SHOTS = path.join(ROOT, 'docs/screenshots');
+// The robot's DDS domain, and the ground's (the relay's other side) next to it.
 const DOMAIN = String(100 + (process.pid % 100));
+const GROUND = String(Number(DOMAIN) + 1);
 const TMP = fs.mkdtempSync(path.join(os.tmpdir(), 'rcp-hmi-'));
 
 const procs = new Map();
 let browser;
 let page;
 let gatewayPort;
+let relayPort;
 let hmiPort;
 
 function freePort() {
@@ -65,12 +68,26 @@ function waitPort(port, what, ms = 30000) {
   });
 }
 
+// Starts a node and waits until it is on the DDS graph: its "node up" log line (nodes started together miss
+// each other's discovery now and then; one at a time, they do not).
+async function startNode(name, args, ms = 20000) {
+  const p = start(name, path.join(BIN, name), ['--config', path.join(TMP, 'config/lunar.yaml'), ...args]);
+  const log = path.join(TMP, `${name}.log`);
+  const deadline = Date.now() + ms;
+  while (!fs.readFileSync(log, 'utf8').includes('node up')) {
+    if (p.exitCode !== null) throw new Error(`${name} exited (${p.exitCode}); log in ${log}`);
+    if (Date.now() > deadline) throw new Error(`${name} not up after ${ms} ms; log in ${log}`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+  return p;
+}
+
 const startGateway = async () => {
-  start('gateway', PYTHON, [path.join(import.meta.dirname, 'fake_gateway.py'), String(gatewayPort)]);
-  await waitPort(gatewayPort, 'the scripted gateway');
+  await startNode('rcp_gateway', ['--listen', `127.0.0.1:${gatewayPort}`]);
+  await waitPort(gatewayPort, 'rcp_gateway');
 };
 const startHmi = async () => {
-  start('hmi', path.join(BIN, 'rcp_hmi'), ['--listen', `127.0.0.1:${hmiPort}`, '--rcp', `127.0.0.1:${gatewayPort}`, '--ground-domain', DOMAIN, '--config', path.join(TMP, 'lunar.yaml')]);
+  start('hmi', path.join(BIN, 'rcp_hmi'), ['--listen', `127.0.0.1:${hmiPort}`, '--rcp', `127.0.0.1:${relayPort}`, '--ground-domain', GROUND, '--config', path.join(TMP, 'config/lunar.yaml')]);
   await waitPort(hmiPort, 'rcp_hmi');
 };
 
@@ -85,14 +102,28 @@ const waitCmd = (re, state, timeout = 20000) => page.waitForFunction(([src, stat
 
 before(async () => {
   fs.mkdirSync(SHOTS, { recursive: true });
-  // The robot starts 1.2 m before the antenna, so it is within the camera's range once the head looks at it.
-  const lunar = fs.readFileSync(path.join(ROOT, 'config/lunar.yaml'), 'utf8').replace('start: { x_m: 0.0,', 'start: { x_m: 1.0,');
-  assert.ok(lunar.includes('x_m: 1.0'), 'scenario start rewritten');
-  fs.writeFileSync(path.join(TMP, 'lunar.yaml'), lunar);
+  // The project's configs under TMP/config, with the scenario and the relay's config rewritten.
+  const cfg = path.join(TMP, 'config');
+  fs.mkdirSync(cfg);
+  for (const f of fs.readdirSync(path.join(ROOT, 'config'))) {
+    if (!['lunar.yaml', 'delay_relay.yaml'].includes(f)) fs.symlinkSync(path.join(ROOT, 'config', f), path.join(cfg, f));
+  }
+  // The robot starts 1.2 m before the antenna, turned 57 degrees to the right: the antenna is out of the
+  // camera's view until the head turns left.
+  const lunar = fs.readFileSync(path.join(ROOT, 'config/lunar.yaml'), 'utf8').replace('start: { x_m: 0.0, y_m: 0.0, yaw_rad: 0.0 }', 'start: { x_m: 1.0, y_m: 0.0, yaw_rad: -1.0 }');
+  assert.ok(lunar.includes('yaw_rad: -1.0'), 'scenario start rewritten');
+  fs.writeFileSync(path.join(cfg, 'lunar.yaml'), lunar);
+  // No link delay to begin with (the second test sets one from the page); spill files under TMP.
+  const relay = fs.readFileSync(path.join(ROOT, 'config/delay_relay.yaml'), 'utf8').replaceAll(/delay_s: [0-9.]+/g, 'delay_s: 0.0').replace('dir: /tmp/delay_relay', `dir: ${path.join(TMP, 'spill')}`);
+  assert.ok(relay.includes(path.join(TMP, 'spill')), 'relay config rewritten');
+  fs.writeFileSync(path.join(cfg, 'delay_relay.yaml'), relay);
   gatewayPort = await freePort();
+  relayPort = await freePort();
   hmiPort = await freePort();
-  start('sim', path.join(BIN, 'joint_state_sim'), ['--config', path.join(TMP, 'lunar.yaml')]);
+  for (const node of ['joint_state_sim', 'gait_planner', 'arm_planner']) await startNode(node, []);
   await startGateway();
+  start('delay_relay', path.join(BIN, 'delay_relay'), ['--config', path.join(cfg, 'lunar.yaml'), '--relay-config', path.join(cfg, 'delay_relay.yaml'), '--ground-domain', GROUND, '--listen', `127.0.0.1:${relayPort}`, '--gateway', `127.0.0.1:${gatewayPort}`]);
+  await waitPort(relayPort, "the relay's delayed RCP port");
   await startHmi();
   // A fresh profile each run (playwright passes it as --user-data-dir).
   browser = await chromium.launchPersistentContext(path.join(TMP, 'chromium'), {
@@ -123,7 +154,8 @@ test('the page loads small, connects, shows the camera, and every command with i
   }, urls);
   console.log(`page load size: ${bytes} bytes (HTML, JS, CSS)`);
   assert.ok(bytes > 1000 && bytes < 100000, `page load size ${bytes}`);
-  assert.equal(await page.inputValue('[data-testid=addr]'), `127.0.0.1:${gatewayPort}`);
+  // The page's default address is the relay's delayed port: the operator feels the link.
+  assert.equal(await page.inputValue('[data-testid=addr]'), `127.0.0.1:${relayPort}`);
 
   await page.fill('[data-testid=secret]', 'hoap3');
   await page.click('[data-testid=connect]');
@@ -136,46 +168,58 @@ test('the page loads small, connects, shows the camera, and every command with i
   const mean = lat.reduce((a, b) => a + b, 0) / lat.length;
   console.log(`frame latency simulator -> page (no link delay, 10 frames): mean ${mean.toFixed(1)} ms, max ${Math.max(...lat).toFixed(1)} ms`);
   assert.ok(mean < 1000, `frame latency ${mean} ms`);
-  // The head looks away: no antenna yet.
+  // The robot stands turned away: no antenna yet.
   assert.equal(await page.locator('[data-testid=detection-box][data-object=antenna]').count(), 0);
   await shot('connected');
 
   await page.fill('[data-testid=steps]', '2');
   await page.click('[data-testid=walk-forward]');
-  await waitCmd(/^MOVE WALKING FORWARD 2 STEPS$/, 'COMPLETED');
+  await waitCmd(/^MOVE WALKING FORWARD 2 STEPS$/, 'COMPLETED', 60000);
 
-  // Turn the head back towards the antenna: the simulator's detection box appears over the video.
+  // Turn the head towards the antenna: the simulator's detection box appears over the video.
   await page.fill('[data-testid=head-deg]', '57');
   await page.click('[data-testid=head-left]');
   await waitCmd(/^MOVE HEAD LEFT 57 DEGREES$/, 'COMPLETED');
-  const box = page.locator('[data-testid=detection-box][data-object=antenna]');
-  await box.waitFor({ timeout: 20000 });
-  const b = await box.boundingBox();
-  const v = await page.locator('[data-testid=video]').boundingBox();
+  // Both rectangles read in the page in one go, once the box is there (the page moves it at every detection).
+  const rects = await page.waitForFunction(() => {
+    const box = document.querySelector('[data-testid=detection-box][data-object=antenna]');
+    const video = document.querySelector('[data-testid=video]');
+    if (!box || !video) return null;
+    const r = (e) => { const { x, y, width, height } = e.getBoundingClientRect(); return { x, y, width, height }; };
+    return { b: r(box), v: r(video) };
+  }, null, { timeout: 20000 });
+  const { b, v } = await rects.jsonValue();
   assert.ok(b.x >= v.x && b.y >= v.y && b.x + b.width <= v.x + v.width + 1 && b.y + b.height <= v.y + v.height + 1, 'box inside the video');
   assert.ok(b.height > 40, `antenna box ${JSON.stringify(b)}`);
   await page.waitForFunction(() => [...document.querySelectorAll('#object option')].some((o) => o.textContent === 'antenna (seen)'));
   await shot('antenna-detected');
 
+  // Look ahead and down (14 degrees, near the tilt limit): walking there, the camera keeps the antenna in view to
+  // one step before grasp range, so the arm planner places it from a recent sighting.
+  await page.click('[data-testid=head-right]');
+  await waitCmd(/^MOVE HEAD RIGHT 57 DEGREES$/, 'COMPLETED');
+  await page.fill('[data-testid=head-deg]', '14');
+  await page.click('[data-testid=head-down]');
+  await waitCmd(/^MOVE HEAD DOWN 14 DEGREES$/, 'COMPLETED');
   // Go to it, grab it (answering the strategy choice), drop it.
   await page.selectOption('[data-testid=object]', 'antenna');
   await page.click('[data-testid=goto]');
-  await waitCmd(/^GOTO OBJECT\(antenna\)$/, 'COMPLETED');
+  await waitCmd(/^GOTO OBJECT\(antenna\)$/, 'COMPLETED', 120000);
   await page.click('[data-testid=grab]');
   await page.locator('[data-testid=strategy]').waitFor({ state: 'visible', timeout: 20000 });
   const choices = await page.locator('[data-testid=strategy-choice]').evaluateAll((bs) => bs.map((b) => b.dataset.strategy));
-  assert.deepEqual(choices, ['right_arm', 'left_arm']);
+  assert.deepEqual([...choices].sort(), ['left_arm', 'right_arm']);
   await shot('strategy-choice');
   await page.click('[data-testid=strategy-choice][data-strategy=left_arm]');
   await waitCmd(/^USE STRATEGY FOR \d+ left_arm$/, 'COMPLETED');
-  await waitCmd(/^GRAB OBJECT\(antenna\)$/, 'COMPLETED');
+  await waitCmd(/^GRAB OBJECT\(antenna\)$/, 'COMPLETED', 90000);
   await page.click('[data-testid=drop]');
-  await waitCmd(/^DROP OBJECT\(antenna\)$/, 'COMPLETED');
+  await waitCmd(/^DROP OBJECT\(antenna\)$/, 'COMPLETED', 90000);
 
   // The log has every line sent, each with its command id and final state.
   const out = await page.locator('[data-testid=log-out]').evaluateAll((rows) => rows.map((r) => [...r.cells].map((c) => c.textContent)));
   const texts = out.map((r) => r[4]);
-  for (const want of ['CONNECT operator ***', 'CONTROL BEGIN', 'MOVE WALKING FORWARD 2 STEPS', 'MOVE HEAD LEFT 57 DEGREES', 'GOTO OBJECT(antenna)', 'GRAB OBJECT(antenna)', 'DROP OBJECT(antenna)']) {
+  for (const want of ['CONNECT operator ***', 'CONTROL BEGIN', 'MOVE WALKING FORWARD 2 STEPS', 'MOVE HEAD LEFT 57 DEGREES', 'MOVE HEAD RIGHT 57 DEGREES', 'MOVE HEAD DOWN 14 DEGREES', 'GOTO OBJECT(antenna)', 'GRAB OBJECT(antenna)', 'DROP OBJECT(antenna)']) {
     assert.ok(texts.includes(want), `log misses ${want}: ${texts}`);
   }
   for (const r of out) {
@@ -188,9 +232,11 @@ test('the page loads small, connects, shows the camera, and every command with i
 });
 
 test('with a 2 s link delay a command shows pending at once, then completes', async () => {
+  // The page sets the delay both ways: the gateway passes each SET on to the relay's parameters.
   await page.fill('[data-testid=delay]', '2');
   await page.click('[data-testid=set-delay]');
   await waitCmd(/^SET downlink_delay 2$/, 'COMPLETED');
+  await waitText('link-state', /up 2\.0 s · down 2\.0 s/);
   const t0 = Date.now();
   await page.click('[data-testid=turn-left]');
   await waitCmd(/^MOVE TURNING LEFT 30 DEGREES$/, 'SENT', 1000);
@@ -198,18 +244,25 @@ test('with a 2 s link delay a command shows pending at once, then completes', as
   const row = page.locator('[data-testid=cmd][data-text="MOVE TURNING LEFT 30 DEGREES"]').last();
   assert.match(await row.getAttribute('class'), /pending/);
   await shot('pending-under-delay');
-  await waitCmd(/^MOVE TURNING LEFT 30 DEGREES$/, 'COMPLETED', 30000);
+  // The command reaches the robot 2 s later, and its first answer (QUEUED) the page 2 s after that.
+  await page.waitForFunction(() => {
+    const rows = [...document.querySelectorAll('[data-testid=cmd][data-text="MOVE TURNING LEFT 30 DEGREES"]')];
+    return rows[rows.length - 1].dataset.state !== 'SENT';
+  }, null, { timeout: 30000 });
+  const answeredMs = Date.now() - t0;
+  await waitCmd(/^MOVE TURNING LEFT 30 DEGREES$/, 'COMPLETED', 60000);
   const doneMs = Date.now() - t0;
-  console.log(`under a 2 s one-way delay: shown pending after ${shownMs} ms, completed after ${doneMs} ms`);
-  assert.ok(shownMs < 1000 && doneMs >= 4000, `pending ${shownMs} ms, completed ${doneMs} ms`);
+  console.log(`under a 2 s delay each way: shown pending after ${shownMs} ms, first answer after ${answeredMs} ms, completed after ${doneMs} ms`);
+  assert.ok(shownMs < 1000 && answeredMs >= 3900 && doneMs >= answeredMs, `pending ${shownMs} ms, answered ${answeredMs} ms, completed ${doneMs} ms`);
   await page.fill('[data-testid=delay]', '0');
   await page.click('[data-testid=set-delay]');
   await waitCmd(/^SET downlink_delay 0$/, 'COMPLETED', 30000);
+  await waitText('link-state', /up 0\.0 s · down 0\.0 s/);
 });
 
 test('the page survives a gateway restart and an HMI restart, and reconnects', async () => {
   await page.click('[data-testid=walk-forward]');
-  await stop('gateway');
+  await stop('rcp_gateway');
   await waitText('rcp-state', /reconnecting/);
   // The walk sent before the restart lost its connection before its final reply (or had it already).
   await page.waitForFunction(() => {

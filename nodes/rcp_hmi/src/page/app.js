@@ -214,22 +214,28 @@ function onFrame(buf) {
   img.src = url;
 }
 
+// One element per detected object, kept across detection messages (10 Hz) and moved in place, so a box does not
+// flicker and a reference to it stays valid while the object stays in view.
 function drawBoxes() {
   const box = $('boxes');
-  box.textContent = '';
+  const keep = new Set();
   for (const d of S.detections) {
     const [x, y, w, h] = d.bbox;
     if (!d.visible || w === 0 || h === 0) continue;
-    const el = document.createElement('div');
-    el.className = 'box';
-    el.dataset.testid = 'detection-box';
-    el.dataset.object = d.id;
+    keep.add(d.id);
+    let el = [...box.children].find((c) => c.dataset.object === d.id);
+    if (!el) {
+      el = document.createElement('div');
+      el.className = 'box';
+      el.dataset.testid = 'detection-box';
+      el.dataset.object = d.id;
+      el.appendChild(document.createElement('span'));
+      box.appendChild(el);
+    }
     Object.assign(el.style, { left: `${x}px`, top: `${y}px`, width: `${w}px`, height: `${h}px` });
-    const label = document.createElement('span');
-    label.textContent = `${d.id} ${d.distance_m.toFixed(2)} m`;
-    el.appendChild(label);
-    box.appendChild(el);
+    el.firstChild.textContent = `${d.id} ${d.distance_m.toFixed(2)} m`;
   }
+  for (const c of [...box.children]) if (!keep.has(c.dataset.object)) c.remove();
 }
 
 // The object selector: detected objects first, then the scenario's others.
