@@ -1,8 +1,9 @@
 """The lunar mission end to end, the seed paper's Section VI experiment made repeatable: `rcp_launch` brings up
 every node on a copy of config/lunar.yaml (simulator 4x faster than real time), and an operator working through
 the relay's delayed RCP port (3 s each way) looks around, walks until the head camera finds the antenna, goes to
-it and on to the drop site, checked against the simulator's truth; in a second run, with the antenna in reach
-from the start, GRAB through the strategy dialogue and DROP. Then the fault drills: a 10 s link
+it, grasps it through the strategy dialogue, carries it to the drop site and puts it down there, checked against
+the simulator's truth; a second run, with the antenna in reach from the start, grasps with the other arm and
+checks a DROP of nothing held. Then the fault drills: a 10 s link
 outage mid-command, a DIRECT STOP mid-walk, the gait planner killed with SIGKILL mid-walk, the recorder killed
 with SIGKILL; and the bag of the run: its sessions listed, one replayed into a fresh domain for a real rclpy
 subscriber.
@@ -240,10 +241,11 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
         assert got[0].endswith(f"PARAM step_length {STEP_LENGTH_M}") or "PARAM step_length 0.05" in got[0], got
         assert all(" COMPLETED" in g for g in got), got
 
-        # 2 and 7. Look down a little, turn left and back, and walk towards the antenna; a DIRECT STOP sent while
+        # 2 and 7. Look down (14 degrees, near the tilt limit, so the antenna stays in view to one step before
+        # grasp range), turn left and back, and walk towards the antenna; a DIRECT STOP sent while
         # the walk runs (seen from the robot side) reaches the robot 3 s later and interrupts it.
         x0, _ = truth.xy()
-        head = op.send("MOVE HEAD DOWN 10 DEGREES")
+        head = op.send("MOVE HEAD DOWN 14 DEGREES")
         left = op.send("MOVE TURNING LEFT 15 DEGREES")
         right = op.send("MOVE TURNING RIGHT 15 DEGREES")
         walk = op.send("MOVE WALKING FORWARD 40 STEPS")
@@ -279,15 +281,24 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
         bx, by = truth.xy()
         assert math.hypot(bx - ax, by - ay) < 0.4, f"stopped at {bx:.2f},{by:.2f}, antenna at {ax},{ay}"
 
-        # 5. GOTO the drop site. (GRAB and DROP after this walk are the open part of issue 8: the arm planner
-        # places the antenna from its last sighting, made from farther away than the head camera can see it at
-        # grasp range, and the odometry drift of the last steps puts it outside HOAP-3's small reach. The strategy
-        # dialogue, GRAB and DROP through the same stack are test_grab_and_drop_through_the_strategy_dialogue.)
+        # 4. GRAB OBJECT(antenna), both arms offered, the operator's choice taken. The arm planner places the
+        # antenna from its last sighting, one step before the robot stopped.
+        start = truth.object("antenna")
+        grab_through_the_dialogue(op, "left_arm")
+        held = truth.object("antenna")
+        assert held[2] > start[2] + 0.015, f"the antenna did not come up with the hand: {start} -> {held}"
+
+        # 5. GOTO the drop site, then DROP there.
         _, last = op.motion("GOTO OBJECT(drop_site)", 120)
         assert "COMPLETED" in last, last
         sx, sy = m["drop_site"]["position_m"][:2]
         bx, by = truth.xy()
         assert math.hypot(bx - sx, by - sy) < 0.45, f"stopped at {bx:.2f},{by:.2f}, drop site at {sx},{sy}"
+        _, last = op.motion("DROP OBJECT(antenna)", 120)
+        assert "COMPLETED" in last, last
+        down = truth.object("antenna")
+        assert abs(down[2]) < 0.01, f"the antenna is not on the floor: {down}"
+        assert math.hypot(down[0] - sx, down[1] - sy) < 0.3, f"the antenna is down at {down}, the site at {sx},{sy}"
 
         # 6. QUERY POSITION against the simulator's truth (odometry drifts with distance walked).
         answer = op.call("QUERY POSITION", 2 * rtt())
@@ -388,17 +399,7 @@ def test_grab_and_drop_through_the_strategy_dialogue(mission):
         for line, end in ((f"CONNECT operator {SECRET}", "CONTROL"), ("CONTROL BEGIN", "COMPLETED")):
             assert op.call(line, 3 * rtt()).endswith(end)
         start = truth.object("antenna")
-        # Both arms reach: the gateway offers both, best first, and waits for the operator's choice.
-        grab = op.send("GRAB OBJECT(antenna)")
-        grab_id = op.id_of(grab, 2 * rtt())
-        offer = op.wait_line(lambda l: l.startswith(f"SELECT STRATEGY FOR {grab_id} "), 4 * rtt(), "the strategy offer")
-        offered = offer.split("[", 1)[1].rstrip("]").split(", ")
-        assert sorted(offered) == ["left_arm", "right_arm"], offer
-        use = op.send(f"USE STRATEGY FOR {grab_id} {offered[-1]}")
-        assert op.wait_reply(use, lambda l: True, 2 * rtt(), "the USE STRATEGY answer").endswith("COMPLETED")
-        last = op.wait_reply(grab, lambda l: l.startswith("KO") or "COMPLETED" in l, 120, "the grab's end")
-        assert "COMPLETED" in last, last
-        assert_motion_sequence(op, grab_id, "COMPLETED")
+        grab_through_the_dialogue(op, "right_arm")
         held = truth.object("antenna")
         assert held[2] > start[2] + 0.015, f"the antenna did not come up with the hand: {start} -> {held}"
         drop_id, last = op.motion("DROP OBJECT(antenna)", 120)
@@ -413,6 +414,22 @@ def test_grab_and_drop_through_the_strategy_dialogue(mission):
         assert not bad, f"lines off the grammar: {bad}"
     finally:
         op.close()
+
+
+def grab_through_the_dialogue(op: "Operator", choice: str) -> int:
+    """GRAB OBJECT(antenna) where both arms reach: the gateway offers both, best first, and waits for the
+    operator's choice; the grab then completes. Returns the command id."""
+    grab = op.send("GRAB OBJECT(antenna)")
+    grab_id = op.id_of(grab, 2 * rtt())
+    offer = op.wait_line(lambda l: l.startswith(f"SELECT STRATEGY FOR {grab_id} "), 4 * rtt(), "the strategy offer")
+    offered = offer.split("[", 1)[1].rstrip("]").split(", ")
+    assert sorted(offered) == ["left_arm", "right_arm"], offer
+    use = op.send(f"USE STRATEGY FOR {grab_id} {choice}")
+    assert op.wait_reply(use, lambda l: True, 2 * rtt(), "the USE STRATEGY answer").endswith("COMPLETED")
+    last = op.wait_reply(grab, lambda l: l.startswith("KO") or "COMPLETED" in l, 120, "the grab's end")
+    assert "COMPLETED" in last, last
+    assert_motion_sequence(op, grab_id, "COMPLETED")
+    return grab_id
 
 
 def replay_observer_session(m, bag: Path, session: dict):

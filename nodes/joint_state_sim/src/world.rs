@@ -451,8 +451,10 @@ impl SimWorld {
         self.qd[self.gripper[side as usize]] < 0.0
     }
 
-    /// Objects in the head camera's field of view and range.
+    /// Objects within the head camera's range of which some part is in its field of view.
     pub fn detections(&self) -> Vec<Detection> {
+        const NEAR_PLANE_M: f64 = 0.05;
+        const MIN_BOX_PX: u32 = 3;
         let cam = self.base * self.poses[self.camera_frame];
         let cam_inv = cam.inverse();
         let truth_to_estimate = self.base_estimate() * self.base.inverse();
@@ -461,19 +463,22 @@ impl SimWorld {
         let fy = (c.height_px as f64 / 2.0) / (c.vfov_rad / 2.0).tan();
         let mut out = vec![];
         for o in &self.objects {
-            let p = cam_inv * o.centre();
-            if p.x <= 0.05 || p.coords.norm() > c.range_m {
+            // In range by its middle; in view when any part of its box projects into the picture, so the mast
+            // of the antenna stays detected at grasp range, where its middle is below the camera's view.
+            if (cam_inv * o.centre()).coords.norm() > c.range_m {
                 continue;
             }
-            if p.y.atan2(p.x).abs() > c.hfov_rad / 2.0 || p.z.atan2(p.x).abs() > c.vfov_rad / 2.0 {
-                continue;
-            }
-            // Project the box corners (camera x forward, y left, z up; image u right, v down).
+            // Project the box corners in front of the camera (camera x forward, y left, z up; image u right,
+            // v down). A corner behind the near plane is taken on it, which only widens the box.
             let (hx, hy, h) = (o.spec.size_m[0] / 2.0, o.spec.size_m[1] / 2.0, o.spec.size_m[2]);
             let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+            let mut in_front = 0;
             for (dx, dy, dz) in [(-hx, -hy, 0.0), (hx, -hy, 0.0), (-hx, hy, 0.0), (hx, hy, 0.0), (-hx, -hy, h), (hx, -hy, h), (-hx, hy, h), (hx, hy, h)] {
                 let pc = cam_inv * (o.pose * Point3::new(dx, dy, dz));
-                let depth = pc.x.max(0.01);
+                if pc.x > NEAR_PLANE_M {
+                    in_front += 1;
+                }
+                let depth = pc.x.max(NEAR_PLANE_M);
                 let u = c.width_px as f64 / 2.0 - fx * pc.y / depth;
                 let v = c.height_px as f64 / 2.0 - fy * pc.z / depth;
                 u0 = u0.min(u);
@@ -481,10 +486,16 @@ impl SimWorld {
                 v0 = v0.min(v);
                 v1 = v1.max(v);
             }
+            if in_front == 0 {
+                continue;
+            }
             let clamp_u = |u: f64| u.clamp(0.0, c.width_px as f64) as u32;
             let clamp_v = |v: f64| v.clamp(0.0, c.height_px as f64) as u32;
             let (bx, by) = (clamp_u(u0), clamp_v(v0));
             let bbox = [bx, by, clamp_u(u1).saturating_sub(bx), clamp_v(v1).saturating_sub(by)];
+            if bbox[2] < MIN_BOX_PX || bbox[3] < MIN_BOX_PX {
+                continue;
+            }
             let seen = truth_to_estimate * o.centre();
             let rel = self.base.inverse() * o.centre();
             out.push(Detection {

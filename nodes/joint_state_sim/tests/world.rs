@@ -107,6 +107,24 @@ fn the_camera_sees_what_is_in_front_and_not_behind_the_head() {
 }
 
 #[test]
+fn one_step_from_grasp_range_the_camera_still_sees_the_top_of_the_antenna() {
+    // The antenna (0.45 m tall, its middle 0.225 m up) 0.25 m ahead, one step before where a grasp works, the
+    // head tilted down to its limit (15 degrees): the middle is below the camera's view, the upper part in it,
+    // and the detection places the object.
+    let mut w = world_with(&scenario_with_object_at(0.25, 0.0, 0.36));
+    move_joints(&mut w, &["head_tilt"], &[0.26], 0.5);
+    let d = w.detections();
+    let a = d.iter().find(|d| d.object_id == "antenna").expect("antenna in view one step before grasp range");
+    assert!((a.distance_m - 0.25).abs() < 0.03, "{a:?}");
+    assert!((a.position_odom.x - 0.25).abs() < 0.03 && a.position_odom.y.abs() < 0.03, "{a:?}");
+    // Seen from above: the box reaches the bottom of the picture.
+    assert!(a.bbox[1] + a.bbox[3] >= 239 && a.bbox[3] > 20, "{a:?}");
+    // Looking up, it is out of view.
+    move_joints(&mut w, &["head_tilt"], &[-0.6], 0.5);
+    assert!(w.detections().iter().all(|d| d.object_id != "antenna"), "{:?}", w.detections());
+}
+
+#[test]
 fn a_closing_hand_holds_the_object_and_opening_puts_it_down() {
     // Put the antenna's grasp point exactly at the left hand at q = 0.
     let probe = world_with(&Scenario::lunar().expect("scenario"));
@@ -180,3 +198,4 @@ fn a_head_trajectory_during_a_leg_motion_leaves_the_legs_moving() {
     assert!((q("l_knee") - 0.6).abs() < 1e-9 && (q("r_knee") - 0.6).abs() < 1e-9);
     assert!((q("head_pan") - 0.4).abs() < 1e-9 && (q("head_tilt") + 0.2).abs() < 1e-9);
 }
+
