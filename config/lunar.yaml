@@ -38,6 +38,9 @@ launch:
   time_scale: 1.0
   restart_initial_backoff_s: 0.5
   restart_max_backoff_s: 10.0
+  # Nodes start one at a time, in this order, each once the one before is on the DDS graph (or after this many
+  # seconds): participants that start in the same instant can miss each other's discovery. 0: all at once.
+  start_wait_s: 10.0
   nodes:
     - name: joint_state_sim
     - name: gait_planner

@@ -102,7 +102,7 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
     spawn_spinner(&mut robot_node);
     spawn_spinner(&mut ground_node);
     let link_state = [link_state_publisher(&mut robot_node)?, link_state_publisher(&mut ground_node)?];
-    info!(robot_domain = robot, ground_domain = ground, "DDS relay up");
+    info!(robot_domain = robot, ground_domain = ground, "{} (DDS relay)", rcp_common::node::UP_MESSAGE);
 
     let patterns = |d: &crate::config::DirectionConfig, name| d.patterns(name).unwrap_or_default();
     let mut bridges = [

@@ -24,6 +24,10 @@ pub fn topic_name(name: &str) -> Result<Name, CommonError> {
     Name::parse(name).map_err(|e| CommonError::Name { name: name.to_owned(), reason: format!("{e:?}") })
 }
 
+/// What a node logs once its DDS participant and ROS node exist; `rcp_launch` starts the next node when it
+/// sees it, and the tests wait for it.
+pub const UP_MESSAGE: &str = "node up";
+
 /// How to bring a node up.
 #[derive(Debug, Clone)]
 pub struct RosNodeBuilder {
@@ -130,7 +134,7 @@ impl RosNodeBuilder {
             crate::logging::attach_rosout(node.logging_handle());
         }
         let graph_refresh = Some(crate::graph_refresh::spawn(&context)?);
-        tracing::info!(node = %self.name, domain, use_sim_time, "node up");
+        tracing::info!(node = %self.name, domain, use_sim_time, "{UP_MESSAGE}");
         Ok((RosNode { name: self.name, domain, use_sim_time, context, node, spin_task: Some(spin_task), graph_refresh }, handle))
     }
 }

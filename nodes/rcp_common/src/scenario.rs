@@ -96,6 +96,10 @@ pub struct Launch {
     pub time_scale: f64,
     pub restart_initial_backoff_s: f64,
     pub restart_max_backoff_s: f64,
+    /// At launch, nodes start one at a time: the next once the one before is on the DDS graph, or after this
+    /// long; 0 starts them all at once.
+    #[serde(default = "default_start_wait_s")]
+    pub start_wait_s: f64,
     pub nodes: Vec<LaunchNode>,
 }
 
@@ -114,6 +118,10 @@ pub struct LaunchNode {
 
 fn yes() -> bool {
     true
+}
+
+fn default_start_wait_s() -> f64 {
+    10.0
 }
 
 impl Scenario {
@@ -174,6 +182,9 @@ impl Scenario {
         if !(self.launch.time_scale > 0.0 && self.launch.time_scale.is_finite()) {
             return Err("launch.time_scale must be positive".into());
         }
+        if !(self.launch.start_wait_s >= 0.0 && self.launch.start_wait_s <= 600.0) {
+            return Err("launch.start_wait_s must be between 0 and 600".into());
+        }
         Ok(())
     }
 }
@@ -197,5 +208,13 @@ mod tests {
         assert!(e.to_string().contains("x.yaml") && e.to_string().contains("colour"), "{e}");
         let dup = LUNAR_YAML.replace("id: drop_site", "id: antenna");
         assert!(Scenario::parse(&dup, Path::new("x.yaml")).expect_err("duplicate id").to_string().contains("twice"));
+        let wait = LUNAR_YAML.replace("start_wait_s: 10.0", "start_wait_s: -1.0");
+        assert!(Scenario::parse(&wait, Path::new("x.yaml")).expect_err("negative wait").to_string().contains("start_wait_s"));
+    }
+
+    #[test]
+    fn start_wait_defaults_to_ten_seconds_when_absent() {
+        let old = LUNAR_YAML.lines().filter(|l| !l.trim_start().starts_with("start_wait_s:")).collect::<Vec<_>>().join("\n");
+        assert_eq!(Scenario::parse(&old, Path::new("x.yaml")).expect("parses").launch.start_wait_s, 10.0);
     }
 }

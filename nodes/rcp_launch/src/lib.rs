@@ -108,6 +108,8 @@ pub async fn build_binaries(names: &[String], bin_dir: &Path) -> anyhow::Result<
 
 enum Event {
     Exited { name: String, status: std::io::Result<ExitStatus> },
+    /// The node logged [`rcp_common::node::UP_MESSAGE`].
+    Up { name: String },
 }
 
 /// Runs the node set until `shutdown`, then stops every node (SIGINT, then SIGKILL after [`STOP_GRACE`]).
@@ -132,6 +134,7 @@ pub async fn run(config: LaunchConfig, shutdown: Shutdown) -> anyhow::Result<()>
         names.clone(),
         Duration::from_secs_f64(sc.restart_initial_backoff_s),
         Duration::from_secs_f64(sc.restart_max_backoff_s),
+        Duration::from_secs_f64(sc.start_wait_s),
         now(),
     );
     let (tx, mut rx) = mpsc::channel::<Event>(64);
@@ -152,27 +155,36 @@ pub async fn run(config: LaunchConfig, shutdown: Shutdown) -> anyhow::Result<()>
                 }
             }
         }
+        if sup.launch_can_proceed() {
+            continue;
+        }
         let wait = sup.next_deadline().map(|d| Duration::from_secs_f64((d - now()).max(0.0))).unwrap_or(Duration::from_secs(3600));
         tokio::select! {
             _ = shutdown.wait() => break,
             _ = tokio::time::sleep(wait) => {}
-            Some(Event::Exited { name, status }) = rx.recv() => {
-                pids.remove(&name);
-                let crashed = match &status {
-                    Ok(s) => is_failure(s),
-                    Err(_) => true,
-                };
-                let how = describe(&status);
-                if crashed {
-                    match sup.exited(&name, now()) {
-                        Some(d) => tracing::warn!(node = %name, exit = %how, restart_in_s = d, "node died; restarting"),
-                        None => tracing::warn!(node = %name, exit = %how, "node died"),
-                    }
-                } else {
-                    tracing::info!(node = %name, exit = %how, "node exited cleanly; not restarting");
-                    sup.mark_stopped(&name);
+            Some(event) = rx.recv() => match event {
+                Event::Up { name } => {
+                    tracing::debug!(node = %name, "up");
+                    sup.ready(&name);
                 }
-            }
+                Event::Exited { name, status } => {
+                    pids.remove(&name);
+                    let crashed = match &status {
+                        Ok(s) => is_failure(s),
+                        Err(_) => true,
+                    };
+                    let how = describe(&status);
+                    if crashed {
+                        match sup.exited(&name, now()) {
+                            Some(d) => tracing::warn!(node = %name, exit = %how, restart_in_s = d, "node died; restarting"),
+                            None => tracing::warn!(node = %name, exit = %how, "node died"),
+                        }
+                    } else {
+                        tracing::info!(node = %name, exit = %how, "node exited cleanly; not restarting");
+                        sup.mark_stopped(&name);
+                    }
+                }
+            },
         }
     }
 
@@ -190,6 +202,7 @@ pub async fn run(config: LaunchConfig, shutdown: Shutdown) -> anyhow::Result<()>
                 tracing::info!(node = %name, exit = %describe(&status), "stopped");
                 pids.remove(&name);
             }
+            Ok(Some(Event::Up { .. })) => {}
             Ok(None) => break,
             Err(_) => {
                 for (name, pid) in &pids {
@@ -203,6 +216,7 @@ pub async fn run(config: LaunchConfig, shutdown: Shutdown) -> anyhow::Result<()>
                         Ok(Some(Event::Exited { name, .. })) => {
                             pids.remove(&name);
                         }
+                        Ok(Some(Event::Up { .. })) => {}
                         _ => break,
                     }
                 }
@@ -247,10 +261,11 @@ fn spawn_node(config: &LaunchConfig, name: &str, events: mpsc::Sender<Event>) ->
     let width = config.node_names().iter().map(String::len).max().unwrap_or(8);
     let prefix = format!("[{name:<width$}]");
     if let Some(out) = child.stdout.take() {
-        tokio::spawn(prefix_lines(BufReader::new(out), prefix.clone(), false));
+        tokio::spawn(prefix_lines(BufReader::new(out), prefix.clone(), false, None));
     }
     if let Some(err) = child.stderr.take() {
-        tokio::spawn(prefix_lines(BufReader::new(err), prefix, true));
+        // Logs go to stderr: that is where the node says it is up.
+        tokio::spawn(prefix_lines(BufReader::new(err), prefix, true, Some((name.to_owned(), events.clone()))));
     }
     let name = name.to_owned();
     tokio::spawn(async move {
@@ -260,13 +275,23 @@ fn spawn_node(config: &LaunchConfig, name: &str, events: mpsc::Sender<Event>) ->
     Ok(pid)
 }
 
-async fn prefix_lines<R: tokio::io::AsyncRead + Unpin>(reader: BufReader<R>, prefix: String, to_stderr: bool) {
+async fn prefix_lines<R: tokio::io::AsyncRead + Unpin>(
+    reader: BufReader<R>,
+    prefix: String,
+    to_stderr: bool,
+    mut up: Option<(String, mpsc::Sender<Event>)>,
+) {
     let mut lines = reader.lines();
     while let Ok(Some(line)) = lines.next_line().await {
         if to_stderr {
             eprintln!("{prefix} {line}");
         } else {
             println!("{prefix} {line}");
+        }
+        if line.contains(rcp_common::node::UP_MESSAGE) {
+            if let Some((name, tx)) = up.take() {
+                let _ = tx.send(Event::Up { name }).await;
+            }
         }
     }
 }
