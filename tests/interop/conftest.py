@@ -9,6 +9,7 @@ import random
 import signal
 import socket
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -176,6 +177,40 @@ def rclpy_node(domain_id):
     ex.shutdown()
     node.destroy_node()
     rclpy.shutdown(context=ctx)
+
+
+class RclpyPeer:
+    """A real rclpy node in its own context and domain, spun on a background thread (for tests that need
+    several, or one in another domain than the test's). `lock` guards what its callbacks collect."""
+
+    def __init__(self, domain: int, name: str):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self.ctx.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.02)
+            except Exception:  # the context is shut down under us at teardown
+                return
+
+    def close(self):
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+        self.thread.join(timeout=5)
 
 
 def spin_until(node, cond, timeout: float, what: str):

@@ -54,8 +54,8 @@ def write_scenario(tmp_path):
     antenna = next(o for o in objects if o["id"] == "antenna")
     antenna["position_m"] = [float(grasp_world[0]), float(grasp_world[1]), 0.0]
     antenna["grasp_height_m"] = float(grasp_world[2])
-    # The camera localises an object by the middle of its box and cannot look down steeply enough to see
-    # something this close: a mast whose middle is at camera height is seen from the start.
+    # The camera cannot look down steeply enough to see the top of a short object this close: a mast twice
+    # the camera's height is in view from the start.
     antenna["size_m"] = [0.05, 0.05, float(2.0 * camera_world[2])]
     objects.append({"id": "rock", "kind": "graspable", "position_m": [-0.4, 0.0, 0.0], "yaw_rad": 0.0,
                     "size_m": [0.08, 0.08, 0.08], "grasp_height_m": 0.04, "colour_rgb": [120, 110, 100]})

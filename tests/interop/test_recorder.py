@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 from rclpy.duration import Duration
-from conftest import binary, free_domain, wait_for
+from conftest import RclpyPeer, binary, free_domain, wait_for
 
 UNKNOWN_TOPIC = "/probe/array"
 JOINT_TOPIC = "/probe/joint_states"
@@ -28,44 +28,9 @@ WITHOUT_DEFINITION = {"std_msgs/msg/Float64MultiArray"}
 PROBE_LOG = "probe line for the recorder"
 
 
-class Peer:
-    """An rclpy node in its own context and domain; spun on a thread only when it subscribes."""
-
-    def __init__(self, domain: int, name: str, spin: bool = False):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.ctx = Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node(name, context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-        self.thread = None
-        if spin:
-            self.thread = threading.Thread(target=self._spin, daemon=True)
-            self.thread.start()
-
-    def _spin(self):
-        while self.ctx.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.02)
-            except Exception:  # the context is shut down under us at teardown
-                return
-
-    def close(self):
-        import rclpy
-
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
-        if self.thread:
-            self.thread.join(timeout=5)
-
-
 @pytest.fixture
 def peer(domain_id):
-    p = Peer(domain_id, "recorder_probe", spin=True)
+    p = RclpyPeer(domain_id, "recorder_probe")
     yield p
     p.close()
 
@@ -326,7 +291,7 @@ def test_play_into_a_fresh_domain_keeps_messages_and_timing(procs, peer, domain_
     assert len(recorded) == n
 
     play_domain = free_domain()
-    sub_peer = Peer(play_domain, "play_probe", spin=True)
+    sub_peer = RclpyPeer(play_domain, "play_probe")
     try:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 

@@ -4,50 +4,16 @@ Publishers in one domain, subscribers in the other, both ways; the payload carri
 same monotonic clock), so each sample's latency through the relay is measured and compared with the configured
 delay. Float64MultiArray and Twist are types the relay has no Rust struct for: it forwards raw CDR.
 """
-import threading
 import time
 
 import pytest
-from conftest import free_domain, wait_for
+from conftest import RclpyPeer, free_domain, wait_for
 
 UPLINK_DELAY_S = 0.5
 DOWNLINK_DELAY_S = 1.0
 # The relay's own error is well under a millisecond; the rest is rclpy callback and DDS delivery.
 EARLY_TOLERANCE_S = 0.002
 LATE_TOLERANCE_S = 0.1
-
-
-class Peer:
-    """An rclpy node in its own context and domain, spun on a background thread."""
-
-    def __init__(self, domain: int, name: str):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.ctx = Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node(name, context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-        self.lock = threading.Lock()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while self.ctx.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.02)
-            except Exception:  # the context is shut down under us at teardown
-                return
-
-    def close(self):
-        import rclpy
-
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
-        self.thread.join(timeout=5)
 
 
 @pytest.fixture
@@ -58,7 +24,7 @@ def domains(domain_id):
 @pytest.fixture
 def peers(domains):
     robot, ground = domains
-    r, g = Peer(robot, "robot_probe"), Peer(ground, "ground_probe")
+    r, g = RclpyPeer(robot, "robot_probe"), RclpyPeer(ground, "ground_probe")
     yield r, g
     r.close()
     g.close()
@@ -90,7 +56,7 @@ rng_seed: 1
 class Stream:
     """Publishes stamped samples on one side and records their latency on the other."""
 
-    def __init__(self, pub_peer: Peer, sub_peer: Peer, msg_type, topic: str, stamp, read_stamp):
+    def __init__(self, pub_peer: RclpyPeer, sub_peer: RclpyPeer, msg_type, topic: str, stamp, read_stamp):
         self.latencies: list[float] = []
         self.samples: list[tuple[float, float]] = []  # (send time, latency)
         self.received = 0
