@@ -81,7 +81,10 @@ class Processes:
         self.procs: list[tuple[str, subprocess.Popen]] = []
         self.tmp = tmp_path
 
-    def start(self, name: str, *args: str, env: dict | None = None, domain: int | None = None) -> subprocess.Popen:
+    def start(self, name: str, *args: str, env: dict | None = None, domain: int | None = None,
+              netns: str | None = None) -> subprocess.Popen:
+        """Starts a binary of the project (in network namespace `netns`, if given: `ip netns exec` runs it as
+        the same process, so its pid and signals are the binary's own)."""
         full_env = dict(os.environ)
         full_env.setdefault("RUST_LOG", "info")
         if domain is not None:
@@ -89,7 +92,8 @@ class Processes:
         if env:
             full_env.update(env)
         log = open(self.tmp / f"{name}-{len(self.procs)}.log", "wb")
-        p = subprocess.Popen([str(binary(name)), *args], env=full_env, stdout=log, stderr=subprocess.STDOUT,
+        wrap = ["ip", "netns", "exec", netns] if netns else []
+        p = subprocess.Popen([*wrap, str(binary(name)), *args], env=full_env, stdout=log, stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL, start_new_session=True)
         self.procs.append((name, p))
         if name in STAGGERED:

@@ -12,8 +12,10 @@ REPLY = re.compile(r"^(OK|KO) COMMAND (\d+)\b ?(.*)$")
 
 
 class RcpClient:
-    def __init__(self, host: str, port: int, timeout: float = 30.0):
-        self.sock = socket.create_connection((host, port), timeout=timeout)
+    def __init__(self, host: str, port: int, timeout: float = 30.0, sock: socket.socket | None = None):
+        """Connects to host:port, or takes `sock`, already connected (test_two_hosts.py connects one from
+        another network namespace)."""
+        self.sock = sock or socket.create_connection((host, port), timeout=timeout)
         self.sock.settimeout(None)
         self.lines: list[tuple[float, str]] = []
         self.cond = threading.Condition()
