@@ -86,6 +86,20 @@ const startGateway = async () => {
   await startNode('rcp_gateway', ['--listen', `127.0.0.1:${gatewayPort}`]);
   await waitPort(gatewayPort, 'rcp_gateway');
 };
+// The relay's config: no link delay to begin with (the second test sets one from the page), `outages` (a YAML
+// list of windows) both ways, spill files under TMP.
+function writeRelayConfig(outages) {
+  const relay = fs.readFileSync(path.join(ROOT, 'config/delay_relay.yaml'), 'utf8')
+    .replaceAll(/delay_s: [0-9.]+/g, 'delay_s: 0.0')
+    .replaceAll('outages: []', `outages: ${outages}`)
+    .replace('dir: /tmp/delay_relay', `dir: ${path.join(TMP, 'spill')}`);
+  assert.ok(relay.includes(path.join(TMP, 'spill')) && relay.split(`outages: ${outages}`).length === 3, 'relay config rewritten');
+  fs.writeFileSync(path.join(TMP, 'config/delay_relay.yaml'), relay);
+}
+const startRelay = async () => {
+  start('delay_relay', path.join(BIN, 'delay_relay'), ['--config', path.join(TMP, 'config/lunar.yaml'), '--relay-config', path.join(TMP, 'config/delay_relay.yaml'), '--ground-domain', GROUND, '--listen', `127.0.0.1:${relayPort}`, '--gateway', `127.0.0.1:${gatewayPort}`]);
+  await waitPort(relayPort, "the relay's delayed RCP port");
+};
 const startHmi = async () => {
   start('hmi', path.join(BIN, 'rcp_hmi'), ['--listen', `127.0.0.1:${hmiPort}`, '--rcp', `127.0.0.1:${relayPort}`, '--ground-domain', GROUND, '--config', path.join(TMP, 'config/lunar.yaml')]);
   await waitPort(hmiPort, 'rcp_hmi');
@@ -113,17 +127,13 @@ before(async () => {
   const lunar = fs.readFileSync(path.join(ROOT, 'config/lunar.yaml'), 'utf8').replace('start: { x_m: 0.0, y_m: 0.0, yaw_rad: 0.0 }', 'start: { x_m: 1.0, y_m: 0.0, yaw_rad: -1.0 }');
   assert.ok(lunar.includes('yaw_rad: -1.0'), 'scenario start rewritten');
   fs.writeFileSync(path.join(cfg, 'lunar.yaml'), lunar);
-  // No link delay to begin with (the second test sets one from the page); spill files under TMP.
-  const relay = fs.readFileSync(path.join(ROOT, 'config/delay_relay.yaml'), 'utf8').replaceAll(/delay_s: [0-9.]+/g, 'delay_s: 0.0').replace('dir: /tmp/delay_relay', `dir: ${path.join(TMP, 'spill')}`);
-  assert.ok(relay.includes(path.join(TMP, 'spill')), 'relay config rewritten');
-  fs.writeFileSync(path.join(cfg, 'delay_relay.yaml'), relay);
+  writeRelayConfig('[]');
   gatewayPort = await freePort();
   relayPort = await freePort();
   hmiPort = await freePort();
   for (const node of ['joint_state_sim', 'gait_planner', 'arm_planner']) await startNode(node, []);
   await startGateway();
-  start('delay_relay', path.join(BIN, 'delay_relay'), ['--config', path.join(cfg, 'lunar.yaml'), '--relay-config', path.join(cfg, 'delay_relay.yaml'), '--ground-domain', GROUND, '--listen', `127.0.0.1:${relayPort}`, '--gateway', `127.0.0.1:${gatewayPort}`]);
-  await waitPort(relayPort, "the relay's delayed RCP port");
+  await startRelay();
   await startHmi();
   // A fresh profile each run (playwright passes it as --user-data-dir).
   browser = await chromium.launchPersistentContext(path.join(TMP, 'chromium'), {
@@ -288,4 +298,27 @@ test('the page survives a gateway restart and an HMI restart, and reconnects', a
   await page.click('[data-testid=stop]');
   await waitCmd(/^DIRECT STOP$/, 'COMPLETED');
   await shot('reconnected');
+});
+
+test('the page shows a link outage, holds the commands sent during it, and they complete after it', async () => {
+  // The relay comes back with the link down both ways from 6 s to 12 s after its start.
+  await stop('delay_relay');
+  await waitText('rcp-state', /reconnecting/);
+  writeRelayConfig('[{start_s: 6.0, duration_s: 6.0, period_s: null}]');
+  const t0 = Date.now();
+  await startRelay();
+  await waitText('rcp-state', /RCP: connected/, 30000);
+  await waitText('link-state', /link: DOWN/, 20000);
+  await shot('link-outage');
+  // Sent during the outage: shown pending at once, delivered and answered once the link is back.
+  await page.fill('[data-testid=line]', 'QUERY POSITION');
+  await page.click('[data-testid=send]');
+  const row = page.locator('[data-testid=cmd][data-text="QUERY POSITION"]').last();
+  await waitCmd(/^QUERY POSITION$/, 'SENT', 1000);
+  assert.match(await row.getAttribute('class'), /pending/);
+  await waitText('link-state', /link: up/, 30000);
+  await waitCmd(/^QUERY POSITION$/, 'COMPLETED', 30000);
+  const answeredMs = Date.now() - t0;
+  console.log(`link outage 6-12 s after the relay's start: the query sent during it answered ${answeredMs} ms after the restart`);
+  assert.ok(answeredMs >= 11500, `answered after ${answeredMs} ms, inside the outage`);
 });
