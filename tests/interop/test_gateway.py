@@ -278,3 +278,34 @@ def test_walking_goes_through_the_gait_planner(gateway, rclpy_node):
     assert any(l.startswith(f"NOTIFY PROGRESS {cid} ") for l in c.all_lines()), c.all_lines()[-20:]
     spin_until(rclpy_node, lambda: True, 0.5, "spin")
     assert 0.07 < truth["now"].position.x - x0 < 0.13, (x0, truth["now"].position.x)
+
+
+def test_a_goal_the_planner_never_answered_does_not_hold_up_its_restarted_successor(gateway, rclpy_node):
+    """A planner frozen then killed after a goal was sent never answers it; the gateway says UNAVAILABLE and, in
+    case a slow planner still accepts, watches for a late answer. The next goal for the same action must not
+    wait behind that watch: the restarted planner's own answer comes back at once."""
+    if not (BIN_DIR / "gait_planner").exists():
+        pytest.skip("no gait_planner binary")
+    import os
+    import signal
+    from rclpy.action import get_action_names_and_types
+    procs = gateway.procs
+    gait = procs.start("gait_planner", domain=gateway.domain)
+    spin_until(rclpy_node, lambda: "/gait_planner/walk" in {n for n, _ in get_action_names_and_types(rclpy_node)}, 30,
+               "the walk action server")
+    c = gateway.operator()
+    os.kill(gait.pid, signal.SIGSTOP)
+    cid, last = c.motion("MOVE WALKING FORWARD 1 STEPS", ROBOT_TIMEOUT_S + 10)
+    assert last == f"KO COMMAND {cid} UNAVAILABLE /gait_planner/walk did not answer within {ROBOT_TIMEOUT_S:g} s", last
+    os.kill(gait.pid, signal.SIGKILL)
+    gait.wait(timeout=10)
+    procs.start("gait_planner", domain=gateway.domain)
+    # The new planner answers (a walk, or its own refusal while its first /joint_states are on the way); before,
+    # the gateway held the action for the old goal's late answer (two minutes) and said UNAVAILABLE meanwhile.
+    t0 = time.monotonic()
+    while True:
+        cid, last = c.motion("MOVE WALKING FORWARD 1 STEPS", 60)
+        if " UNAVAILABLE " not in last:
+            break
+        assert time.monotonic() - t0 < 30, f"still unavailable after {time.monotonic() - t0:.0f} s: {last}"
+    assert " COMPLETED" in last or "/gait_planner/walk failed" in last, last

@@ -4,7 +4,7 @@
 //! millisecond at 1 kHz); tick k is simulated time `t0 + k / rate_hz` and wall time `w0 + k / (rate_hz *
 //! time_scale)`. Incoming messages are drained without blocking at each tick.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
 use hoap3_kinematics::Robot;
@@ -51,14 +51,14 @@ fn endpoints(node: &mut RosNode, robot: &Robot, urdf: &str, world: &SimWorld, wi
     let tf_static = node.publisher::<TFMessage>(TF_STATIC, &qos::latched())?;
     publish(&tf_static, static_transforms(robot, world), TF_STATIC);
     Ok(Endpoints {
-        joint_states: node.publisher(JOINT_STATES, &qos::reliable(10))?,
-        tf: node.publisher(TF, &qos::reliable(100))?,
-        odom: node.publisher(ODOM, &qos::reliable(10))?,
-        clock: if with_clock { Some(node.publisher(CLOCK, &qos::reliable(1))?) } else { None },
+        joint_states: node.publisher(JOINT_STATES, &qos::telemetry(10))?,
+        tf: node.publisher(TF, &qos::telemetry(100))?,
+        odom: node.publisher(ODOM, &qos::telemetry(10))?,
+        clock: if with_clock { Some(node.publisher(CLOCK, &qos::telemetry(1))?) } else { None },
         status: node.publisher(TRAJECTORY_STATUS, &qos::reliable(50))?,
-        detections: node.publisher(DETECTIONS, &qos::reliable(10))?,
-        ground_truth: node.publisher(GROUND_TRUTH, &qos::reliable(10))?,
-        object_poses: node.publisher(OBJECT_POSES, &qos::reliable(10))?,
+        detections: node.publisher(DETECTIONS, &qos::telemetry(10))?,
+        ground_truth: node.publisher(GROUND_TRUTH, &qos::telemetry(10))?,
+        object_poses: node.publisher(OBJECT_POSES, &qos::telemetry(10))?,
         trajectories: node.subscription(JOINT_TRAJECTORY, &qos::reliable(20))?,
         initial_pose: node.subscription(INITIAL_POSE, &qos::reliable(10))?,
         _tf_static: tf_static,
@@ -66,9 +66,18 @@ fn endpoints(node: &mut RosNode, robot: &Robot, urdf: &str, world: &SimWorld, wi
     })
 }
 
+/// Publishes; a failure is logged, as a warning the first time for each topic (telemetry publishers drop a
+/// sample when a subscriber holds their send window: see [`qos::telemetry`]).
 fn publish<T: serde::Serialize + std::fmt::Debug>(p: &Publisher<T>, msg: T, topic: &str) {
+    static WARNED: std::sync::Mutex<BTreeSet<String>> = std::sync::Mutex::new(BTreeSet::new());
     if let Err(e) = p.publish(msg) {
-        tracing::debug!(topic, error = ?e, "publish failed");
+        let first = WARNED.lock().map(|mut w| w.insert(topic.to_owned())).unwrap_or(false);
+        if first {
+            tracing::warn!(topic, error = ?e, "publish failed; samples are dropped until it works again \
+                (a subscriber that stopped acknowledging, e.g. a killed node, until DDS drops it)");
+        } else {
+            tracing::debug!(topic, error = ?e, "publish failed");
+        }
     }
 }
 

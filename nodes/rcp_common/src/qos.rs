@@ -11,6 +11,16 @@ pub fn reliable(depth: usize) -> QosProfile {
         .history(History::KeepLast { depth })
 }
 
+/// Reliable like [`reliable`], but a full send window drops the sample at once instead of blocking the
+/// publisher: for periodic telemetry, where the next sample replaces it. RustDDS holds a reliable writer's
+/// window (8192 samples) until every matched reader acknowledges; a subscriber that died without leaving (kill
+/// -9) keeps acknowledging nothing until DDS drops it at the end of its lease (50 s), so at 200 Hz the window
+/// fills after about 40 s and every publish would then wait its full blocking time, stalling a publisher loop
+/// such as the simulator's.
+pub fn telemetry(depth: usize) -> QosProfile {
+    reliable(depth).reliability_reliable(WhenFull::Fail)
+}
+
 /// Reliable and transient local ("latched"): `/robot_description`, `/tf_static`.
 pub fn latched() -> QosProfile {
     reliable(1).durability(Durability::TransientLocal)

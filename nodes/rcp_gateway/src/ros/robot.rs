@@ -9,6 +9,7 @@
 
 use std::collections::BTreeMap;
 use std::future::Future;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant as StdInstant, SystemTime};
 
@@ -94,6 +95,9 @@ struct ActionPort<A: MotionAction> {
     client: ActionClient<A::Goal, A::Result, A::Feedback>,
     /// Held for a goal's whole life: the action's feedback and result clients serve one goal at a time.
     busy: tokio::sync::Mutex<()>,
+    /// Goals waiting for `busy`, and their knock: a goal that only waits for a late acceptance gives way.
+    queued: AtomicUsize,
+    knock: tokio::sync::Notify,
 }
 
 struct ParamClients {
@@ -163,7 +167,13 @@ where
 {
     let client = ros::create_action_client::<A>(node.node_mut(), &name(action)?, names::action_client_qos())
         .map_err(|source| RosRobotError::Create { what: format!("action client {action}"), source })?;
-    Ok(ActionPort { name: action, client, busy: tokio::sync::Mutex::new(()) })
+    Ok(ActionPort {
+        name: action,
+        client,
+        busy: tokio::sync::Mutex::new(()),
+        queued: AtomicUsize::new(0),
+        knock: tokio::sync::Notify::new(),
+    })
 }
 
 fn param_clients(node: &mut RosNode, target: &str) -> Result<ParamClients, RosRobotError> {
@@ -408,6 +418,42 @@ impl Inner {
 /// How long a goal the gateway gave up on is still watched, so that a late acceptance can be cancelled.
 const LATE_ACCEPT_WAIT: Duration = Duration::from_secs(120);
 
+/// How a goal the gateway gave up on was answered after all.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LateAnswer {
+    Accepted,
+    Refused,
+    /// Another goal for the same action came first.
+    Preempted,
+    /// Not within [`LATE_ACCEPT_WAIT`] (or the response could not be read).
+    Never,
+}
+
+/// Waits for the answer to `request` until [`LATE_ACCEPT_WAIT`], or until another goal queues for the port.
+async fn late_answer<A: MotionAction>(p: &ActionPort<A>, request: ros2_client::RmwRequestId) -> LateAnswer {
+    let response = p.client.goal_client().async_receive_response(request);
+    futures::pin_mut!(response);
+    let until = Instant::now() + LATE_ACCEPT_WAIT;
+    loop {
+        // Registered before the check, so a knock between the two is not missed.
+        let knocked = p.knock.notified();
+        futures::pin_mut!(knocked);
+        knocked.as_mut().enable();
+        if p.queued.load(Ordering::SeqCst) > 0 {
+            return LateAnswer::Preempted;
+        }
+        tokio::select! {
+            r = &mut response => return match r {
+                Ok(r) if r.accepted => LateAnswer::Accepted,
+                Ok(_) => LateAnswer::Refused,
+                Err(_) => LateAnswer::Never,
+            },
+            () = &mut knocked => {}
+            () = tokio::time::sleep_until(until) => return LateAnswer::Never,
+        }
+    }
+}
+
 /// One goal from request to result. Acceptance (or why not) goes to `accepted`; after that the goal's feedback,
 /// cancel and result go through the [`MotionDriver`](crate::robot::MotionDriver) handed over with it.
 
@@ -422,7 +468,11 @@ async fn run_goal<A: MotionAction>(
 {
     let p = port(&inner);
     let deadline = Instant::now() + inner.config.robot_timeout;
-    let Ok(_busy) = timeout_at(deadline, p.busy.lock()).await else {
+    p.queued.fetch_add(1, Ordering::SeqCst);
+    p.knock.notify_waiters();
+    let busy = timeout_at(deadline, p.busy.lock()).await;
+    p.queued.fetch_sub(1, Ordering::SeqCst);
+    let Ok(_busy) = busy else {
         let _ = accepted.send(Err(inner.unavailable(format!("{} (still ending the previous goal)", p.name))));
         return;
     };
@@ -452,13 +502,21 @@ async fn run_goal<A: MotionAction>(
             let _ = accepted.send(Err(inner.unavailable(p.name)));
             // The server may still accept the goal later (a planner that plans before it answers). A cancel sent
             // now would reach it before the goal exists and be ignored, leaving the robot moving with nobody
-            // following: keep waiting for the answer, and cancel the goal once it is accepted.
-            let late = timeout(LATE_ACCEPT_WAIT, p.client.goal_client().async_receive_response(request)).await;
-            if let Ok(Ok(response)) = late {
-                if response.accepted {
+            // following: keep waiting for the answer, and cancel the goal once it is accepted. But a server that
+            // died never answers, and its restarted successor must not wait behind this: the next goal for the
+            // port ends the wait (the client reads one response stream, so the two cannot wait together). The
+            // stale goal is then cancelled blind; should a slow server still accept it, the planner refuses the
+            // next goal as "another motion is running", which the operator sees, and STOP ends it.
+            match late_answer(p, request).await {
+                LateAnswer::Accepted => {
                     tracing::warn!(action = p.name, goal = ?goal_id, "goal accepted after the gateway gave up; cancelling it");
                     let _ = timeout(inner.config.cancel_timeout, p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
                 }
+                LateAnswer::Preempted => {
+                    debug!(action = p.name, goal = ?goal_id, "the next goal came before the unanswered one: cancelling it blind");
+                    let _ = timeout(Duration::from_secs(1), p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+                }
+                LateAnswer::Refused | LateAnswer::Never => {}
             }
             return;
         }
