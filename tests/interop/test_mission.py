@@ -336,13 +336,11 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
         assert ko.startswith("KO") and "gait_planner" in ko, ko
         wait_for(lambda: [p for p in pids_of(procs.log_of(launcher), "gait_planner") if p != gait_pid], 30,
                  "the gait planner restarted")
-        # The new planner refuses motions until its first /joint_states arrive; an operator tries again.
-        t_restart = time.monotonic()
-        for _ in range(20):
-            _, last = op.motion("MOVE TURNING LEFT 10 DEGREES", 60)
-            if "no /joint_states" not in last:
-                break
-        print(f"restarted planner worked after {time.monotonic() - t_restart:.0f} s")
+        # Once the new planner is up, the next command works: the killed planner's subscriptions were best
+        # effort, so its death did not stall the simulator's telemetry (README, Known issues).
+        wait_for(lambda: procs.log_of(launcher).split("started node=gait_planner")[-1].count("gait planner ready"),
+                 30, "the restarted gait planner ready")
+        _, last = op.motion("MOVE TURNING LEFT 10 DEGREES", 60)
         assert "COMPLETED" in last, last
 
         # 9. DISCONNECT: answered, then the gateway closes the connection.

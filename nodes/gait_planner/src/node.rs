@@ -352,8 +352,11 @@ pub async fn run(config: NodeConfig, shutdown: Shutdown) -> Result<(), NodeError
     let (odom_tx, odom) = watch::channel(None);
     let (status, _) = broadcast::channel(256);
     let knowledge = Knowledge::from_scenario(&config.scenario);
-    let joint_sub = node.subscription::<JointState>(topics::JOINT_STATES, &qos::reliable(10))?;
-    let odom_sub = node.subscription::<Odometry>(topics::ODOM, &qos::reliable(10))?;
+    // Latest-value telemetry, best effort: a reliable reader that dies without leaving the graph holds the
+    // simulator's send window until its lease ends (README, Known issues), stalling these topics for every
+    // node; a best-effort one is never waited for. Only the newest joint state and pose are used.
+    let joint_sub = node.subscription::<JointState>(topics::JOINT_STATES, &qos::sensor(10))?;
+    let odom_sub = node.subscription::<Odometry>(topics::ODOM, &qos::sensor(10))?;
     let detection_sub = node.subscription::<ObjectDetections>(topics::DETECTIONS, &qos::reliable(10))?;
     let status_sub = node.subscription::<TrajectoryStatus>(topics::TRAJECTORY_STATUS, &qos::reliable(50))?;
     let trajectories = node.publisher::<JointTrajectory>(topics::JOINT_TRAJECTORY, &topics::trajectory_qos())?;

@@ -134,11 +134,12 @@ pub async fn run(config: ArmNodeConfig, shutdown: Shutdown) -> Result<(), NodeEr
     let shared = Arc::new(Shared::new(params, robot, Catalogue::from_scenario(&config.scenario), clock, trajectories, shutdown.clone()));
 
     let mut tasks = Vec::new();
-    tasks.push(subscribe(&mut node, JOINT_STATES, qos::reliable(10), &shutdown, {
+    // Latest-value telemetry, best effort (see the gait planner: a dead reliable reader stalls the publisher).
+    tasks.push(subscribe(&mut node, JOINT_STATES, qos::sensor(10), &shutdown, {
         let s = Arc::clone(&shared);
         move |m: JointState| s.update(|st| st.joints.update(&m.name, &m.position))
     })?);
-    tasks.push(subscribe(&mut node, ODOM, qos::reliable(10), &shutdown, {
+    tasks.push(subscribe(&mut node, ODOM, qos::sensor(10), &shutdown, {
         let s = Arc::clone(&shared);
         move |m: Odometry| {
             let pose = &m.pose.pose;
@@ -168,7 +169,7 @@ pub async fn run(config: ArmNodeConfig, shutdown: Shutdown) -> Result<(), NodeEr
         }
     })?);
     if p.use_sim_truth {
-        tasks.push(subscribe(&mut node, OBJECT_POSES, qos::reliable(10), &shutdown, {
+        tasks.push(subscribe(&mut node, OBJECT_POSES, qos::sensor(10), &shutdown, {
             let s = Arc::clone(&shared);
             move |m: TFMessage| {
                 s.update(|st| {
@@ -179,7 +180,7 @@ pub async fn run(config: ArmNodeConfig, shutdown: Shutdown) -> Result<(), NodeEr
                 });
             }
         })?);
-        tasks.push(subscribe(&mut node, GROUND_TRUTH, qos::reliable(10), &shutdown, {
+        tasks.push(subscribe(&mut node, GROUND_TRUTH, qos::sensor(10), &shutdown, {
             let s = Arc::clone(&shared);
             move |m: PoseStamped| {
                 let (v, r) = (&m.pose.position, &m.pose.orientation);
