@@ -294,6 +294,14 @@ def test_a_goal_the_planner_never_answered_does_not_hold_up_its_restarted_succes
     spin_until(rclpy_node, lambda: "/gait_planner/walk" in {n for n, _ in get_action_names_and_types(rclpy_node)}, 30,
                "the walk action server")
     c = gateway.operator()
+    # A walk that works first: the gateway has matched the planner's action (and the planner has joint states).
+    t0 = time.monotonic()
+    while True:
+        cid, last = c.motion("MOVE WALKING FORWARD 1 STEPS", 60)
+        if " COMPLETED" in last:
+            break
+        assert time.monotonic() - t0 < 30, f"no walk before the freeze: {last}"
+        time.sleep(0.5)
     os.kill(gait.pid, signal.SIGSTOP)
     cid, last = c.motion("MOVE WALKING FORWARD 1 STEPS", ROBOT_TIMEOUT_S + 10)
     assert last == f"KO COMMAND {cid} UNAVAILABLE /gait_planner/walk did not answer within {ROBOT_TIMEOUT_S:g} s", last

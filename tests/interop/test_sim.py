@@ -176,3 +176,30 @@ def test_sigint_takes_the_node_off_the_graph_at_once(procs, sim, rclpy_node):
     # A node that dies silently lingers until its DDS lease runs out (20 s and more); a clean exit says goodbye.
     spin_until(rclpy_node, lambda: ("joint_state_sim", "/") not in rclpy_node.get_node_names_and_namespaces(), 8,
                "/joint_state_sim gone from the graph")
+
+
+def test_a_killed_reliable_subscriber_does_not_stall_the_telemetry_for_the_others(procs, domain_id, tmp_path,
+                                                                                request):
+    """A reliable subscriber killed with SIGKILL (here the recorder, which subscribes to everything reliably)
+    acknowledges nothing until DDS drops it at the end of its 50 s lease, and RustDDS holds a reliable writer's
+    send window for it: at 4x the simulator's /joint_states (800 samples/s) would stop for everyone about 10 s
+    after the kill, for about 40 s. The simulator replaces a writer stalled for a second, so a live rclpy
+    subscriber sees at most a short gap."""
+    import os
+    import signal
+    sim = procs.start("joint_state_sim", "--time-scale", "4", domain=domain_id)
+    recorder = procs.start("recorder", "--output", str(tmp_path / "bags"), domain=domain_id)
+    wait_for(lambda: "recorder up" in procs.log_of(recorder) or recorder.poll() is not None, 30, "the recorder up")
+    assert recorder.poll() is None, procs.log_of(recorder)
+    wait_for(lambda: "/joint_states" in procs.log_of(recorder), 30, "the recorder recording /joint_states")
+    node = request.getfixturevalue("rclpy_node")
+    box = latest_joint_states(node)
+    spin_until(node, lambda: len(box["times"]) > 100, 30, "/joint_states")
+    os.kill(recorder.pid, signal.SIGKILL)
+    t_kill = time.monotonic()
+    spin_until(node, lambda: time.monotonic() - t_kill > 25, 30, "25 s after the kill")
+    times = [t for t in box["times"] if t > t_kill]
+    assert times, "no /joint_states after the kill"
+    gaps = [b - a for a, b in zip([t_kill] + times, times + [time.monotonic()])]
+    assert max(gaps) < 3.0, f"/joint_states stopped for {max(gaps):.1f} s after the recorder was killed"
+    assert "writer replaced" in procs.log_of(sim), procs.log_of(sim)[-3000:]

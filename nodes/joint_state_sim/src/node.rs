@@ -4,12 +4,13 @@
 //! millisecond at 1 kHz); tick k is simulated time `t0 + k / rate_hz` and wall time `w0 + k / (rate_hz *
 //! time_scale)`. Incoming messages are drained without blocking at each tick.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use hoap3_kinematics::Robot;
 use rcp_common::clock::{system_now_ns, time_from_ns};
 use rcp_common::estimate::covariance_from_sigma;
+use rcp_common::telemetry::TelemetryPublisher;
 use rcp_common::{qos, ParamHandle, RosNode, Scenario, Shutdown};
 use rcp_msgs::geometry_msgs::{PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, TwistWithCovariance};
 use rcp_msgs::nav_msgs::Odometry;
@@ -29,14 +30,15 @@ use crate::world::{SimEvent, SimWorld};
 use crate::SimError;
 
 struct Endpoints {
-    joint_states: Publisher<JointState>,
-    tf: Publisher<TFMessage>,
-    odom: Publisher<Odometry>,
-    clock: Option<Publisher<Clock>>,
+    // Periodic telemetry: a writer stalled by a dead subscriber is replaced (rcp_common::telemetry).
+    joint_states: TelemetryPublisher<JointState>,
+    tf: TelemetryPublisher<TFMessage>,
+    odom: TelemetryPublisher<Odometry>,
+    clock: Option<TelemetryPublisher<Clock>>,
+    detections: TelemetryPublisher<ObjectDetections>,
+    ground_truth: TelemetryPublisher<PoseStamped>,
+    object_poses: TelemetryPublisher<TFMessage>,
     status: Publisher<TrajectoryStatus>,
-    detections: Publisher<ObjectDetections>,
-    ground_truth: Publisher<PoseStamped>,
-    object_poses: Publisher<TFMessage>,
     trajectories: Subscription<JointTrajectory>,
     initial_pose: Subscription<PoseWithCovarianceStamped>,
     // Latched: kept alive so late joiners still get them.
@@ -51,14 +53,14 @@ fn endpoints(node: &mut RosNode, robot: &Robot, urdf: &str, world: &SimWorld, wi
     let tf_static = node.publisher::<TFMessage>(TF_STATIC, &qos::latched())?;
     publish(&tf_static, static_transforms(robot, world), TF_STATIC);
     Ok(Endpoints {
-        joint_states: node.publisher(JOINT_STATES, &qos::telemetry(10))?,
-        tf: node.publisher(TF, &qos::telemetry(100))?,
-        odom: node.publisher(ODOM, &qos::telemetry(10))?,
-        clock: if with_clock { Some(node.publisher(CLOCK, &qos::telemetry(1))?) } else { None },
+        joint_states: TelemetryPublisher::new(node, JOINT_STATES, 10)?,
+        tf: TelemetryPublisher::new(node, TF, 100)?,
+        odom: TelemetryPublisher::new(node, ODOM, 10)?,
+        clock: if with_clock { Some(TelemetryPublisher::new(node, CLOCK, 1)?) } else { None },
+        detections: TelemetryPublisher::new(node, DETECTIONS, 10)?,
+        ground_truth: TelemetryPublisher::new(node, GROUND_TRUTH, 10)?,
+        object_poses: TelemetryPublisher::new(node, OBJECT_POSES, 10)?,
         status: node.publisher(TRAJECTORY_STATUS, &qos::reliable(50))?,
-        detections: node.publisher(DETECTIONS, &qos::telemetry(10))?,
-        ground_truth: node.publisher(GROUND_TRUTH, &qos::telemetry(10))?,
-        object_poses: node.publisher(OBJECT_POSES, &qos::telemetry(10))?,
         trajectories: node.subscription(JOINT_TRAJECTORY, &qos::reliable(20))?,
         initial_pose: node.subscription(INITIAL_POSE, &qos::reliable(10))?,
         _tf_static: tf_static,
@@ -66,18 +68,9 @@ fn endpoints(node: &mut RosNode, robot: &Robot, urdf: &str, world: &SimWorld, wi
     })
 }
 
-/// Publishes; a failure is logged, as a warning the first time for each topic (telemetry publishers drop a
-/// sample when a subscriber holds their send window: see [`qos::telemetry`]).
 fn publish<T: serde::Serialize + std::fmt::Debug>(p: &Publisher<T>, msg: T, topic: &str) {
-    static WARNED: std::sync::Mutex<BTreeSet<String>> = std::sync::Mutex::new(BTreeSet::new());
     if let Err(e) = p.publish(msg) {
-        let first = WARNED.lock().map(|mut w| w.insert(topic.to_owned())).unwrap_or(false);
-        if first {
-            tracing::warn!(topic, error = ?e, "publish failed; samples are dropped until it works again \
-                (a subscriber that stopped acknowledging, e.g. a killed node, until DDS drops it)");
-        } else {
-            tracing::debug!(topic, error = ?e, "publish failed");
-        }
+        tracing::debug!(topic, error = ?e, "publish failed");
     }
 }
 
@@ -110,7 +103,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
     let sim_time = (p.time_scale - 1.0).abs() > 1e-9 || node.use_sim_time();
     let t0_ns = system_now_ns();
     let mut world = SimWorld::new(robot.clone(), &scenario, p.drift(), p.camera(), p.grasp_capture_radius_m, t0_ns)?;
-    let ep = endpoints(&mut node, &robot, &urdf, &world, sim_time)?;
+    let mut ep = endpoints(&mut node, &robot, &urdf, &world, sim_time)?;
     let joint_names: Vec<String> = robot.joint_names().map(str::to_owned).collect();
     let moving: Vec<_> = robot.frames().iter().enumerate().filter(|(_, f)| f.joint().is_some() && f.parent().is_some()).map(|(i, _)| i).collect();
     let mut changes = params.subscribe();
@@ -137,8 +130,8 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
         }
         let t_ns = t0_ns + dt_ns * k as i64;
         let stamp = time_from_ns(t_ns);
-        if let Some(c) = &ep.clock {
-            publish(c, Clock { clock: stamp }, CLOCK);
+        if let Some(c) = &mut ep.clock {
+            c.publish(&mut node, Clock { clock: stamp });
         }
         if changes.has_changed().unwrap_or(false) {
             let np = changes.borrow_and_update().clone();
@@ -193,8 +186,8 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
             }
         }
 
-        publish(
-            &ep.joint_states,
+        ep.joint_states.publish(
+            &mut node,
             JointState {
                 header: convert::header(stamp, ""),
                 name: joint_names.clone(),
@@ -202,7 +195,6 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                 velocity: world.velocities().to_vec(),
                 effort: vec![],
             },
-            JOINT_STATES,
         );
         if k % tf_every == 0 {
             let poses = world.frame_poses();
@@ -215,13 +207,13 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                     transforms.push(convert::transform(stamp, robot.frames()[parent.get()].name(), f.name(), &rel));
                 }
             }
-            publish(&ep.tf, TFMessage { transforms }, TF);
+            ep.tf.publish(&mut node, TFMessage { transforms });
             let objects = world
                 .objects()
                 .iter()
                 .map(|o| convert::transform(stamp, WORLD_FRAME, &o.spec.id, &o.pose))
                 .collect();
-            publish(&ep.object_poses, TFMessage { transforms: objects }, OBJECT_POSES);
+            ep.object_poses.publish(&mut node, TFMessage { transforms: objects });
         }
         if k % odom_every == 0 {
             let est = world.estimate();
@@ -239,17 +231,16 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
             twist.twist.linear.x = local_vx;
             twist.twist.linear.y = local_vy;
             twist.twist.angular.z = wz;
-            publish(
-                &ep.odom,
+            ep.odom.publish(
+                &mut node,
                 Odometry {
                     header: convert::header(stamp, ODOM_FRAME),
                     child_frame_id: BASE_FRAME.into(),
                     pose: PoseWithCovariance { pose: convert::pose(&world.base_estimate()), covariance: covariance_from_sigma(est.sigma_m, 0.05 + est.sigma_m) },
                     twist,
                 },
-                ODOM,
             );
-            publish(&ep.ground_truth, PoseStamped { header: convert::header(stamp, WORLD_FRAME), pose: convert::pose(&truth) }, GROUND_TRUTH);
+            ep.ground_truth.publish(&mut node, PoseStamped { header: convert::header(stamp, WORLD_FRAME), pose: convert::pose(&truth) });
         }
         if k % det_every == 0 {
             let detections = world
@@ -267,7 +258,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                     bbox_height: d.bbox[3],
                 })
                 .collect();
-            publish(&ep.detections, ObjectDetections { header: convert::header(stamp, "head_camera"), detections }, DETECTIONS);
+            ep.detections.publish(&mut node, ObjectDetections { header: convert::header(stamp, "head_camera"), detections });
         }
         if camera_every.is_some_and(|n| k.is_multiple_of(n)) {
             camera.request(&world, stamp);

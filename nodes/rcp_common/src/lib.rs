@@ -17,6 +17,7 @@ pub mod params;
 pub mod qos;
 pub mod scenario;
 pub mod shutdown;
+pub mod telemetry;
 
 pub use cli::NodeArgs;
 pub use context::{domain_from_env, open_context};

@@ -16,7 +16,7 @@ pub fn reliable(depth: usize) -> QosProfile {
 /// window (8192 samples) until every matched reader acknowledges; a subscriber that died without leaving (kill
 /// -9) keeps acknowledging nothing until DDS drops it at the end of its lease (50 s), so at 200 Hz the window
 /// fills after about 40 s and every publish would then wait its full blocking time, stalling a publisher loop
-/// such as the simulator's.
+/// such as the simulator's. [`crate::telemetry::TelemetryPublisher`] also replaces a writer stalled that way.
 pub fn telemetry(depth: usize) -> QosProfile {
     reliable(depth).reliability_reliable(WhenFull::Fail)
 }
