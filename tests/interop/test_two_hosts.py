@@ -10,6 +10,7 @@ Needs root (CAP_SYS_ADMIN, CAP_NET_ADMIN) for `ip netns`; without it the test is
 import ctypes
 import json
 import os
+import socket
 import subprocess
 import sys
 import threading
@@ -71,11 +72,9 @@ def two_hosts(procs):
     assert not left, f"namespaces left behind: {left}"
 
 
-def connect_in(netns: str, host: str, port: int, timeout: float) -> "socket.socket":
+def connect_in(netns: str, host: str, port: int, timeout: float) -> socket.socket:
     """A TCP connection made from inside `netns`: a short-lived thread enters the namespace (setns moves only
     the calling thread) and connects; the socket stays in that namespace after the thread ends."""
-    import socket
-
     libc = ctypes.CDLL(None, use_errno=True)
     out: dict = {}
 
