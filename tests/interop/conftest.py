@@ -41,20 +41,27 @@ def _domain_ports_free(domain: int) -> bool:
     return True
 
 
-_used_domains: set[int] = set()
+# Domains handed out by this pytest process, oldest first. The suite needs more domains than there are ids, so an
+# id is handed out again once every id has been used, the least recently used first, and only if no participant
+# holds its ports any more (every process of the test that had it has been stopped by then).
+_used_domains: list[int] = []
+DOMAIN_IDS = range(1, 102)
 
 
 def free_domain() -> int:
     """A DDS domain id nobody on this machine is using now: 1..101, never 0 (the user's default) and never above
     101, whose RTPS ports fall in Linux's ephemeral range (32768-60999) where any socket may take them
-    (the limit the ROS 2 documentation gives for domain ids)."""
+    (the limit the ROS 2 documentation gives for domain ids). Ids never handed out come first, in random order."""
     rng = random.Random(os.getpid() ^ time.monotonic_ns())
-    for _ in range(400):
-        d = rng.randint(1, 101)
-        if d not in _used_domains and _domain_ports_free(d):
-            _used_domains.add(d)
+    fresh = [d for d in DOMAIN_IDS if d not in _used_domains]
+    rng.shuffle(fresh)
+    for d in fresh + list(_used_domains):
+        if _domain_ports_free(d):
+            if d in _used_domains:
+                _used_domains.remove(d)
+            _used_domains.append(d)
             return d
-    raise RuntimeError("no free DDS domain id")
+    raise RuntimeError("no free DDS domain id: every id 1..101 has a participant on this machine")
 
 
 def free_tcp_port() -> int:
