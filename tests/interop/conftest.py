@@ -104,8 +104,8 @@ class Processes:
                              stdin=subprocess.DEVNULL, start_new_session=True)
         self.procs.append((name, p))
         if name in STAGGERED:
-            # One node at a time: participants started within the same few milliseconds were seen to miss some
-            # of each other's endpoints for good (README, "Known issues"). Waits for the node's own log line.
+            # One node at a time, as rcp_launch starts them: each burst of discovery stays small (README,
+            # "Looking at it from ROS 2"). Waits for the node's own log line.
             deadline = time.monotonic() + 10
             while time.monotonic() < deadline and p.poll() is None and "node up" not in self.log_of(p):
                 time.sleep(0.02)

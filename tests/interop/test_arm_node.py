@@ -76,7 +76,7 @@ class ArmClient:
     """The scriptable client: one JSON command per line in, JSON lines out."""
 
     def __init__(self, domain: int, log_path):
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG="warn")
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG=os.environ.get("RCP_CLIENT_LOG", "warn"))
         self.log = open(log_path, "wb")
         self.proc = subprocess.Popen([str(example_binary("arm_client"))], env=env, stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=self.log, text=True, bufsize=1,

@@ -23,6 +23,7 @@ use futures::StreamExt;
 use rcp_msgs::geometry_msgs::{Point, PoseStamped};
 use rcp_msgs::rcp::{DropAction, DropGoal, GrabAction, GrabGoal, ListGrabStrategiesRequest, ListGrabStrategiesService, MoveHeadAction, MoveHeadGoal};
 use rcp_msgs::tf2_msgs::TFMessage;
+use rcp_common::matching::{wait_for_action_server, wait_for_service};
 use rcp_msgs::RosAction;
 use ros2_client::action::{ActionClientQosPolicies, GoalStatusEnum};
 use ros2_client::qos::{Durability, History, QosProfile};
@@ -226,15 +227,10 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     });
 
     let discovered = tokio::time::timeout(DISCOVERY_TIMEOUT, async {
-        grab.goal_client().wait_for_service(&node).await;
-        grab.result_client().wait_for_service(&node).await;
-        grab.cancel_client().wait_for_service(&node).await;
-        drop.goal_client().wait_for_service(&node).await;
-        drop.result_client().wait_for_service(&node).await;
-        head.goal_client().wait_for_service(&node).await;
-        head.result_client().wait_for_service(&node).await;
-        head.cancel_client().wait_for_service(&node).await;
-        strategies.wait_for_service(&node).await;
+        wait_for_action_server(&grab, &node).await;
+        wait_for_action_server(&drop, &node).await;
+        wait_for_action_server(&head, &node).await;
+        wait_for_service(&strategies, &node).await;
     })
     .await;
     if discovered.is_err() {

@@ -79,9 +79,7 @@ async fn drive<A: RosAction>(
     let name = Name::parse(name).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let client = rcp_msgs::ros::create_action_client::<A>(node, &name, qos_policies())
         .map_err(|e| anyhow::anyhow!("action client: {e:?}"))?;
-    client.goal_client().wait_for_service(node).await;
-    client.result_client().wait_for_service(node).await;
-    client.cancel_client().wait_for_service(node).await;
+    rcp_common::matching::wait_for_action_server(&client, node).await;
     // The server's response writers may match this client a moment after it sees the server.
     tokio::time::sleep(Duration::from_millis(1000)).await;
 

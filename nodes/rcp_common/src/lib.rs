@@ -12,6 +12,7 @@ pub mod estimate;
 pub mod graph_refresh;
 pub mod error;
 pub mod logging;
+pub mod matching;
 pub mod node;
 pub mod params;
 pub mod qos;

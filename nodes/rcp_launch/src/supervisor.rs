@@ -5,9 +5,9 @@
 //! shutdown nothing is restarted.
 //!
 //! At launch the nodes start one at a time, in their configured order: the next starts once the one before
-//! says it is up (on the DDS graph) or after `start_wait`, whichever comes first. DDS participants that start
-//! in the same instant miss each other's discovery now and then (README, Known issues); a node that is slow to
-//! come up delays the rest by at most `start_wait`. A zero `start_wait` starts them all at once.
+//! says it is up (on the DDS graph) or after `start_wait`, whichever comes first. That keeps each burst of
+//! discovery small (a Fast DDS peer already running misses fewer nodes: README, "Looking at it from ROS 2"); a
+//! node that is slow to come up delays the rest by at most `start_wait`. A zero `start_wait` starts them all at once.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;

@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant as StdInstant, SystemTime};
 
 use futures::StreamExt;
-use rcp_common::{qos, CommonError, RosNode};
+use rcp_common::{matching, qos, CommonError, RosNode};
 use rcp_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion};
 use rcp_msgs::nav_msgs::Odometry;
 use rcp_msgs::rcp::{
@@ -478,8 +478,8 @@ async fn run_goal<A: MotionAction>(
     };
     let node = inner.node.node();
     let matched = async {
-        p.client.goal_client().wait_for_service(node).await;
-        p.client.result_client().wait_for_service(node).await;
+        matching::wait_for_service(p.client.goal_client(), node).await;
+        matching::wait_for_service(p.client.result_client(), node).await;
     };
     if timeout_at(deadline, matched).await.is_err() {
         let _ = accepted.send(Err(inner.unavailable(p.name)));
@@ -626,7 +626,7 @@ where
 {
     let deadline = Instant::now() + inner.config.robot_timeout;
     let client = timeout_at(deadline, client.lock()).await.map_err(|_| inner.unavailable(service))?;
-    timeout_at(deadline, client.wait_for_service(inner.node.node())).await.map_err(|_| inner.unavailable(service))?;
+    timeout_at(deadline, matching::wait_for_service(&*client, inner.node.node())).await.map_err(|_| inner.unavailable(service))?;
     match timeout_at(deadline, client.async_call_service(request)).await {
         Ok(Ok(response)) => Ok(response),
         Ok(Err(e)) => Err(RobotError::Failed { planner: service.into(), reason: format!("{e:?}") }),
@@ -714,7 +714,7 @@ impl RobotPort for RosRobot {
             let odom = inner.shared.sensors().odom();
             // The operator gives a position only: the fix keeps the estimated heading.
             let (yaw, yaw_sigma) = odom.map_or((0.0, 0.0), |o| (o.yaw_rad, o.yaw_sigma_rad));
-            let wait = inner.initial_pose.wait_for_subscription(inner.node.node());
+            let wait = matching::wait_for_subscription(&inner.initial_pose, inner.node.node());
             timeout(inner.config.robot_timeout, wait)
                 .await
                 .map_err(|_| inner.unavailable(format!("{} (nobody subscribes)", names::INITIAL_POSE)))?;
