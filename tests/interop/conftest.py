@@ -45,6 +45,7 @@ def _domain_ports_free(domain: int) -> bool:
 # id is handed out again once every id has been used, the least recently used first, and only if no participant
 # holds its ports any more (every process of the test that had it has been stopped by then).
 _used_domains: list[int] = []
+_handed_out = 0
 DOMAIN_IDS = range(1, 102)
 
 
@@ -52,16 +53,35 @@ def free_domain() -> int:
     """A DDS domain id nobody on this machine is using now: 1..101, never 0 (the user's default) and never above
     101, whose RTPS ports fall in Linux's ephemeral range (32768-60999) where any socket may take them
     (the limit the ROS 2 documentation gives for domain ids). Ids never handed out come first, in random order."""
+    global _handed_out
     rng = random.Random(os.getpid() ^ time.monotonic_ns())
     fresh = [d for d in DOMAIN_IDS if d not in _used_domains]
     rng.shuffle(fresh)
     for d in fresh + list(_used_domains):
         if _domain_ports_free(d):
+            _handed_out += 1
             if d in _used_domains:
                 _used_domains.remove(d)
             _used_domains.append(d)
             return d
     raise RuntimeError("no free DDS domain id: every id 1..101 has a participant on this machine")
+
+
+def free_domains(n: int) -> list[int]:
+    """`n` distinct free domain ids, lowest first."""
+    ids: list[int] = []
+    while len(ids) < n:
+        d = free_domain()
+        if d in ids:
+            # Handed out again: every other id is busy, so there are not n free ones.
+            raise RuntimeError(f"fewer than {n} free DDS domain ids on this machine")
+        ids.append(d)
+    return sorted(ids)
+
+
+def pytest_terminal_summary(terminalreporter):
+    terminalreporter.write_line(f"DDS domain ids handed out: {_handed_out} ({len(_used_domains)} distinct of "
+                                f"{len(DOMAIN_IDS)})")
 
 
 def free_tcp_port() -> int:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import BIN_DIR, CONFIG, REPO, binary, free_domain, free_tcp_port, wait_for
+from conftest import BIN_DIR, CONFIG, REPO, binary, free_domain, free_domains, free_tcp_port, wait_for
 from rcp_client import RcpClient
 from test_arm_node import ArmClient
 from test_arm_node import write_scenario as write_arm_scenario
@@ -56,14 +56,6 @@ GRAMMAR = [re.compile(p) for p in (
 
 def follows_grammar(line: str) -> bool:
     return any(g.match(line) for g in GRAMMAR)
-
-
-def pick_domains() -> tuple[int, int]:
-    """A free robot domain and a free ground domain above it (the launcher takes the ground one as an offset)."""
-    while True:
-        robot, ground = free_domain(), free_domain()
-        if ground > robot:
-            return robot, ground
 
 
 def write_mission(tmp: Path, robot: int, ground: int, antenna_in_reach: bool = False) -> dict:
@@ -162,10 +154,9 @@ def rtt() -> float:
 
 
 @pytest.fixture
-def mission(procs, domain_id, tmp_path, request):
-    ground = free_domain()
-    while ground <= domain_id:
-        ground = free_domain()
+def mission(procs, tmp_path, request):
+    # The launcher takes the ground domain as an offset from the robot's, so the ground id is the higher one.
+    domain_id, ground = free_domains(2)
     m = write_mission(tmp_path, domain_id, ground, antenna_in_reach=getattr(request, "param", False))
     launcher = procs.start("rcp_launch", "--config", str(m["scenario"]), "--no-build", "--bin-dir", str(BIN_DIR),
                            domain=domain_id)
