@@ -99,8 +99,7 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
             NodeOptions::new().enable_rosout(false).start_parameter_services(false),
         )
         .map_err(|source| RelayError::Node { domain: ground, source })?;
-    spawn_spinner(&mut robot_node);
-    spawn_spinner(&mut ground_node);
+    let spinners = [spawn_spinner(&mut robot_node), spawn_spinner(&mut ground_node)];
     let link_state = [link_state_publisher(&mut robot_node)?, link_state_publisher(&mut ground_node)?];
     info!(robot_domain = robot, ground_domain = ground, "{} (DDS relay)", rcp_common::node::UP_MESSAGE);
 
@@ -160,7 +159,9 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
         }
     }
     // Endpoints go before the participants that own them: readers, then the writers (held by the
-    // link threads), then the nodes, whose drop stops their spinners and announces the departure.
+    // link threads), then the nodes, whose drop stops their spinners and announces the departure, then the
+    // spinners (they own the parameter services' endpoints), and last the contexts. An endpoint dropped after
+    // its participant makes RustDDS log `Cannot remove Writer/Reader` at ERROR.
     for b in &mut bridges {
         b.join_readers().await;
         info!(topics = ?b.relayed().collect::<Vec<_>>(), "bridge stopped");
@@ -174,6 +175,10 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
     drop(link_state);
     drop(robot_node);
     drop(ground_node);
+    for spinner in spinners.into_iter().flatten() {
+        let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+    }
+    drop((robot_ctx, ground_ctx));
     Ok(())
 }
 
@@ -189,16 +194,17 @@ fn apply_change(direction: Direction, p: LinkParams, parts: &RelayParts) {
     watch.send_replace(p);
 }
 
-fn spawn_spinner(node: &mut Node) {
+fn spawn_spinner(node: &mut Node) -> Option<tokio::task::JoinHandle<()>> {
     match node.spinner() {
-        Ok(spinner) => {
-            tokio::spawn(async move {
-                if let Err(e) = spinner.spin().await {
-                    warn!(error = ?e, "spinner stopped");
-                }
-            });
+        Ok(spinner) => Some(tokio::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                warn!(error = ?e, "spinner stopped");
+            }
+        })),
+        Err(e) => {
+            warn!(error = ?e, "no spinner: parameters and discovery will not be served");
+            None
         }
-        Err(e) => warn!(error = ?e, "no spinner: parameters and discovery will not be served"),
     }
 }
 

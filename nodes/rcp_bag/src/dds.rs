@@ -67,10 +67,13 @@ pub fn history_depth(recorded: &[QosProfile], latched: bool, recorded_messages: 
 }
 
 /// Publishes recorded messages on a domain.
+///
+/// Fields drop in the order written: the writers go while the participant still runs, as RustDDS needs (a
+/// writer dropped after it logs `Cannot remove Writer` at ERROR).
 pub struct DdsSink {
-    participant: DomainParticipant,
-    publisher: rustdds::Publisher,
     writers: HashMap<String, DataWriter<RawCdr, PassThrough>>,
+    publisher: rustdds::Publisher,
+    participant: DomainParticipant,
 }
 
 impl std::fmt::Debug for DdsSink {
@@ -85,11 +88,7 @@ impl DdsSink {
         let publisher = participant
             .create_publisher(&QosPolicyBuilder::new().build())
             .context("creating the DDS publisher")?;
-        Ok(Self {
-            participant,
-            publisher,
-            writers: HashMap::new(),
-        })
+        Ok(Self { writers: HashMap::new(), publisher, participant })
     }
 
     /// Creates the writer of a topic ahead of time, so subscribers can match before playback starts.

@@ -217,16 +217,27 @@ impl RosNode {
         self.subscription_of::<T>(topic, T::TYPE_NAME, qos)
     }
 
-    /// Stops the spinner and drops the node, so DDS announces the departure before the process ends.
-    pub async fn shutdown(mut self) {
+    /// Drops the node, which stops its spinner, and then the context, so DDS announces the departure before the
+    /// process ends.
+    ///
+    /// The order matters to RustDDS: every writer and reader must go while the participant's event loop still
+    /// runs, or it logs `Cannot remove Writer ...` at ERROR. The node holds its own publishers (`/rosout`,
+    /// `/parameter_events`) and one of the two handles on the context; dropped first, with our handle still
+    /// held, its endpoints leave cleanly. Dropping it is also what tells the spinner to stop (a second stop
+    /// request would find the spinner gone and log `Cannot notify spin task to stop`).
+    pub async fn shutdown(self) {
         crate::logging::detach_rosout();
-        if let Some(task) = self.graph_refresh.take() {
+        let RosNode { name, context, node, spin_task, graph_refresh, .. } = self;
+        if let Some(task) = graph_refresh {
             task.abort();
+            // Its `ros_discovery_info` writer is dropped once the aborted task has ended.
+            let _ = task.await;
         }
-        self.node.stop_spinner();
-        if let Some(task) = self.spin_task.take() {
+        drop(node);
+        if let Some(task) = spin_task {
             let _ = tokio::time::timeout(std::time::Duration::from_secs(2), task).await;
         }
-        tracing::info!(node = %self.name, "node down");
+        drop(context);
+        tracing::info!(node = %name, "node down");
     }
 }
