@@ -4,6 +4,7 @@ Publishers in one domain, subscribers in the other, both ways; the payload carri
 same monotonic clock), so each sample's latency through the relay is measured and compared with the configured
 delay. Float64MultiArray and Twist are types the relay has no Rust struct for: it forwards raw CDR.
 """
+import signal
 import time
 
 import pytest
@@ -141,6 +142,11 @@ def test_relay_delays_both_ways_with_types_it_has_no_struct_for(procs, domains, 
     assert_delayed(down, DOWNLINK_DELAY_S, sent, "downlink Float64MultiArray")
     assert_delayed(up, UPLINK_DELAY_S, sent, "uplink Float64MultiArray")
     assert_delayed(twist_up, UPLINK_DELAY_S, sent, "uplink Twist")
+    # SIGINT: a clean exit, with every endpoint gone before its participant (RustDDS logs a late one at ERROR).
+    relay.send_signal(signal.SIGINT)
+    assert relay.wait(timeout=15) == 0, procs.log_of(relay)
+    errors = [line for line in procs.log_of(relay).splitlines() if " ERROR " in line]
+    assert not errors, errors
 
 
 def test_topics_not_selected_do_not_cross(procs, domains, peers, tmp_path):

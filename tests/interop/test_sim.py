@@ -173,6 +173,9 @@ def test_sigint_takes_the_node_off_the_graph_at_once(procs, sim, rclpy_node):
                "/joint_state_sim in the graph")
     sim.send_signal(signal.SIGINT)
     assert sim.wait(timeout=15) == 0, procs.log_of(sim)
+    # Every DDS endpoint left before its participant: RustDDS logs an endpoint dropped later at ERROR.
+    errors = [line for line in procs.log_of(sim).splitlines() if " ERROR " in line]
+    assert not errors, errors
     # A node that dies silently lingers until its DDS lease runs out (20 s and more); a clean exit says goodbye.
     spin_until(rclpy_node, lambda: ("joint_state_sim", "/") not in rclpy_node.get_node_names_and_namespaces(), 8,
                "/joint_state_sim gone from the graph")
