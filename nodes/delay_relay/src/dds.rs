@@ -9,18 +9,16 @@
 //! carried both ways from echoing.
 
 use std::collections::HashMap;
-use std::convert::Infallible;
 use std::time::Instant;
 
 use futures::StreamExt;
 use regex::Regex;
+use rcp_common::raw::{ros_topic_name, RawAdapter, RawSample};
 use ros2_client::dds::rustdds::{
     self,
-    bytes::Bytes,
-    no_key::{Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter},
     policy::{Durability, History, Reliability},
     DomainParticipant, Publisher, QosPolicies, QosPolicyBuilder, RTPSEntity,
-    RepresentationIdentifier, Subscriber, TopicKind, GUID,
+    Subscriber, TopicKind, GUID,
 };
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
@@ -31,62 +29,6 @@ use crate::runner::LinkHandle;
 /// Reliability assumed when discovery leaves it out (the DDS default for writers).
 const DEFAULT_RELIABILITY: Reliability =
     Reliability::Reliable { max_blocking_time: rustdds::Duration::from_millis(100) };
-/// DDS topic names of ROS topics carry this prefix.
-const ROS_TOPIC_PREFIX: &str = "rt/";
-
-/// A CDR sample body (after the 4-byte encapsulation header), as it came off the wire.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RawSample {
-    pub bytes: Bytes,
-}
-
-/// Pass-through (de)serialiser: bytes in, the same bytes out.
-#[derive(Debug, Clone, Copy)]
-pub struct RawAdapter;
-
-/// The decoder behind [`RawAdapter`].
-#[derive(Debug, Clone, Copy)]
-pub struct RawDecoder;
-
-impl DeserializerAdapter<RawSample> for RawAdapter {
-    type Error = Infallible;
-    type Decoded = RawSample;
-
-    // Little-endian CDR only: the writer re-announces one fixed encoding, and every ROS 2 RMW on
-    // the platforms in use writes little endian; a big-endian sample fails to decode and is skipped.
-    fn supported_encodings() -> &'static [RepresentationIdentifier] {
-        &[RepresentationIdentifier::CDR_LE]
-    }
-
-    fn transform_decoded(decoded: RawSample) -> RawSample {
-        decoded
-    }
-}
-
-impl DefaultDecoder<RawSample> for RawAdapter {
-    type Decoder = RawDecoder;
-    const DECODER: RawDecoder = RawDecoder;
-}
-
-impl<'de> Decode<'de, RawSample> for RawDecoder {
-    type Error = Infallible;
-
-    fn decode_bytes(self, input: &'de [u8], _encoding: RepresentationIdentifier) -> Result<RawSample, Infallible> {
-        Ok(RawSample { bytes: Bytes::copy_from_slice(input) })
-    }
-}
-
-impl SerializerAdapter<RawSample> for RawAdapter {
-    type Error = Infallible;
-
-    fn output_encoding() -> RepresentationIdentifier {
-        RepresentationIdentifier::CDR_LE
-    }
-
-    fn to_bytes(value: &RawSample) -> Result<Bytes, Infallible> {
-        Ok(value.bytes.clone())
-    }
-}
 
 /// A relay endpoint that could not be created.
 #[derive(Debug, thiserror::Error)]
@@ -95,12 +37,6 @@ pub enum DdsError {
     Create { what: &'static str, topic: String, source: rustdds::dds::CreateError },
     #[error("the link thread has stopped")]
     LinkStopped,
-}
-
-/// The ROS name of a DDS topic name (`rt/joint_states` -> `/joint_states`), or `None` for a
-/// non-ROS topic (services use `rq/` and `rr/`, which are not relayed).
-pub fn ros_topic_name(dds_name: &str) -> Option<String> {
-    dds_name.strip_prefix(ROS_TOPIC_PREFIX).map(|rest| format!("/{rest}"))
 }
 
 /// The QoS the relay uses for a topic, mirrored from a discovered writer.
@@ -236,7 +172,7 @@ impl Bridge {
                 id,
                 Box::new(move |d| {
                     // A failed write (a full reliable window, a reader gone) is data, not a crash.
-                    if let Err(e) = writer.write(RawSample { bytes: Bytes::from(d.bytes) }, None) {
+                    if let Err(e) = writer.write(RawSample::little_endian(d.bytes), None) {
                         debug!(direction, topic = %topic_name, error = %e, "write failed");
                     }
                 }),
@@ -259,7 +195,14 @@ impl Bridge {
                         if is_own(&own, s.sample_info().writer_guid()) {
                             continue;
                         }
-                        if link.submit_at(at, id, s.into_value().bytes.to_vec()).is_err() {
+                        let sample = s.into_value();
+                        // The writer on the other side announces every sample as little endian, what every
+                        // ROS 2 RMW on the platforms in use writes.
+                        if !sample.is_little_endian() {
+                            debug!(direction, topic = %topic_name, "big-endian sample not relayed");
+                            continue;
+                        }
+                        if link.submit_at(at, id, sample.body.to_vec()).is_err() {
                             debug!(direction, topic = %topic_name, "link input full: sample dropped");
                         }
                     }
@@ -277,14 +220,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn ros_names_of_dds_topics() {
-        assert_eq!(ros_topic_name("rt/joint_states").as_deref(), Some("/joint_states"));
-        assert_eq!(ros_topic_name("rt/rcp/transcript").as_deref(), Some("/rcp/transcript"));
-        assert_eq!(ros_topic_name("rq/arm_planner/list_grab_strategiesRequest"), None);
-        assert_eq!(ros_topic_name("DCPSParticipant"), None);
-    }
-
-    #[test]
     fn qos_mirrors_the_writer() {
         let q = mirrored_qos(Some(Reliability::BestEffort), Some(Durability::TransientLocal), 7);
         assert_eq!(q.reliability(), Some(Reliability::BestEffort));
@@ -293,13 +228,5 @@ mod tests {
         let d = mirrored_qos(None, None, 10);
         assert!(matches!(d.reliability(), Some(Reliability::Reliable { .. })));
         assert_eq!(d.durability(), Some(Durability::Volatile));
-    }
-
-    #[test]
-    fn raw_adapter_passes_bytes_through() {
-        let body = [1u8, 2, 3, 4, 0, 0, 0, 0];
-        let s = RawDecoder.decode_bytes(&body, RepresentationIdentifier::CDR_LE).expect("infallible");
-        assert_eq!(&s.bytes[..], &body);
-        assert_eq!(&RawAdapter::to_bytes(&s).expect("infallible")[..], &body);
     }
 }

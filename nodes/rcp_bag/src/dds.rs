@@ -1,44 +1,13 @@
 //! The player's DDS side: one raw-CDR data writer per topic, with the recorded QoS, on the target
-//! domain. The bytes in the bag are published unchanged (pass-through serializer adapter).
+//! domain. The bytes in the bag are published unchanged (`rcp_common::raw`'s pass-through adapter).
 use std::collections::HashMap;
 
 use anyhow::{bail, Context as _, Result};
 use rcp_bagfile::{Durability, History, QosProfile, Reliability, TopicInfo};
-use rustdds::no_key::{DataWriter, SerializerAdapter};
+use rcp_common::raw::{dds_topic_name, dds_type_name, RawAdapter, RawSample};
+use rustdds::no_key::DataWriter;
 use rustdds::policy;
-use rustdds::{DomainParticipant, QosPolicyBuilder, RepresentationIdentifier, TopicKind};
-
-/// A message body as it goes on the wire (CDR after the 4-byte encapsulation header).
-#[derive(Debug, Clone)]
-pub struct RawCdr(pub Vec<u8>);
-
-/// Hands the bytes to RustDDS unchanged; RustDDS writes the CDR_LE encapsulation header itself.
-#[derive(Debug)]
-pub struct PassThrough;
-
-impl SerializerAdapter<RawCdr> for PassThrough {
-    type Error = std::convert::Infallible;
-    fn output_encoding() -> RepresentationIdentifier {
-        RepresentationIdentifier::CDR_LE
-    }
-    fn to_bytes(value: &RawCdr) -> Result<rustdds::bytes::Bytes, Self::Error> {
-        Ok(rustdds::bytes::Bytes::copy_from_slice(&value.0))
-    }
-}
-
-/// `pkg/msg/Type` -> `pkg::msg::dds_::Type_`, the DDS type name rmw uses.
-pub fn dds_type_name(ros: &str) -> String {
-    let parts: Vec<&str> = ros.split('/').collect();
-    match parts.as_slice() {
-        [pkg, kind, name] => format!("{pkg}::{kind}::dds_::{name}_"),
-        _ => ros.to_string(),
-    }
-}
-
-/// `/a/b` -> `rt/a/b`.
-pub fn dds_topic_name(ros: &str) -> String {
-    format!("rt{}", if ros.starts_with('/') { ros.to_string() } else { format!("/{ros}") })
-}
+use rustdds::{DomainParticipant, QosPolicyBuilder, TopicKind};
 
 /// The most samples a transient-local writer keeps for late joiners: every recorded sample of a
 /// latched topic up to this, so a topic latched at a high rate cannot hold the whole bag in memory.
@@ -71,7 +40,7 @@ pub fn history_depth(recorded: &[QosProfile], latched: bool, recorded_messages: 
 /// Fields drop in the order written: the writers go while the participant still runs, as RustDDS needs (a
 /// writer dropped after it logs `Cannot remove Writer` at ERROR).
 pub struct DdsSink {
-    writers: HashMap<String, DataWriter<RawCdr, PassThrough>>,
+    writers: HashMap<String, DataWriter<RawSample, RawAdapter>>,
     publisher: rustdds::Publisher,
     participant: DomainParticipant,
 }
@@ -124,7 +93,7 @@ impl DdsSink {
             .with_context(|| format!("creating DDS topic for {}", topic.name))?;
         let writer = self
             .publisher
-            .create_datawriter_no_key::<RawCdr, PassThrough>(&dds_topic, Some(qos))
+            .create_datawriter_no_key::<RawSample, RawAdapter>(&dds_topic, Some(qos))
             .with_context(|| format!("creating a writer for {}", topic.name))?;
         self.writers.insert(topic.name.clone(), writer);
         Ok(())
@@ -136,17 +105,15 @@ impl crate::Sink for DdsSink {
         // Topics of the bag are prepared with their counts before playback; this is /clock.
         self.prepare(topic, 0)?;
         // The bag holds the encapsulation header; RustDDS writes its own, always little endian.
-        let Some((header, body)) = data.split_first_chunk::<4>() else {
-            bail!("{}: message shorter than a CDR header", topic.name);
-        };
-        if header[1] != 0x01 {
-            bail!("{}: only little-endian CDR can be replayed (header {header:02x?})", topic.name);
+        let sample = RawSample::from_serialized(data).map_err(|e| anyhow::anyhow!("{}: {e}", topic.name))?;
+        if !sample.is_little_endian() {
+            bail!("{}: only little-endian CDR can be replayed (this message is big endian)", topic.name);
         }
         let Some(w) = self.writers.get(&topic.name) else {
             bail!("{}: no writer", topic.name);
         };
         // A full reliable window drops this sample with an error rather than blocking playback.
-        if let Err(e) = w.write(RawCdr(body.to_vec()), None) {
+        if let Err(e) = w.write(sample, None) {
             tracing::warn!(topic = %topic.name, error = %e, "publish failed");
         }
         Ok(())

@@ -15,6 +15,7 @@ pub mod logging;
 pub mod matching;
 pub mod node;
 pub mod params;
+pub mod raw;
 pub mod qos;
 pub mod scenario;
 pub mod shutdown;

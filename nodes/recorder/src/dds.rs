@@ -11,9 +11,9 @@ use rustdds::{DomainParticipant, RTPSEntity, Subscriber, TopicKind, GUID};
 use tokio::sync::mpsc;
 use tracing::{debug, info, warn};
 
-use crate::raw::{RawAdapter, RawCdr};
+use rcp_common::raw::{ros_topic_name, ros_type_name, RawAdapter, RawSample};
 use crate::recording::{Event, TopicIndex};
-use crate::select::{common_class, owner_of, ros_topic_name, ros_type_name, type_hash_from_user_data, QosClass, TopicSelection};
+use crate::select::{common_class, owner_of, type_hash_from_user_data, QosClass, TopicSelection};
 
 /// A reader that could not be created.
 #[derive(Debug, thiserror::Error)]
@@ -67,7 +67,7 @@ struct ReaderContext {
 /// A sample as the file side takes it, or `None` for one that is not recorded (the recorder's own, a
 /// writer another reader of the topic keeps, a read error).
 fn to_event(
-    next: Result<rustdds::no_key::DataSample<RawCdr>, rustdds::dds::ReadError>,
+    next: Result<rustdds::no_key::DataSample<RawSample>, rustdds::dds::ReadError>,
     ctx: &ReaderContext,
     ownership: &RwLock<Ownership>,
     reader_no: usize,
@@ -95,7 +95,7 @@ fn to_event(
         return None;
     }
     let publish_time_ns = info.source_timestamp().map_or(log_time_ns, rtps_time_ns);
-    Some(Event::Sample { topic: index, log_time_ns, publish_time_ns, data: s.into_value().bytes })
+    Some(Event::Sample { topic: index, log_time_ns, publish_time_ns, data: s.into_value().to_serialized() })
 }
 
 /// Finds topics and keeps one reader per topic and QoS class.
@@ -265,7 +265,7 @@ impl Discovery {
             .map_err(|e| err("topic", e))?;
         let reader = self
             .subscriber
-            .create_datareader_no_key::<RawCdr, RawAdapter>(&topic, Some(qos))
+            .create_datareader_no_key::<RawSample, RawAdapter>(&topic, Some(qos))
             .map_err(|e| err("reader", e))?;
         let reader_no = {
             let mut own = ownership.write().unwrap_or_else(|p| p.into_inner());

@@ -1,6 +1,6 @@
 //! Recorder node: records every topic of the robot domain to rosbag2-compatible MCAP, marking RCP sessions.
 //!
-//! `/recorder` subscribes type-agnostically (raw CDR, [`raw`]) to every ROS topic discovered on the domain,
+//! `/recorder` subscribes type-agnostically (raw CDR, `rcp_common::raw`) to every ROS topic discovered on the domain,
 //! late ones too, with readers of each publisher's reliability and durability ([`select`]), and writes one
 //! bag per run into `<output_dir>/<UTC start>/` through `rcp_bagfile` ([`recording`]): schemas from
 //! `rcp_msgs` (an unknown type is recorded with an empty schema and a warning, once), QoS profiles and type
@@ -14,7 +14,6 @@
 
 pub mod dds;
 pub mod params;
-pub mod raw;
 pub mod recording;
 pub mod select;
 

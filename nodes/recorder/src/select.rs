@@ -1,13 +1,11 @@
-//! Pure decisions of the recorder: which discovered topics to record, how DDS names map to ROS names, which
-//! QoS a reader needs to match a writer, and what a writer's discovery data says about its type.
+//! Pure decisions of the recorder: which discovered topics to record, which QoS a reader needs to match a
+//! writer, and what a writer's discovery data says about its type. DDS names map to ROS names in
+//! `rcp_common::raw` (DDS-internal topics such as `ros_discovery_info` and `DCPS*` have no ROS name, so they are
+//! never recorded).
 
 use regex::Regex;
 use rustdds::policy::{Durability, History, Reliability};
 use rustdds::{QosPolicies, QosPolicyBuilder};
-
-/// DDS topic names of ROS topics carry this prefix; services use `rq/`/`rr/`, and DDS-internal topics
-/// (`ros_discovery_info`, `DCPS*`) have none, so they are never recorded.
-pub const ROS_TOPIC_PREFIX: &str = "rt/";
 
 /// A selection regex that does not compile.
 #[derive(Debug, thiserror::Error)]
@@ -57,29 +55,6 @@ impl TopicSelection {
         let listed = self.topics.iter().any(|t| t == name);
         let matched = self.include.as_ref().is_some_and(|r| r.is_match(name));
         (self.topics.is_empty() && self.include.is_none()) || listed || matched
-    }
-}
-
-/// The ROS name of a DDS topic name (`rt/joint_states` -> `/joint_states`), or `None` for a topic that is
-/// not a ROS topic (services, DDS-internal topics).
-pub fn ros_topic_name(dds_name: &str) -> Option<String> {
-    dds_name
-        .strip_prefix(ROS_TOPIC_PREFIX)
-        .filter(|rest| !rest.is_empty())
-        .map(|rest| format!("/{rest}"))
-}
-
-/// The ROS type name of a DDS type name as rmw writes it (`sensor_msgs::msg::dds_::JointState_` ->
-/// `sensor_msgs/msg/JointState`), or `None` when it does not have that form.
-pub fn ros_type_name(dds_type: &str) -> Option<String> {
-    let parts: Vec<&str> = dds_type.split("::").collect();
-    match parts.as_slice() {
-        [pkg, kind, "dds_", name] => {
-            let name = name.strip_suffix('_')?;
-            let word = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-            (word(pkg) && word(kind) && word(name)).then(|| format!("{pkg}/{kind}/{name}"))
-        }
-        _ => None,
     }
 }
 
@@ -200,21 +175,6 @@ mod tests {
     fn a_bad_regex_names_its_parameter() {
         let e = TopicSelection::new(&[], "[", &[], "").expect_err("bad regex");
         assert!(e.to_string().starts_with("include_regex"), "{e}");
-    }
-
-    #[test]
-    fn dds_names_map_to_ros_names() {
-        assert_eq!(ros_topic_name("rt/joint_states").as_deref(), Some("/joint_states"));
-        assert_eq!(ros_topic_name("rt/rcp/transcript").as_deref(), Some("/rcp/transcript"));
-        assert_eq!(ros_topic_name("rq/arm_planner/list_grab_strategiesRequest"), None);
-        assert_eq!(ros_topic_name("ros_discovery_info"), None);
-        assert_eq!(ros_topic_name("DCPSParticipant"), None);
-        assert_eq!(ros_topic_name("rt/"), None);
-        assert_eq!(ros_type_name("sensor_msgs::msg::dds_::JointState_").as_deref(), Some("sensor_msgs/msg/JointState"));
-        assert_eq!(ros_type_name("rcp_msgs::action::dds_::Walk_FeedbackMessage_").as_deref(), Some("rcp_msgs/action/Walk_FeedbackMessage"));
-        assert_eq!(ros_type_name("std_msgs/msg/String"), None);
-        assert_eq!(ros_type_name("a::msg::dds_::T"), None, "no trailing underscore");
-        assert_eq!(ros_type_name("a b::msg::dds_::T_"), None);
     }
 
     #[test]
