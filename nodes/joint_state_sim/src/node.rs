@@ -196,7 +196,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                 effort: vec![],
             },
         );
-        if k % tf_every == 0 {
+        if k.is_multiple_of(tf_every) {
             let poses = world.frame_poses();
             let mut transforms = Vec::with_capacity(moving.len() + 1);
             transforms.push(convert::transform(stamp, ODOM_FRAME, BASE_FRAME, &world.base_estimate()));
@@ -215,7 +215,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                 .collect();
             ep.object_poses.publish(&mut node, TFMessage { transforms: objects });
         }
-        if k % odom_every == 0 {
+        if k.is_multiple_of(odom_every) {
             let est = world.estimate();
             let truth = world.base_truth();
             let dt = ((t_ns - last_odom_ns) as f64 * 1e-9).max(1e-9);
@@ -242,7 +242,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
             );
             ep.ground_truth.publish(&mut node, PoseStamped { header: convert::header(stamp, WORLD_FRAME), pose: convert::pose(&truth) });
         }
-        if k % det_every == 0 {
+        if k.is_multiple_of(det_every) {
             let detections = world
                 .detections()
                 .into_iter()

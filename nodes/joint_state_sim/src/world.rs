@@ -345,8 +345,8 @@ impl SimWorld {
         }
         self.trajectories.retain(|(id, _)| !done.contains(id));
         events.extend(done.into_iter().map(|id| SimEvent::TrajectoryDone { id }));
-        for i in 0..self.q.len() {
-            self.qd[i] = if dt > 0.0 { (self.q[i] - before[i]) / dt } else { 0.0 };
+        for ((qd, q), q0) in self.qd.iter_mut().zip(&self.q).zip(&before) {
+            *qd = if dt > 0.0 { (q - q0) / dt } else { 0.0 };
         }
         if let Err(e) = self.robot.forward_kinematics_into(&self.q, &mut self.poses) {
             // Cannot happen: q always has the model's length.

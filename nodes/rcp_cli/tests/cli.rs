@@ -58,8 +58,7 @@ fn serve(stream: TcpStream, first_id: u64, script: &dyn Fn(&str, u64) -> Vec<Ste
     if !write(&out, line(GREETING)) {
         return;
     }
-    let mut id = first_id;
-    for l in BufReader::new(stream).lines() {
+    for (l, id) in BufReader::new(stream).lines().zip(first_id..) {
         let Ok(l) = l else { return };
         let _ = tx.send(l.clone());
         let mut steps = script(&l, id).into_iter();
@@ -84,7 +83,6 @@ fn serve(stream: TcpStream, first_id: u64, script: &dyn Fn(&str, u64) -> Vec<Ste
                 }
             });
         }
-        id += 1;
     }
 }
 
@@ -273,15 +271,13 @@ fn interactive_console_keeps_the_typed_line_when_a_notification_arrives() {
                 }
             }
         });
-        let mut id = 1;
-        for l in BufReader::new(stream).lines().map_while(Result::ok) {
+        for (l, id) in BufReader::new(stream).lines().map_while(Result::ok).zip(1..) {
             let _ = rx_tx.send(l.clone());
             for s in robot(&l, id) {
                 if let Step::Line(s) = s {
                     let _ = writeln!(out, "{s}");
                 }
             }
-            id += 1;
         }
         drop(writer);
     });

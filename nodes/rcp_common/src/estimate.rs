@@ -19,7 +19,8 @@ pub fn confidence_from_sigma(sigma_m: f64) -> f64 {
 
 /// Position standard deviation in metres from a confidence in 0..=1.
 pub fn sigma_from_confidence(confidence: f64) -> f64 {
-    if !(confidence > 0.0) {
+    // NaN counts as no confidence at all.
+    if confidence.is_nan() || confidence <= 0.0 {
         return MAX_SIGMA_M;
     }
     (-CONFIDENCE_SCALE_M * confidence.min(1.0).ln()).min(MAX_SIGMA_M)

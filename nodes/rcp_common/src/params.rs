@@ -331,6 +331,15 @@ impl<P: NodeParams> ParamHandle<P> {
     }
 }
 
+/// The parameter set as a ROS 2 params file section (what `--print-params` shows).
+pub fn to_params_yaml<P: Serialize>(node: &str, params: &P) -> String {
+    let mut section = Map::new();
+    section.insert("ros__parameters".into(), serde_json::to_value(params).unwrap_or(Value::Null));
+    let mut top = Map::new();
+    top.insert(node.to_owned(), Value::Object(section));
+    serde_yaml::to_string(&Value::Object(top)).unwrap_or_default()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -429,13 +438,4 @@ other:
         assert_eq!(rx.borrow_and_update().step_length_m, 0.03);
         assert_eq!(h.current().step_length_m, 0.03);
     }
-}
-
-/// The parameter set as a ROS 2 params file section (what `--print-params` shows).
-pub fn to_params_yaml<P: Serialize>(node: &str, params: &P) -> String {
-    let mut section = Map::new();
-    section.insert("ros__parameters".into(), serde_json::to_value(params).unwrap_or(Value::Null));
-    let mut top = Map::new();
-    top.insert(node.to_owned(), Value::Object(section));
-    serde_yaml::to_string(&Value::Object(top)).unwrap_or_default()
 }

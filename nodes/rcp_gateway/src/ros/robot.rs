@@ -456,7 +456,6 @@ async fn late_answer<A: MotionAction>(p: &ActionPort<A>, request: ros2_client::R
 
 /// One goal from request to result. Acceptance (or why not) goes to `accepted`; after that the goal's feedback,
 /// cancel and result go through the [`MotionDriver`](crate::robot::MotionDriver) handed over with it.
-
 async fn run_goal<A: MotionAction>(
     inner: Arc<Inner>,
     port: fn(&Inner) -> &ActionPort<A>,
