@@ -1,5 +1,5 @@
 //! Binary entry point of `rcp_bag`: parses arguments and calls [`rcp_bag::run`].
-use std::io::Write as _;
+use std::io::{IsTerminal as _, Write as _};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -10,9 +10,12 @@ use clap::Parser;
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
+        // Colour only on a terminal: a log file or a pipe gets plain text.
+        .with_ansi(std::io::stderr().is_terminal())
         // Its own report of a failed log write goes through `eprintln!`, which panics on a closed stderr.
         .log_internal_errors(false)
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        // The nodes' filter: the DDS stack (chatty at info while `play` runs) only when it errs, unless named.
+        .with_env_filter(rcp_common::logging::filter_for(std::env::var("RUST_LOG").ok().as_deref()))
         .init();
     let cli = rcp_bag::Cli::parse();
     let result = register_signals().and_then(|stop| rcp_bag::run(cli, stop, &mut std::io::stdout().lock()));
