@@ -218,3 +218,45 @@ def test_delay_changes_through_ros_parameters_and_link_state_is_published(procs,
     for peer in (robot, ground):
         wait_for(lambda: "rcp_msgs/msg/LinkState" in dict(peer.node.get_topic_names_and_types()).get("/link_state", []),
                  15, "/link_state with its type in the graph")
+
+
+def test_a_killed_reliable_reader_on_the_ground_does_not_stall_the_link_for_the_others(procs, domains, peers,
+                                                                                   tmp_path):
+    """A reliable reader killed with SIGKILL (here the recorder on the ground domain) acknowledges nothing until
+    DDS drops it at the end of its 50 s lease, and RustDDS holds the relay's writer's send window (8192 samples)
+    for it. The relay's writers never wait for room (a wait would hold up the link thread, and so every topic of
+    the direction) and replace a writer whose every write has failed for a second: a live rclpy reader on the
+    ground sees one short gap, then the stream again at full rate."""
+    import os
+    robot_domain, ground_domain = domains
+    robot, ground = peers
+    relay = procs.start("delay_relay", "--relay-config", relay_config(tmp_path, robot_domain, ground_domain))
+    stream = float_array_stream(robot, ground, "/probe/telemetry_fast")
+    run_streams([stream], rate_hz=200, settle_s=30, measure_s=0.5)
+    recorder = procs.start("recorder", "--output", str(tmp_path / "bags"), domain=ground_domain)
+    wait_for(lambda: "recording topic" in procs.log_of(recorder) and "/probe/telemetry_fast" in procs.log_of(recorder)
+             or recorder.poll() is not None, 30, "the ground recorder recording /probe/telemetry_fast")
+    assert recorder.poll() is None, procs.log_of(recorder)
+    run_streams([stream], rate_hz=1000, settle_s=5, measure_s=1.0)
+    os.kill(recorder.pid, signal.SIGKILL)
+    t_kill = time.monotonic()
+    # At about 1 kHz the dead reader's window is full some 8192 samples (8-10 s) after the kill; 22 s covers the
+    # stall, the replacement and a stretch at full rate after it.
+    sent_at: list[float] = []
+    while time.monotonic() - t_kill < 22:
+        stream.publish()
+        sent_at.append(time.monotonic())
+        time.sleep(0.001)
+    time.sleep(DOWNLINK_DELAY_S + 2.0)
+    assert relay.poll() is None, procs.log_of(relay)
+    log = procs.log_of(relay)
+    assert "writer replaced" in log, "the dead reader never filled the window: the test did not test anything\n" + log
+    with robot.lock, ground.lock:
+        arrivals = sorted(sent + lat for sent, lat in stream.samples if sent >= t_kill)
+        got_late = [sent for sent, _ in stream.samples if sent >= sent_at[-1] - 5.0]
+    # The last sample sent is due one delay after it was sent: a stream that stopped early ends in a gap too.
+    gaps = [b - a for a, b in zip(arrivals, arrivals[1:] + [sent_at[-1] + DOWNLINK_DELAY_S])]
+    print(f"after the kill: {len(sent_at)} sent, {len(arrivals)} received, longest gap {max(gaps):.2f} s")
+    assert max(gaps) < 2.5, f"the live reader waited {max(gaps):.2f} s for a sample"
+    last = [t for t in sent_at if t >= sent_at[-1] - 5.0]
+    assert len(got_late) >= 0.9 * len(last), f"only {len(got_late)} of the last {len(last)} samples arrived"

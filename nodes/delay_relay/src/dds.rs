@@ -25,6 +25,7 @@ use tracing::{debug, info, warn};
 
 use crate::link::TopicId;
 use crate::runner::LinkHandle;
+use crate::writer::RelayWriter;
 
 /// Reliability assumed when discovery leaves it out (the DDS default for writers).
 const DEFAULT_RELIABILITY: Reliability =
@@ -155,10 +156,7 @@ impl Bridge {
             .dst
             .create_topic(dds_topic.to_owned(), type_name.to_owned(), qos, TopicKind::NoKey)
             .map_err(|e| err("destination topic", e))?;
-        let writer = self
-            .dst_pub
-            .create_datawriter_no_key::<RawSample, RawAdapter>(&dst_topic, Some(qos.clone()))
-            .map_err(|e| err("writer", e))?;
+        let mut writer = RelayWriter::new(self.dst_pub.clone(), dst_topic, qos).map_err(|e| err("writer", e))?;
         let reader = self
             .src_sub
             .create_datareader_no_key::<RawSample, RawAdapter>(&src_topic, Some(qos.clone()))
@@ -170,12 +168,7 @@ impl Bridge {
         self.link
             .route(
                 id,
-                Box::new(move |d| {
-                    // A failed write (a full reliable window, a reader gone) is data, not a crash.
-                    if let Err(e) = writer.write(RawSample::little_endian(d.bytes), None) {
-                        debug!(direction, topic = %topic_name, error = %e, "write failed");
-                    }
-                }),
+                Box::new(move |d| writer.write(direction, &topic_name, d.bytes)),
             )
             .map_err(|_| DdsError::LinkStopped)?;
         let link = self.link.clone();

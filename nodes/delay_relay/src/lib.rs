@@ -14,6 +14,7 @@ pub mod rcp_port;
 mod relay;
 pub mod runner;
 pub mod store;
+pub mod writer;
 
 use tokio::sync::watch;
 use tokio_util::sync::CancellationToken;
