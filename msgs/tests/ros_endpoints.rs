@@ -36,6 +36,12 @@ fn service_qos() -> QosProfile {
 /// A node on a domain of its own (derived from the process id and `slot`, away from the default
 /// domain 0), with its spinner running on a thread. Tests running in parallel take different slots:
 /// two participants of one process on one domain were seen to miss each other's service traffic.
+/// Runs a ros2-client wait for a match again every 250 ms: each fresh wait reads the match tables, where the
+/// spinner's wake-up alone can be lost (`rcp_common::matching`, which this crate cannot depend on, explains).
+async fn matched<F: Future<Output = ()>>(mut wait: impl FnMut() -> F) {
+    while tokio::time::timeout(Duration::from_millis(250), wait()).await.is_err() {}
+}
+
 fn test_node(base_name: &str, slot: u16) -> Result<Node, String> {
     let domain = 201 + 2 * (std::process::id() % 15) as u16 + slot;
     let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| format!("{e:?}"))?;
@@ -91,8 +97,8 @@ async fn walk_action_round_trip() -> Result<(), String> {
         Ok::<_, String>(goal)
     };
     let call = async {
-        client.goal_client().wait_for_service(&node).await;
-        client.result_client().wait_for_service(&node).await;
+        matched(|| client.goal_client().wait_for_service(&node)).await;
+        matched(|| client.result_client().wait_for_service(&node)).await;
         let (goal_id, response) =
             client.async_send_goal(WalkGoal { steps: -3 }).await.map_err(|e| format!("{e:?}"))?;
         let (_status, got) = client.async_request_result(goal_id).await.map_err(|e| format!("{e:?}"))?;
@@ -120,7 +126,7 @@ async fn service_and_topic_round_trip() -> Result<(), String> {
         Ok::<_, String>(request)
     };
     let call = async {
-        client.wait_for_service(&node).await;
+        matched(|| client.wait_for_service(&node)).await;
         client
             .async_call_service(ListGrabStrategiesRequest { object_id: "antenna".into() })
             .await
