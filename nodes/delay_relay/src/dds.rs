@@ -1,8 +1,9 @@
 //! The DDS side: raw CDR forwarded between the robot's domain and the ground's, through the link.
 //!
-//! The relay never decodes a sample: a no-key reader with a pass-through adapter hands over the
-//! CDR body, and a writer with the same adapter puts it back on the other domain under the same
-//! topic and type name, so any type crosses, including ones the project has no struct for.
+//! The relay never decodes a sample: a no-key reader with a pass-through adapter (`rcp_common::raw`)
+//! hands over the CDR body, and a writer with the same adapter ([`crate::writer`], which never blocks
+//! the link thread) puts it back on the other domain under the same topic and type name, so any type
+//! crosses, including ones the project has no struct for.
 //! Topics are found by scanning discovered writers; QoS (reliability, durability) is mirrored from
 //! the first writer seen on a topic, with a configured history depth (discovery does not carry it).
 //! Writers of the relay's own participants are never relayed back, which is what keeps a topic

@@ -6,7 +6,7 @@
 //! ends (50 s). A writer that waited for room (the discovered writer's `max_blocking_time`, typically 100 ms)
 //! would then hold up the link thread, and so every topic of that direction. This writer takes the mirrored QoS
 //! with no blocking time, so a full window fails the write at once, and after
-//! [`STALL_AFTER`](rcp_common::telemetry::STALL_AFTER) of failures only it creates a new writer: the live readers
+//! [`STALL_AFTER`] of failures only it creates a new writer: the live readers
 //! match it within milliseconds, and the dead one can only fill its window again 8192 samples later. The
 //! simulator's telemetry does the same (`rcp_common::telemetry`).
 

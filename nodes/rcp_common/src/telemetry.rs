@@ -4,7 +4,7 @@
 //! acknowledged. A subscriber killed without leaving the graph acknowledges nothing until DDS drops its
 //! participant at the end of its lease (50 s): once the window is full, every publish fails for every
 //! subscriber, the live ones too (README, Known issues). A [`TelemetryPublisher`] publishes with
-//! [`qos::telemetry`](crate::qos::telemetry) (a full window fails at once instead of blocking) and, when every
+//! [`qos::telemetry`] (a full window fails at once instead of blocking) and, when every
 //! publish has failed for [`STALL_AFTER`], replaces its writer with a new one: the new writer starts with an
 //! empty window, the live subscribers match it within milliseconds, and the dead one can only fill it again
 //! (8192 samples later) until its lease ends.
