@@ -247,7 +247,15 @@ def test_a_killed_reliable_reader_on_the_ground_does_not_stall_the_link_for_the_
         stream.publish()
         sent_at.append(time.monotonic())
         time.sleep(0.001)
-    time.sleep(DOWNLINK_DELAY_S + 2.0)
+    last = [t for t in sent_at if t >= sent_at[-1] - 5.0]
+
+    def arrived_late():
+        with ground.lock:
+            return sum(1 for sent, _ in stream.samples if sent >= sent_at[-1] - 5.0)
+    # The last samples are due one delay after they were sent; give them that and some (judged below).
+    deadline = time.monotonic() + DOWNLINK_DELAY_S + 5.0
+    while time.monotonic() < deadline and arrived_late() < len(last):
+        time.sleep(0.05)
     assert relay.poll() is None, procs.log_of(relay)
     log = procs.log_of(relay)
     assert "writer replaced" in log, "the dead reader never filled the window: the test did not test anything\n" + log
@@ -258,5 +266,4 @@ def test_a_killed_reliable_reader_on_the_ground_does_not_stall_the_link_for_the_
     gaps = [b - a for a, b in zip(arrivals, arrivals[1:] + [sent_at[-1] + DOWNLINK_DELAY_S])]
     print(f"after the kill: {len(sent_at)} sent, {len(arrivals)} received, longest gap {max(gaps):.2f} s")
     assert max(gaps) < 2.5, f"the live reader waited {max(gaps):.2f} s for a sample"
-    last = [t for t in sent_at if t >= sent_at[-1] - 5.0]
     assert len(got_late) >= 0.9 * len(last), f"only {len(got_late)} of the last {len(last)} samples arrived"

@@ -57,7 +57,10 @@ impl RelayWriter {
         let ok = match self.writer.write(RawSample::little_endian(body), None) {
             Ok(()) => true,
             Err(e) => {
-                debug!(direction, topic, error = %e, "write failed");
+                // Once per run of failures, as the telemetry publisher does: at 1 kHz every write fails.
+                if !self.watch.failing() {
+                    debug!(direction, topic, error = %e, "write failed");
+                }
                 false
             }
         };
