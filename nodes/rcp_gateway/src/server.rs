@@ -468,13 +468,20 @@ impl<R: RobotPort> Shell<R> {
     }
 }
 
+/// How much later than the robot timeout [`bounded`] gives up on a call.
+const BACKSTOP_GRACE: Duration = Duration::from_millis(250);
+
+/// `call`, given up on after `limit` and a little. The robot port bounds its own calls by the same limit and
+/// names the endpoint that did not answer (`/gait_planner/walk`); this is the backstop for a port that hangs,
+/// and comes [`BACKSTOP_GRACE`] later so that the port's own, more precise answer is the one the operator gets
+/// (two timers of the same length raced, and either name came back).
 async fn bounded<T>(
     limit: Duration,
     limit_s: f64,
     service: &str,
     call: impl Future<Output = Result<T, RobotError>>,
 ) -> Result<T, RobotError> {
-    match timeout(limit, call).await {
+    match timeout(limit + BACKSTOP_GRACE, call).await {
         Ok(result) => result,
         Err(_) => Err(RobotError::Unavailable { service: service.to_owned(), timeout_s: limit_s }),
     }
