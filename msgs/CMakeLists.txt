@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrajectoryStatus.msg"
   "msg/Notification.msg"
   "msg/LinkState.msg"
+  "msg/Heartbeat.msg"
   "srv/ListGrabStrategies.srv"
   "action/Walk.action"
   "action/Turn.action"

@@ -147,6 +147,7 @@ macro_rules! for_each_message_type {
             $crate::rcp::TrajectoryStatus,
             $crate::rcp::Notification,
             $crate::rcp::LinkState,
+            $crate::rcp::Heartbeat,
             $crate::rcp::ListGrabStrategiesRequest,
             $crate::rcp::ListGrabStrategiesResponse,
             $crate::rcp::WalkGoal,

@@ -90,6 +90,21 @@ pub struct LinkState {
     pub dropped: u64,
 }
 
+/// A node's sign of life (`/rcp/heartbeat`), published by every node at a fixed rate.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Heartbeat {
+    pub stamp: Time,
+    /// Fully qualified node name, e.g. `/gait_planner`.
+    pub node: String,
+    pub pid: u32,
+    /// The DDS participant's GUID prefix in hex: new at every start of the node.
+    pub incarnation: String,
+    /// Time between two beats.
+    pub period_s: f64,
+    /// Counts beats from 0 at the node's start.
+    pub seq: u64,
+}
+
 // ---- srv/ListGrabStrategies.srv
 
 /// `rcp_msgs/srv/ListGrabStrategies`: the grasp strategies that can take an object, best first.
@@ -326,6 +341,7 @@ ros_message! {
     TrajectoryStatus => "rcp_msgs/msg/TrajectoryStatus",
     Notification => "rcp_msgs/msg/Notification",
     LinkState => "rcp_msgs/msg/LinkState",
+    Heartbeat => "rcp_msgs/msg/Heartbeat",
     ListGrabStrategiesRequest => "rcp_msgs/srv/ListGrabStrategies_Request",
     ListGrabStrategiesResponse => "rcp_msgs/srv/ListGrabStrategies_Response",
 }

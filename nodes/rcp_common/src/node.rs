@@ -8,6 +8,8 @@ use ros2_client::qos::QosProfile;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
+use rcp_msgs::rcp::Heartbeat;
+
 use crate::params::{NodeParams, ParamHandle, ParamsFile, USE_SIM_TIME};
 use crate::CommonError;
 
@@ -134,8 +136,20 @@ impl RosNodeBuilder {
             crate::logging::attach_rosout(node.logging_handle());
         }
         let graph_refresh = Some(crate::graph_refresh::spawn(&context)?);
+        let beats = {
+            let qos = crate::heartbeat::qos();
+            let name = topic_name(crate::heartbeat::TOPIC)?;
+            let topic = node
+                .create_topic(&name, message_type_name(<Heartbeat as rcp_msgs::RosMessage>::TYPE_NAME), &qos)
+                .map_err(|source| CommonError::Create { what: format!("topic {}", crate::heartbeat::TOPIC), source })?;
+            let publisher = node
+                .create_publisher::<Heartbeat>(&topic, Some(qos))
+                .map_err(|source| CommonError::Create { what: format!("publisher {}", crate::heartbeat::TOPIC), source })?;
+            crate::heartbeat::spawn(publisher, node.fully_qualified_name(), crate::heartbeat::incarnation_of(&context))
+        };
         tracing::info!(node = %self.name, domain, use_sim_time, "{UP_MESSAGE}");
-        Ok((RosNode { name: self.name, domain, use_sim_time, context, node, spin_task: Some(spin_task), graph_refresh }, handle))
+        let node = RosNode { name: self.name, domain, use_sim_time, context, node, spin_task: Some(spin_task), graph_refresh, heartbeat: Some(beats) };
+        Ok((node, handle))
     }
 }
 
@@ -149,6 +163,8 @@ pub struct RosNode {
     spin_task: Option<tokio::task::JoinHandle<()>>,
     /// Repeats of this participant's `ros_discovery_info` (see [`crate::graph_refresh`]).
     graph_refresh: Option<tokio::task::JoinHandle<()>>,
+    /// The node's beats on [`crate::heartbeat::TOPIC`].
+    heartbeat: Option<tokio::task::JoinHandle<()>>,
 }
 
 impl std::fmt::Debug for RosNode {
@@ -227,10 +243,10 @@ impl RosNode {
     /// request would find the spinner gone and log `Cannot notify spin task to stop`).
     pub async fn shutdown(self) {
         crate::logging::detach_rosout();
-        let RosNode { name, context, node, spin_task, graph_refresh, .. } = self;
-        if let Some(task) = graph_refresh {
+        let RosNode { name, context, node, spin_task, graph_refresh, heartbeat, .. } = self;
+        // Their writers (`ros_discovery_info`, the heartbeat) are dropped once the aborted tasks have ended.
+        for task in [graph_refresh, heartbeat].into_iter().flatten() {
             task.abort();
-            // Its `ros_discovery_info` writer is dropped once the aborted task has ended.
             let _ = task.await;
         }
         drop(node);
