@@ -15,6 +15,7 @@ progress_interval_s: 1.0
 strategy:
   timeout_s: 120.0
   on_timeout: take_best         # or: fail
+on_failure: halt                # a queued motion that fails aborts the queue behind it; or: continue
 default_subscriptions: [control, link, fault]
 # CONNECT <profile> [<secret>]. The operator's shipped secret only guards against mistakes on loopback: set your
 # own here, or in the environment as RCP_GATEWAY_SECRET_<PROFILE> (e.g. RCP_GATEWAY_SECRET_OPERATOR), which wins.

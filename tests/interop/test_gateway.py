@@ -304,7 +304,8 @@ def test_a_goal_the_planner_never_answered_does_not_hold_up_its_restarted_succes
         time.sleep(0.5)
     os.kill(gait.pid, signal.SIGSTOP)
     cid, last = c.motion("MOVE WALKING FORWARD 1 STEPS", ROBOT_TIMEOUT_S + 10)
-    assert last == f"KO COMMAND {cid} UNAVAILABLE /gait_planner/walk did not answer within {ROBOT_TIMEOUT_S:g} s", last
+    # Frozen, it stopped beating: the gateway waits its robot timeout for it to come back, then names it.
+    assert last.startswith(f"KO COMMAND {cid} UNAVAILABLE /gait_planner stopped: no heartbeat for "), last
     os.kill(gait.pid, signal.SIGKILL)
     gait.wait(timeout=10)
     procs.start("gait_planner", domain=gateway.domain)

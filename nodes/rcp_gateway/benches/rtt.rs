@@ -52,6 +52,9 @@ impl RobotPort for BenchRobot {
     async fn set_pose(&self, _fix: PoseEstimate) -> Result<(), RobotError> {
         Ok(())
     }
+    async fn stop_all(&self) -> Result<(), RobotError> {
+        Ok(())
+    }
     fn events(&self) -> broadcast::Receiver<RobotEvent> {
         self.events.subscribe()
     }

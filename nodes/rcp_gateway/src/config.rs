@@ -41,6 +41,9 @@ pub struct GatewayConfig {
     pub progress_interval_s: f64,
     /// GRAB's strategy dialogue.
     pub strategy: StrategyConfig,
+    /// What becomes of the queued motions when one fails: `halt` (default) answers each `KO ... ABORTED`, so
+    /// a GRAB never runs after its GOTO failed; `continue` starts the next one as if nothing happened.
+    pub on_failure: FailurePolicy,
     /// Kinds a new session receives until it SUBSCRIBEs/UNSUBSCRIBEs.
     pub default_subscriptions: Vec<SubscriptionKind>,
     /// CONNECT profiles by (lower-case) name.
@@ -57,6 +60,17 @@ pub enum StrategyPolicy {
     TakeBest,
     /// Fail the GRAB with `STRATEGY_TIMEOUT`.
     Fail,
+}
+
+/// What a failed motion does to the queue behind it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailurePolicy {
+    /// Refuse every queued motion with `ABORTED`.
+    #[default]
+    Halt,
+    /// Go on with the next queued motion.
+    Continue,
 }
 
 /// GRAB's strategy dialogue.
@@ -241,6 +255,7 @@ impl Default for GatewayConfig {
             cancel_timeout_s: 10.0,
             progress_interval_s: 1.0,
             strategy: StrategyConfig::default(),
+            on_failure: FailurePolicy::Halt,
             default_subscriptions: vec![SubscriptionKind::Control, SubscriptionKind::Link, SubscriptionKind::Fault],
             profiles,
             params,

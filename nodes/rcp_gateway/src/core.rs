@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use rcp_protocol::encode::{self, Greeting, Notification, Reply, ReplyBody, SelectStrategy};
 use rcp_protocol::{parse_line, BodyPart, Command, CommandId, FrameEvent, KoCode, Motion, NotificationSet, ObjectId};
 
-use crate::config::{GatewayConfig, ParamSpec, StrategyPolicy};
+use crate::config::{FailurePolicy, GatewayConfig, ParamSpec, StrategyPolicy};
 use crate::robot::{
     MotionFeedback, MotionGoal, MotionOutcome, ParamKind, ParamTarget, ParamValue, PoseEstimate, RobotError,
     RobotEvent, RobotView,
@@ -79,6 +79,12 @@ pub enum RobotRequest {
         /// Typed value.
         value: ParamValue,
     },
+    /// Stop every motion of the robot, whoever started it, and confirm it stands still; answer with
+    /// `RobotStopped`.
+    StopRobot {
+        /// The STOP.
+        id: CommandId,
+    },
     /// Apply a position fix; answer with `PoseSet`.
     SetPose {
         /// The POSITION.
@@ -127,6 +133,13 @@ pub enum RobotReply {
     /// A parameter write ended.
     ParamSet {
         /// The SET.
+        id: CommandId,
+        /// How.
+        result: Result<(), RobotError>,
+    },
+    /// Every motion of the robot was stopped and it stands still, or why that could not be confirmed.
+    RobotStopped {
+        /// The STOP.
         id: CommandId,
         /// How.
         result: Result<(), RobotError>,
@@ -218,11 +231,14 @@ struct Running {
     last_progress: Option<Instant>,
 }
 
+/// A STOP that is answered once every motion it ended has ended and the robot has confirmed it is still.
 #[derive(Debug)]
 struct PendingStop {
     id: CommandId,
     session: SessionId,
     waiting: Vec<CommandId>,
+    /// The robot's answer to [`RobotRequest::StopRobot`], once it came.
+    robot: Option<Result<(), RobotError>>,
 }
 
 #[derive(Debug)]
@@ -382,12 +398,16 @@ impl GatewayCore {
             RobotReply::MotionFinished { id, outcome } => {
                 let Some(index) = self.running.iter().position(|r| r.id == id) else { return };
                 let r = self.running.remove(index);
+                let failed = outcome.is_err() && r.interrupted_by.is_none();
                 let body = match (outcome, r.interrupted_by) {
                     (Ok(result), _) => ReplyBody::Completed(result),
                     (Err(_), Some(by)) => ReplyBody::InterruptedBy(by),
                     (Err(e), None) => ko_body(&e),
                 };
                 self.reply(out, r.session, Reply { id, body });
+                if failed {
+                    self.failed(&r, out);
+                }
                 self.ended(id, out);
                 self.pump(now, out);
             }
@@ -414,6 +434,12 @@ impl GatewayCore {
                     Err(e) => Reply { id, body: ko_body(&e) },
                 };
                 self.reply(out, session, reply);
+            }
+            RobotReply::RobotStopped { id, result } => {
+                if let Some(stop) = self.stops.iter_mut().find(|s| s.id == id) {
+                    stop.robot = Some(result);
+                }
+                self.answer_stops(out);
             }
             RobotReply::PoseSet { id, result } => {
                 let Some(PendingOp::SetPose { session }) = self.ops.remove(&id) else { return };
@@ -473,6 +499,7 @@ impl GatewayCore {
                     let r = self.running.remove(index);
                     let text = format!("no USE STRATEGY FOR {id} within {} s", self.config.strategy.timeout_s);
                     self.reply(out, r.session, Reply::ko(id, KoCode::StrategyTimeout, text));
+                    self.failed(&r, out);
                     self.ended(id, out);
                 }
             }
@@ -819,24 +846,40 @@ impl GatewayCore {
         };
         if let Some(body) = failure {
             let r = self.running.remove(index);
+            let failed = !matches!(body, ReplyBody::InterruptedBy(_));
             self.reply(out, r.session, Reply { id, body });
+            if failed {
+                self.failed(&r, out);
+            }
             self.ended(id, out);
             self.pump(now, out);
         }
     }
 
     /// STOP / DIRECT STOP: everything queued ends now, everything running is cancelled and answered when it ends,
-    /// and the STOP itself completes once nothing it ended is still running.
+    /// and the robot is told to stop whatever it executes, including motions this gateway never started (a
+    /// predecessor's, or a planner's own). The STOP completes once nothing it ended is still running and the
+    /// robot has confirmed that it stands still; when it cannot confirm that, the STOP is answered with the KO.
     fn stop(&mut self, session: SessionId, stop: CommandId, out: &mut Vec<Action>) {
         for pending in std::mem::take(&mut self.queue).into_iter().chain(std::mem::take(&mut self.direct)) {
             self.reply(out, pending.session, Reply { id: pending.id, body: ReplyBody::InterruptedBy(stop) });
         }
         let ids: Vec<CommandId> = self.running.iter().map(|r| r.id).collect();
         let waiting = self.interrupt(&ids, stop, out);
-        if waiting.is_empty() {
-            self.reply(out, session, Reply::completed(stop, None));
-        } else {
-            self.stops.push(PendingStop { id: stop, session, waiting });
+        out.push(Action::Robot(RobotRequest::StopRobot { id: stop }));
+        self.stops.push(PendingStop { id: stop, session, waiting, robot: None });
+    }
+
+    /// A motion that was not stopped failed: with `on_failure: halt` the queue behind it is refused, so nothing
+    /// that depended on it runs (a GRAB after its GOTO). Only a queued motion halts the queue: DIRECT and COMBINE
+    /// motions were never part of its order.
+    fn failed(&mut self, motion: &Running, out: &mut Vec<Action>) {
+        if motion.origin != Origin::Queue || self.config.on_failure != FailurePolicy::Halt {
+            return;
+        }
+        let failed = motion.id;
+        for pending in std::mem::take(&mut self.queue) {
+            self.reply(out, pending.session, Reply::ko(pending.id, KoCode::Aborted, format!("after {failed} failed")));
         }
     }
 
@@ -885,18 +928,25 @@ impl GatewayCore {
         waiting
     }
 
-    /// A motion has ended: STOPs waiting only for it complete.
+    /// A motion has ended: STOPs waiting only for it may be answered.
     fn ended(&mut self, id: CommandId, out: &mut Vec<Action>) {
-        let mut done = Vec::new();
         for stop in &mut self.stops {
             stop.waiting.retain(|w| *w != id);
-            if stop.waiting.is_empty() {
-                done.push((stop.id, stop.session));
-            }
         }
-        self.stops.retain(|s| !s.waiting.is_empty());
-        for (stop, session) in done {
-            self.reply(out, session, Reply::completed(stop, None));
+        self.answer_stops(out);
+    }
+
+    /// Answers the STOPs whose motions have all ended and whose robot stop has been confirmed (or refused).
+    fn answer_stops(&mut self, out: &mut Vec<Action>) {
+        let (done, pending): (Vec<PendingStop>, Vec<PendingStop>) =
+            std::mem::take(&mut self.stops).into_iter().partition(|s| s.waiting.is_empty() && s.robot.is_some());
+        self.stops = pending;
+        for stop in done {
+            let body = match stop.robot {
+                Some(Err(e)) => ko_body(&e),
+                _ => ReplyBody::Completed(None),
+            };
+            self.reply(out, stop.session, Reply { id: stop.id, body });
         }
     }
 
@@ -931,7 +981,9 @@ fn ko_body(error: &RobotError) -> ReplyBody {
     let code = match error {
         RobotError::Rejected { .. } => KoCode::Rejected,
         RobotError::Failed { .. } | RobotError::Cancelled => KoCode::Failed,
-        RobotError::Unavailable { .. } | RobotError::Silent { .. } => KoCode::Unavailable,
+        RobotError::Unavailable { .. } | RobotError::Silent { .. } | RobotError::Lost { .. } | RobotError::NotStill { .. } => {
+            KoCode::Unavailable
+        }
         RobotError::ParamRefused { .. } | RobotError::ParamType { .. } => KoCode::BadValue,
     };
     ReplyBody::Ko { code, text: error.to_string() }

@@ -248,13 +248,90 @@ fn stop_interrupts_the_running_motion_and_clears_the_queue() {
     let out = h.line(s, "DIRECT STOP");
     let stop = CommandId(q2.0 + 1);
     assert_eq!(replies(&out, s), vec![(q1, ReplyBody::InterruptedBy(stop)), (q2, ReplyBody::InterruptedBy(stop))]);
-    assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: walk }]);
+    assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: walk }, RobotRequest::StopRobot { id: stop }]);
     assert_eq!(h.core.queued(), 0);
     let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
-    assert_eq!(replies(&out, s), vec![(walk, ReplyBody::InterruptedBy(stop)), (stop, ReplyBody::Completed(None))]);
-    // Nothing left: a STOP completes at once; plain STOP is the same command.
+    assert_eq!(replies(&out, s), vec![(walk, ReplyBody::InterruptedBy(stop))], "the STOP waits for the robot to be still");
+    let out = h.robot(RobotReply::RobotStopped { id: stop, result: Ok(()) });
+    assert_eq!(replies(&out, s), vec![(stop, ReplyBody::Completed(None))]);
+    // Nothing running here: plain STOP is the same command, and still stops whatever the robot executes.
     let out = h.line(s, "STOP");
-    assert!(matches!(replies(&out, s)[0].1, ReplyBody::Completed(None)));
+    let stop = CommandId(stop.0 + 1);
+    assert_eq!(requests(&out), vec![RobotRequest::StopRobot { id: stop }]);
+    assert!(replies(&out, s).is_empty());
+    let out = h.robot(RobotReply::RobotStopped { id: stop, result: Ok(()) });
+    assert_eq!(replies(&out, s), vec![(stop, ReplyBody::Completed(None))]);
+}
+
+#[test]
+fn stop_stops_motions_this_gateway_never_started_and_says_when_it_cannot_confirm() {
+    // A gateway that just restarted knows of no motion, but its predecessor's walk may still run.
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let out = h.line(s, "DIRECT STOP");
+    let stop = match requests(&out).as_slice() {
+        [RobotRequest::StopRobot { id }] => *id,
+        other => panic!("expected one StopRobot, got {other:?}"),
+    };
+    let reason = "no /joint_states for 1.0 s".to_owned();
+    let out = h.robot(RobotReply::RobotStopped { id: stop, result: Err(RobotError::NotStill { reason }) });
+    assert_eq!(ko_code(&out, s), KoCode::Unavailable);
+    assert!(texts(&out, s)[0].contains("cannot confirm the robot is still"), "{out:?}");
+    // The robot answering before the motions have ended: the STOP still waits for them.
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 9 STEPS"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let stop = CommandId(walk.0 + 1);
+    h.line(s, "STOP");
+    assert!(replies(&h.robot(RobotReply::RobotStopped { id: stop, result: Ok(()) }), s).is_empty());
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
+    assert_eq!(replies(&out, s), vec![(walk, ReplyBody::InterruptedBy(stop)), (stop, ReplyBody::Completed(None))]);
+}
+
+#[test]
+fn a_failed_queued_motion_aborts_the_queue_behind_it_unless_told_to_continue() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let goto = replies(&h.line(s, "GOTO OBJECT(antenna)"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: goto });
+    let grab = replies(&h.line(s, "GRAB OBJECT(antenna)"), s)[0].0;
+    let turn = replies(&h.line(s, "MOVE TURNING LEFT 10 DEGREES"), s)[0].0;
+    let failure = RobotError::Failed { planner: "/gait_planner/goto".into(), reason: "route blocked".into() };
+    let out = h.robot(RobotReply::MotionFinished { id: goto, outcome: Err(failure.clone()) });
+    let got = replies(&out, s);
+    assert!(matches!(got[0], (id, ReplyBody::Ko { code: KoCode::Failed, .. }) if id == goto), "{got:?}");
+    let aborted = |id| (id, ReplyBody::Ko { code: KoCode::Aborted, text: format!("after {goto} failed") });
+    assert_eq!(got[1..], [aborted(grab), aborted(turn)]);
+    assert!(requests(&out).is_empty(), "nothing after the failed GOTO starts: {out:?}");
+    assert!(texts(&out, s)[1].starts_with(&format!("KO COMMAND {grab} ABORTED after {goto} failed")), "{out:?}");
+    assert_eq!(h.core.queued(), 0);
+
+    let mut h = Harness::new(GatewayConfig { on_failure: FailurePolicy::Continue, ..config() });
+    let s = h.controlling();
+    let goto = replies(&h.line(s, "GOTO OBJECT(antenna)"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: goto });
+    let turn = replies(&h.line(s, "MOVE TURNING LEFT 10 DEGREES"), s)[0].0;
+    let out = h.robot(RobotReply::MotionFinished { id: goto, outcome: Err(failure) });
+    assert_eq!(started_goal(&out).id, turn, "with on_failure: continue the next motion runs");
+}
+
+#[test]
+fn a_grab_without_strategy_halts_the_queue_but_an_interrupted_motion_does_not() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let grab = replies(&h.line(s, "GRAB OBJECT(antenna)"), s)[0].0;
+    let turn = replies(&h.line(s, "MOVE TURNING LEFT 10 DEGREES"), s)[0].0;
+    let out = h.robot(RobotReply::Strategies { id: grab, result: Ok(vec![]) });
+    let got = replies(&out, s);
+    assert!(matches!(got[0].1, ReplyBody::Ko { code: KoCode::NoStrategy, .. }), "{got:?}");
+    assert_eq!(got[1], (turn, ReplyBody::Ko { code: KoCode::Aborted, text: format!("after {grab} failed") }));
+    // A DIRECT walk that preempts a queued one: the preempted walk was stopped, not failed.
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 9 STEPS"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let next = replies(&h.line(s, "MOVE TURNING LEFT 10 DEGREES"), s)[0].0;
+    h.line(s, "DIRECT MOVE WALKING BACKWARD 1 STEPS");
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
+    assert!(replies(&out, s).iter().all(|(id, _)| *id != next), "the queue goes on after an interruption: {out:?}");
+    assert_eq!(h.core.queued(), 1);
 }
 
 #[test]
@@ -265,8 +342,9 @@ fn any_operator_may_stop_even_without_the_lock() {
     let walk = replies(&h.line(a, "MOVE WALKING FORWARD 9 STEPS"), a)[0].0;
     h.robot(RobotReply::MotionAccepted { id: walk });
     let out = h.line(b, "STOP");
-    assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: walk }]);
     let stop = CommandId(walk.0 + 1);
+    assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: walk }, RobotRequest::StopRobot { id: stop }]);
+    h.robot(RobotReply::RobotStopped { id: stop, result: Ok(()) });
     let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
     assert_eq!(replies(&out, a), vec![(walk, ReplyBody::InterruptedBy(stop))]);
     assert_eq!(replies(&out, b), vec![(stop, ReplyBody::Completed(None))]);
@@ -385,8 +463,10 @@ fn stop_during_strategy_dialogue_ends_the_grab() {
     h.robot(RobotReply::Strategies { id: grab, result: Ok(vec!["a".into(), "b".into()]) });
     let out = h.line(s, "STOP");
     let stop = CommandId(grab.0 + 1);
-    assert_eq!(replies(&out, s), vec![(grab, ReplyBody::InterruptedBy(stop)), (stop, ReplyBody::Completed(None))]);
-    assert!(requests(&out).is_empty());
+    assert_eq!(replies(&out, s), vec![(grab, ReplyBody::InterruptedBy(stop))]);
+    assert_eq!(requests(&out), vec![RobotRequest::StopRobot { id: stop }], "no goal to cancel, but the robot is told");
+    let out = h.robot(RobotReply::RobotStopped { id: stop, result: Ok(()) });
+    assert_eq!(replies(&out, s), vec![(stop, ReplyBody::Completed(None))]);
 }
 
 #[test]

@@ -55,6 +55,21 @@ pub enum RobotError {
         /// How long it was silent.
         timeout_s: f64,
     },
+    /// A node the motion depends on (its planner, or the simulator that executes it) stopped beating while the
+    /// motion ran: it died or hangs. Noticed within the heartbeat's `lost_after`, not the DDS lease.
+    #[error("{node} stopped: no heartbeat for {silent_s:.1} s (the node died or hangs); the motion was given up")]
+    Lost {
+        /// Fully qualified node name.
+        node: String,
+        /// How long it had been silent.
+        silent_s: f64,
+    },
+    /// STOP could not confirm that the robot stands still.
+    #[error("cannot confirm the robot is still: {reason}")]
+    NotStill {
+        /// What was seen, or not.
+        reason: String,
+    },
     /// The motion ended because it was cancelled (ROS: canceled).
     #[error("cancelled")]
     Cancelled,
@@ -319,6 +334,10 @@ pub trait RobotPort: RobotView {
     fn get_param(&self, target: ParamTarget) -> impl Future<Output = Result<ParamValue, RobotError>> + Send;
     /// Sets a node's parameter; the value's type already matches the name map.
     fn set_param(&self, target: ParamTarget, value: ParamValue) -> impl Future<Output = Result<(), RobotError>> + Send;
+    /// Ends every motion the robot executes, whoever started it (ROS: a cancel of all goals on every action
+    /// server, zero goal id and zero stamp), and resolves once the robot is still: its joint velocities have
+    /// stayed below a threshold for a moment. A gateway that restarted thus stops goals its predecessor left.
+    fn stop_all(&self) -> impl Future<Output = Result<(), RobotError>> + Send;
     /// The operator's position fix (ROS: publish `/initialpose`).
     fn set_pose(&self, fix: PoseEstimate) -> impl Future<Output = Result<(), RobotError>> + Send;
     /// Unsolicited events. Called once when the gateway starts; a lagging gateway loses the oldest events.

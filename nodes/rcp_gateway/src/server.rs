@@ -458,6 +458,14 @@ impl<R: RobotPort> Shell<R> {
                     let _ = replies.send(RobotReply::ParamSet { id, result }).await;
                 });
             }
+            RobotRequest::StopRobot { id } => {
+                // The port bounds the stop by the cancel timeout itself; this is the backstop.
+                let cancel_limit = self.config.cancel_timeout();
+                self.robot_tasks.spawn(async move {
+                    let result = bounded(cancel_limit, cancel_limit.as_secs_f64(), "robot stop", robot.stop_all()).await;
+                    let _ = replies.send(RobotReply::RobotStopped { id, result }).await;
+                });
+            }
             RobotRequest::SetPose { id, fix } => {
                 self.robot_tasks.spawn(async move {
                     let result = bounded(limit, limit_s, "/initialpose", robot.set_pose(fix)).await;

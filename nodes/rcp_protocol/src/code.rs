@@ -66,11 +66,13 @@ pub enum KoCode {
     NoData,
     /// The gateway is shutting down.
     ShuttingDown,
+    /// A queued motion that was not started because a motion before it failed (`on_failure: halt`).
+    Aborted,
 }
 
 impl KoCode {
     /// Every code, in documentation order.
-    pub const ALL: [KoCode; 29] = [
+    pub const ALL: [KoCode; 30] = [
         KoCode::EmptyLine,
         KoCode::BadEncoding,
         KoCode::LineTooLong,
@@ -100,6 +102,7 @@ impl KoCode {
         KoCode::UnknownSensor,
         KoCode::NoData,
         KoCode::ShuttingDown,
+        KoCode::Aborted,
     ];
 
     /// The word printed on the wire.
@@ -134,6 +137,7 @@ impl KoCode {
             KoCode::UnknownSensor => "UNKNOWN_SENSOR",
             KoCode::NoData => "NO_DATA",
             KoCode::ShuttingDown => "SHUTTING_DOWN",
+            KoCode::Aborted => "ABORTED",
         }
     }
 }

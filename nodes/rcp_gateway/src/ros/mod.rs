@@ -9,6 +9,7 @@ pub mod names;
 pub mod params;
 pub mod robot;
 pub mod sensors;
+pub mod stillness;
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -45,10 +46,15 @@ pub struct GatewayParams {
     pub detection_hold_off_s: f64,
     /// The link reads DEGRADED this long after a message was dropped.
     pub link_degraded_s: f64,
-    /// How often the ROS graph is checked for the watched nodes.
-    pub presence_period_s: f64,
-    /// Nodes whose departure from the graph is notified as a fault.
+    /// A node whose `/rcp/heartbeat` stops for this long is lost: a motion that depends on it (its planner, the
+    /// simulator) fails `UNAVAILABLE` naming it, and a watched node's loss is notified as a fault.
+    pub heartbeat_timeout_s: f64,
+    /// Nodes whose loss and return are notified as faults.
     pub watched_nodes: Vec<String>,
+    /// STOP completes when every joint moves slower than this, rad/s...
+    pub still_velocity_rad_s: f64,
+    /// ...for this long, s.
+    pub still_hold_s: f64,
     /// Transcript entries waiting for the publisher; beyond it entries are dropped (and counted), never waited for.
     pub transcript_queue: i64,
 }
@@ -60,8 +66,12 @@ impl Default for GatewayParams {
             listen: String::new(),
             detection_hold_off_s: 2.0,
             link_degraded_s: 5.0,
-            presence_period_s: 1.0,
-            watched_nodes: vec!["/gait_planner".into(), "/arm_planner".into(), "/joint_state_sim".into()],
+            heartbeat_timeout_s: rcp_common::heartbeat::LOST_AFTER.as_secs_f64(),
+            watched_nodes: ["/gait_planner", "/arm_planner", "/joint_state_sim", "/delay_relay", "/recorder"]
+                .map(String::from)
+                .to_vec(),
+            still_velocity_rad_s: 0.05,
+            still_hold_s: 0.2,
             transcript_queue: 65_536,
         }
     }
@@ -71,7 +81,10 @@ impl NodeParams for GatewayParams {
     fn validate(&self) -> Result<(), ParamError> {
         ParamError::check_range("detection_hold_off_s", self.detection_hold_off_s, 0.0, 60.0)?;
         ParamError::check_range("link_degraded_s", self.link_degraded_s, 0.0, 3600.0)?;
-        ParamError::check_range("presence_period_s", self.presence_period_s, 0.05, 60.0)?;
+        // Below three beats a busy machine's scheduling would be taken for a death.
+        ParamError::check_range("heartbeat_timeout_s", self.heartbeat_timeout_s, 0.3, 60.0)?;
+        ParamError::check_range("still_velocity_rad_s", self.still_velocity_rad_s, 1e-4, 1.0)?;
+        ParamError::check_range("still_hold_s", self.still_hold_s, 0.0, 5.0)?;
         ParamError::check_range("transcript_queue", self.transcript_queue as f64, 1.0, 1e7)?;
         if !self.listen.is_empty() && self.listen.parse::<SocketAddr>().is_err() {
             return Err(ParamError::Invalid { name: "listen".into(), reason: format!("{:?} is not an address like 127.0.0.1:4747", self.listen) });
@@ -130,8 +143,10 @@ impl NodeConfig {
             cancel_timeout: self.gateway.cancel_timeout(),
             detection_hold_off: Duration::from_secs_f64(self.params.detection_hold_off_s.max(0.0)),
             link_degraded: Duration::from_secs_f64(self.params.link_degraded_s.max(0.0)),
-            presence_period: Duration::from_secs_f64(self.params.presence_period_s.max(0.05)),
+            lost_after: Duration::from_secs_f64(self.params.heartbeat_timeout_s.max(0.3)),
             watched_nodes: self.params.watched_nodes.clone(),
+            still_velocity_rad_s: self.params.still_velocity_rad_s,
+            still_hold: Duration::from_secs_f64(self.params.still_hold_s.max(0.0)),
             param_nodes,
             trajectory_source: "/joint_state_sim".into(),
         }

@@ -36,6 +36,14 @@ pub const MOVE_HEAD: &str = "/arm_planner/move_head";
 /// The arm planner's grasp strategy service.
 pub const LIST_GRAB_STRATEGIES: &str = "/arm_planner/list_grab_strategies";
 
+/// The node that serves an action or service: `/gait_planner/walk` -> `/gait_planner`.
+pub fn node_of(endpoint: &'static str) -> &'static str {
+    match endpoint.trim_end_matches('/').rfind('/') {
+        Some(0) | None => endpoint,
+        Some(cut) => &endpoint[..cut],
+    }
+}
+
 /// The frame of `/odom` and `/initialpose` (= the scenario frame).
 pub const ODOM_FRAME: &str = "odom";
 
@@ -46,6 +54,18 @@ pub const TRANSCRIPT_DEPTH: usize = 1000;
 /// QoS of `/rcp/transcript` and `/rcp/notifications`: reliable, so a bag holds the whole dialogue.
 pub fn transcript_qos() -> QosProfile {
     qos::reliable(TRANSCRIPT_DEPTH)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_action_belongs_to_the_node_before_its_last_name() {
+        assert_eq!(node_of(WALK), "/gait_planner");
+        assert_eq!(node_of(MOVE_HEAD), "/arm_planner");
+        assert_eq!(node_of("/lone"), "/lone");
+    }
 }
 
 /// QoS of the action clients: the ROS defaults (reliable services, reliable feedback, latched status).

@@ -14,34 +14,36 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant as StdInstant, SystemTime};
 
 use futures::StreamExt;
+use rcp_common::heartbeat::{self, Liveness, LivenessTracker};
 use rcp_common::{matching, qos, CommonError, RosNode};
 use rcp_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion};
 use rcp_msgs::nav_msgs::Odometry;
 use rcp_msgs::rcp::{
     DropAction, GoToAction, GrabAction, LinkState, ListGrabStrategiesRequest, ListGrabStrategiesResponse,
-    ListGrabStrategiesService, MoveHeadAction, Notification, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction,
+    Heartbeat, ListGrabStrategiesService, MoveHeadAction, Notification, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction,
 };
 use rcp_msgs::sensor_msgs::JointState;
 use rcp_msgs::std_msgs::Header;
 use rcp_msgs::ros;
 use rcp_protocol::ObjectId;
-use ros2_client::action::GoalStatusEnum;
+use ros2_client::action::{GoalId, GoalStatusEnum};
 use ros2_client::builtin_interfaces::Time as RosTime;
 use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse};
 use ros2_client::{ActionClient, Client, Name, Publisher, ServiceMapping, ServiceTypeName, Subscription};
 use serde::de::DeserializeOwned;
-use tokio::sync::{broadcast, mpsc, oneshot};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
 use tokio::task::JoinHandle;
 use tokio::time::{timeout, timeout_at, Instant};
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
 
 use super::dialogue::event_notification;
-use super::events::{trajectory_fault, DetectionTracker, LinkTracker, PresenceTracker};
+use super::events::{trajectory_fault, DetectionTracker, LinkTracker};
 use super::goals::{ActionGoal, MotionAction};
 use super::names;
 use super::params;
 use super::sensors::{fix_covariance, OdomSample, SensorState};
+use super::stillness::{Stillness, Verdict};
 use crate::robot::{
     motion_channel, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError, RobotEvent, RobotPort,
     RobotView,
@@ -63,10 +65,15 @@ pub struct RosRobotConfig {
     pub detection_hold_off: Duration,
     /// The link reads DEGRADED this long after a drop.
     pub link_degraded: Duration,
-    /// How often the graph is checked for the watched nodes.
-    pub presence_period: Duration,
-    /// Nodes whose departure from the graph is a fault.
+    /// A node whose heartbeat stops for this long is lost: the motions that depend on it fail, and if it is
+    /// watched the operators are told.
+    pub lost_after: Duration,
+    /// Nodes whose loss (and return) is a fault for the operators.
     pub watched_nodes: Vec<String>,
+    /// STOP: every joint slower than this, rad/s, is still...
+    pub still_velocity_rad_s: f64,
+    /// ...for this long.
+    pub still_hold: Duration,
     /// Nodes whose parameters the name map reaches.
     pub param_nodes: Vec<String>,
     /// The node whose `/joint_trajectory_status` rejections are reported as faults.
@@ -92,7 +99,15 @@ type StrategyClient = Client<ListGrabStrategiesRequest, ListGrabStrategiesRespon
 
 struct ActionPort<A: MotionAction> {
     name: &'static str,
+    /// The node that serves the action, e.g. `/gait_planner`.
+    node: &'static str,
     client: ActionClient<A::Goal, A::Result, A::Feedback>,
+    /// Held for each use of the cancel client: ros2-client reads its responses one stream for all callers and
+    /// drops those it was not waiting for, so two cancels at once would lose an answer.
+    cancelling: tokio::sync::Mutex<()>,
+    /// The cancel of every goal left on the server (a previous gateway's) has been answered, or given up on:
+    /// no goal of ours is sent before, so that sweep can never cancel one of ours.
+    swept: watch::Sender<bool>,
     /// Held for a goal's whole life: the action's feedback and result clients serve one goal at a time.
     busy: tokio::sync::Mutex<()>,
     /// Goals waiting for `busy`, and their knock: a goal that only waits for a late acceptance gives way.
@@ -105,9 +120,23 @@ struct ParamClients {
     set: tokio::sync::Mutex<ParamSet>,
 }
 
+/// What the heartbeats say of one node.
+#[derive(Debug, Clone, PartialEq)]
+struct Peer {
+    alive: bool,
+    incarnation: String,
+    /// Since when it is silent, when it is not alive.
+    silent_since: Option<StdInstant>,
+}
+
+/// Every node that beats, by fully qualified name.
+type Peers = BTreeMap<String, Peer>;
+
 /// What the subscription tasks write and the gateway reads.
 struct Shared {
     sensors: Mutex<SensorState>,
+    stillness: Mutex<Stillness>,
+    peers: watch::Sender<Peers>,
     events: broadcast::Sender<RobotEvent>,
     notifications: mpsc::Sender<Notification>,
 }
@@ -116,6 +145,10 @@ impl Shared {
     fn sensors(&self) -> MutexGuard<'_, SensorState> {
         // A poisoned lock means a subscription task panicked mid-update of plain values: still readable.
         self.sensors.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn stillness(&self) -> MutexGuard<'_, Stillness> {
+        self.stillness.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     fn emit(&self, event: RobotEvent) {
@@ -169,7 +202,10 @@ where
         .map_err(|source| RosRobotError::Create { what: format!("action client {action}"), source })?;
     Ok(ActionPort {
         name: action,
+        node: names::node_of(action),
         client,
+        cancelling: tokio::sync::Mutex::new(()),
+        swept: watch::channel(false).0,
         busy: tokio::sync::Mutex::new(()),
         queued: AtomicUsize::new(0),
         knock: tokio::sync::Notify::new(),
@@ -202,10 +238,20 @@ fn param_clients(node: &mut RosNode, target: &str) -> Result<ParamClients, RosRo
     Ok(ParamClients { get: tokio::sync::Mutex::new(get), set: tokio::sync::Mutex::new(set) })
 }
 
-/// The DDS topic on which a node's `get_parameters` server reads requests: every ROS node has one, so its reader
-/// in the graph says the node is there.
-fn presence_topic(node: &str) -> String {
-    format!("rq/{}/get_parametersRequest", node.trim_start_matches('/').trim_end_matches('/'))
+/// The DDS topic on which an action server reads requests of one of its services (`send_goal`, `get_result`,
+/// `cancel_goal`).
+fn action_request_topic(action: &str, service: &str) -> String {
+    format!("rq/{}/_action/{service}Request", action.trim_start_matches('/').trim_end_matches('/'))
+}
+
+/// The first node whose incarnation a motion started with is no longer the one that beats (silent, or
+/// replaced by a new process): the motion cannot end well any more.
+fn lost_dependency(started_with: &[(String, String)], peers: &Peers, now: StdInstant) -> Option<RobotError> {
+    started_with.iter().find_map(|(node, incarnation)| {
+        let peer = peers.get(node)?;
+        let silent_s = peer.silent_since.map_or(0.0, |since| now.saturating_duration_since(since).as_secs_f64());
+        (!peer.alive || peer.incarnation != *incarnation).then(|| RobotError::Lost { node: node.clone(), silent_s })
+    })
 }
 
 impl RosRobot {
@@ -245,16 +291,29 @@ impl RosRobot {
         let detections = node.subscription::<ObjectDetections>(names::DETECTIONS, &qos::reliable(10))?;
         let status = node.subscription::<TrajectoryStatus>(names::TRAJECTORY_STATUS, &qos::reliable(50))?;
         let link = node.subscription::<LinkState>(names::LINK_STATE, &names::link_state_qos())?;
+        let beats = node.subscription::<Heartbeat>(heartbeat::TOPIC, &heartbeat::qos())?;
+        let faults = node.subscription::<Notification>(heartbeat::FAULTS_TOPIC, &qos::reliable(10))?;
 
         let (events, _) = broadcast::channel(EVENT_CAPACITY);
-        let shared = Arc::new(Shared { sensors: Mutex::new(SensorState::default()), events, notifications });
+        // A stream silent for a heartbeat's loss time is no evidence of stillness.
+        let stillness = Stillness::new(config.still_velocity_rad_s, config.still_hold, config.lost_after);
+        let shared = Arc::new(Shared {
+            sensors: Mutex::new(SensorState::default()),
+            stillness: Mutex::new(stillness),
+            peers: watch::channel(Peers::new()).0,
+            events,
+            notifications,
+        });
         let stop = CancellationToken::new();
         let mut tasks = Vec::new();
         tasks.push(tokio::spawn(read_topic(
             joint_states,
             shared.clone(),
             stop.clone(),
-            Box::new(|s: &Shared, _, msg: JointState| s.sensors().on_joint_states(&msg)),
+            Box::new(|s: &Shared, now, msg: JointState| {
+                s.stillness().on_sample(now, msg.velocity.iter().copied());
+                s.sensors().on_joint_states(&msg);
+            }),
         )));
         tasks.push(tokio::spawn(read_topic(
             odom,
@@ -287,6 +346,16 @@ impl RosRobot {
             }),
         )));
         tasks.push(tokio::spawn(read_detections(detections, shared.clone(), stop.clone(), config.detection_hold_off)));
+        tasks.push(tokio::spawn(read_topic(
+            faults,
+            shared.clone(),
+            stop.clone(),
+            Box::new(|s: &Shared, _, msg: Notification| {
+                s.emit(RobotEvent::Fault { source: msg.subject, text: msg.text });
+            }),
+        )));
+        let tracker = LivenessTracker::new(config.lost_after);
+        tasks.push(tokio::spawn(watch_heartbeats(beats, shared.clone(), stop.clone(), tracker, config.watched_nodes.clone())));
 
         let inner = Arc::new(Inner {
             node,
@@ -302,7 +371,12 @@ impl RosRobot {
             params,
             initial_pose,
         });
-        tasks.push(tokio::spawn(watch_presence(inner.clone(), stop.clone())));
+        tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.walk, stop.clone())));
+        tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.turn, stop.clone())));
+        tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.goto, stop.clone())));
+        tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.grab, stop.clone())));
+        tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.drop, stop.clone())));
+        tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.head, stop.clone())));
         Ok(RosRobot { inner, stop, tasks })
     }
 
@@ -384,24 +458,174 @@ async fn read_detections(sub: Subscription<ObjectDetections>, shared: Arc<Shared
     }
 }
 
-/// Checks the graph for the watched nodes; one that was there and is gone is a fault.
-async fn watch_presence(inner: Arc<Inner>, stop: CancellationToken) {
-    let mut tracker = PresenceTracker::default();
-    let mut tick = tokio::time::interval(inner.config.presence_period.max(Duration::from_millis(50)));
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+/// `/rcp/heartbeat` into [`Peers`]: a node lost or back becomes a fault event when it is watched, and the
+/// motions that depend on it learn of it through the watch.
+async fn watch_heartbeats(
+    sub: Subscription<Heartbeat>,
+    shared: Arc<Shared>,
+    stop: CancellationToken,
+    mut tracker: LivenessTracker,
+    watched: Vec<String>,
+) {
+    let stream = sub.async_stream();
+    futures::pin_mut!(stream);
     loop {
-        tokio::select! {
+        // Wakes at the next possible loss, and at least every heartbeat period (beats may start any time).
+        let next = tracker.next_deadline().map_or(heartbeat::PERIOD, |at| at.saturating_duration_since(StdInstant::now()));
+        let changes = tokio::select! {
             () = stop.cancelled() => return,
-            _ = tick.tick() => {}
+            () = tokio::time::sleep(next.min(heartbeat::PERIOD)) => tracker.expire(StdInstant::now()),
+            item = stream.next() => match item {
+                Some(Ok((beat, _info))) => tracker.on_beat(&beat, StdInstant::now()).into_iter().collect(),
+                Some(Err(e)) => {
+                    debug!(error = ?e, "undecodable heartbeat");
+                    continue;
+                }
+                None => return,
+            },
+        };
+        for change in changes {
+            on_liveness(&shared, &watched, change);
         }
-        let readers = inner.node.context().domain_participant().discovered_readers();
-        for node in &inner.config.watched_nodes {
-            let topic = presence_topic(node);
-            let present = readers.iter().any(|r| r.subscription_topic_data.topic_name == topic);
-            if let Some(fault) = tracker.observe(node, present) {
-                inner.shared.emit(fault);
+    }
+}
+
+fn on_liveness(shared: &Shared, watched: &[String], change: Liveness) {
+    let now = StdInstant::now();
+    let (node, fault) = match change {
+        Liveness::Up { node, incarnation, pid, restarted } => {
+            let was_lost = shared.peers.borrow().get(&node).is_some_and(|p| !p.alive);
+            shared.peers.send_modify(|peers| {
+                peers.insert(node.clone(), Peer { alive: true, incarnation, silent_since: None });
+            });
+            info!(%node, pid, restarted, "node beating");
+            let fault = (restarted || was_lost).then(|| {
+                if restarted {
+                    format!("is back: restarted as pid {pid}")
+                } else {
+                    "is back: beating again".to_owned()
+                }
+            });
+            (node, fault)
+        }
+        Liveness::Lost { node, incarnation, silent, .. } => {
+            shared.peers.send_modify(|peers| {
+                peers.insert(node.clone(), Peer { alive: false, incarnation, silent_since: Some(now - silent) });
+            });
+            warn!(%node, silent_s = silent.as_secs_f64(), "node stopped beating");
+            (node, Some(format!("stopped: no heartbeat for {:.1} s (the node died or hangs)", silent.as_secs_f64())))
+        }
+    };
+    if let Some(text) = fault {
+        if watched.iter().any(|w| *w == node) {
+            shared.emit(RobotEvent::Fault { source: node, text });
+        }
+    }
+}
+
+/// Once the action server is there, cancels every goal it still runs from before this gateway (a gateway that
+/// died leaves its goals running with nobody to stop them), then lets goals through.
+async fn sweep<A: MotionAction>(inner: Arc<Inner>, port: fn(&Inner) -> &ActionPort<A>, stop: CancellationToken)
+where
+    A::Goal: Clone,
+    A::Result: Clone,
+{
+    let p = port(&inner);
+    tokio::select! {
+        () = stop.cancelled() => return,
+        () = matching::wait_for_service(p.client.cancel_client(), inner.node.node()) => {}
+    }
+    match cancel_all(p, inner.config.cancel_timeout).await {
+        Ok(0) => debug!(action = p.name, "no goal left from before"),
+        Ok(n) => warn!(action = p.name, goals = n, "cancelled goals left running from before this gateway"),
+        Err(reason) => warn!(action = p.name, %reason, "the start-up cancel of left goals was not answered"),
+    }
+    p.swept.send_replace(true);
+}
+
+/// Cancels every goal of the action server (zero goal id, zero stamp) within `limit`; the number of goals it
+/// started cancelling.
+async fn cancel_all<A: MotionAction>(p: &ActionPort<A>, limit: Duration) -> Result<usize, String>
+where
+    A::Goal: Clone,
+    A::Result: Clone,
+{
+    let cancel = async {
+        let _cancelling = p.cancelling.lock().await;
+        p.client.async_cancel_goal(GoalId::ZERO, RosTime::ZERO).await
+    };
+    match timeout(limit, cancel).await {
+        Ok(Ok(response)) => Ok(response.goals_canceling.len()),
+        Ok(Err(e)) => Err(format!("{e:?}")),
+        Err(_) => Err(format!("no answer within {} s", limit.as_secs_f64())),
+    }
+}
+
+/// Cancels one goal, best effort, within `limit`.
+async fn cancel_one<A: MotionAction>(p: &ActionPort<A>, goal_id: GoalId, limit: Duration)
+where
+    A::Goal: Clone,
+    A::Result: Clone,
+{
+    let cancel = async {
+        let _cancelling = p.cancelling.lock().await;
+        p.client.async_cancel_goal(goal_id, RosTime::ZERO).await
+    };
+    match timeout(limit, cancel).await {
+        Ok(Ok(r)) => debug!(action = p.name, code = ?r.return_code, "cancel answered"),
+        Ok(Err(e)) => warn!(action = p.name, error = ?e, "cancel request failed"),
+        Err(_) => warn!(action = p.name, "cancel request not answered"),
+    }
+}
+
+/// How often a wait for a restarted node's endpoints looks at the discovery tables.
+const DISCOVERY_POLL: Duration = Duration::from_millis(20);
+
+/// Waits until the node serving `p` can take a goal: its start-up sweep is done, and, when the node beats, it is
+/// alive and its current incarnation's goal and result readers are discovered. A node killed and restarted keeps
+/// its dead predecessor's readers in the discovery tables until their lease ends, so "the service is matched"
+/// says nothing; a goal sent before the new readers are known would go to the dead one only.
+async fn ready_for_goal<A: MotionAction>(inner: &Inner, p: &ActionPort<A>, deadline: Instant) -> Result<(), RobotError>
+where
+    A::Goal: Clone,
+    A::Result: Clone,
+{
+    let mut swept = p.swept.subscribe();
+    if timeout_at(deadline, swept.wait_for(|done| *done)).await.is_err() {
+        return Err(inner.unavailable(p.name));
+    }
+    let mut peers = inner.shared.peers.subscribe();
+    let incarnation = loop {
+        let peer = peers.borrow_and_update().get(p.node).cloned();
+        match peer {
+            // A node that does not beat (not one of ours, or no beat seen yet): nothing more to go by.
+            None => return Ok(()),
+            Some(peer) if peer.alive => break peer.incarnation,
+            // Lost: give it until the deadline to come back (the launcher restarts it within a second).
+            Some(peer) => {
+                if timeout_at(deadline, peers.changed()).await.is_err() {
+                    let silent_s = peer.silent_since.map_or(0.0, |since| since.elapsed().as_secs_f64());
+                    return Err(RobotError::Lost { node: p.node.to_owned(), silent_s });
+                }
             }
         }
+    };
+    let wanted = [action_request_topic(p.name, "send_goal"), action_request_topic(p.name, "get_result")];
+    loop {
+        let readers = inner.node.context().domain_participant().discovered_readers();
+        let known = wanted.iter().all(|topic| {
+            readers.iter().any(|r| {
+                r.subscription_topic_data.topic_name == *topic
+                    && format!("{:?}", r.reader_proxy.remote_reader_guid.prefix) == incarnation
+            })
+        });
+        if known {
+            return Ok(());
+        }
+        if Instant::now() >= deadline {
+            return Err(inner.unavailable(format!("{} (its new process is not discovered yet)", p.name)));
+        }
+        tokio::time::sleep(DISCOVERY_POLL).await;
     }
 }
 
@@ -484,6 +708,21 @@ async fn run_goal<A: MotionAction>(
         let _ = accepted.send(Err(inner.unavailable(p.name)));
         return;
     }
+    if let Err(e) = ready_for_goal(&inner, p, deadline).await {
+        let _ = accepted.send(Err(e));
+        return;
+    }
+    // The nodes the motion depends on, as they beat now: the planner that runs it and the simulator that
+    // executes it. Either one lost, or replaced by a new process, ends the motion within the heartbeat's loss
+    // time, instead of the DDS lease or the silence limit below.
+    let mut peers = inner.shared.peers.subscribe();
+    let started_with: Vec<(String, String)> = {
+        let known = peers.borrow_and_update();
+        [p.node, inner.config.trajectory_source.as_str()]
+            .iter()
+            .filter_map(|n| known.get(*n).filter(|peer| peer.alive).map(|peer| ((*n).to_owned(), peer.incarnation.clone())))
+            .collect()
+    };
     let (request, goal_id) = match p.client.send_goal(goal) {
         Ok(ids) => ids,
         Err(e) => {
@@ -509,11 +748,11 @@ async fn run_goal<A: MotionAction>(
             match late_answer(p, request).await {
                 LateAnswer::Accepted => {
                     tracing::warn!(action = p.name, goal = ?goal_id, "goal accepted after the gateway gave up; cancelling it");
-                    let _ = timeout(inner.config.cancel_timeout, p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+                    cancel_one(p, goal_id, inner.config.cancel_timeout).await;
                 }
                 LateAnswer::Preempted => {
                     debug!(action = p.name, goal = ?goal_id, "the next goal came before the unanswered one: cancelling it blind");
-                    let _ = timeout(Duration::from_secs(1), p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+                    cancel_one(p, goal_id, Duration::from_secs(1)).await;
                 }
                 LateAnswer::Refused | LateAnswer::Never => {}
             }
@@ -528,7 +767,7 @@ async fn run_goal<A: MotionAction>(
     let (handle, mut driver) = motion_channel(FEEDBACK_CAPACITY);
     if accepted.send(Ok(handle)).is_err() {
         // The gateway gave up waiting: stop the goal it will never follow.
-        let _ = timeout(inner.config.robot_timeout, p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+        cancel_one(p, goal_id, inner.config.robot_timeout).await;
         return;
     }
     let result = p.client.async_request_result(goal_id);
@@ -550,10 +789,20 @@ async fn run_goal<A: MotionAction>(
         };
         tokio::select! {
             ended = &mut result => break outcome_of::<A>(p.name, ended),
+            changed = peers.changed() => {
+                let lost = lost_dependency(&started_with, &peers.borrow_and_update(), StdInstant::now());
+                if let Some(lost) = lost.filter(|_| changed.is_ok()) {
+                    warn!(action = p.name, error = %lost, "a node the goal depends on was lost: giving it up");
+                    // A planner that hangs rather than died, or one whose simulator died, must stop streaming:
+                    // a restarted simulator would otherwise go on with the rest of the motion.
+                    cancel_one(p, goal_id, Duration::from_secs(1)).await;
+                    break Err(lost);
+                }
+            }
             () = tokio::time::sleep_until(silent_after), if give_up.is_none() => {
                 warn!(action = p.name, timeout_s = silence_limit.as_secs_f64(), "goal silent: giving it up");
                 // Best effort: a planner that hangs rather than died should stop the motion too.
-                let _ = timeout(Duration::from_secs(1), p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await;
+                cancel_one(p, goal_id, Duration::from_secs(1)).await;
                 break Err(RobotError::Silent { planner: p.name.to_owned(), timeout_s: silence_limit.as_secs_f64() });
             }
             Some(fb) = feedback.next() => {
@@ -565,11 +814,7 @@ async fn run_goal<A: MotionAction>(
             }
             () = driver.cancelled(), if give_up.is_none() => {
                 give_up = Some(Instant::now() + inner.config.cancel_timeout);
-                match timeout(inner.config.robot_timeout, p.client.async_cancel_goal(goal_id, RosTime::ZERO)).await {
-                    Ok(Ok(r)) => debug!(action = p.name, code = ?r.return_code, "cancel answered"),
-                    Ok(Err(e)) => warn!(action = p.name, error = ?e, "cancel request failed"),
-                    Err(_) => warn!(action = p.name, "cancel request not answered"),
-                }
+                cancel_one(p, goal_id, inner.config.robot_timeout).await;
             }
             () = stall => {
                 break Err(RobotError::Unavailable {
@@ -581,6 +826,34 @@ async fn run_goal<A: MotionAction>(
     };
     debug!(action = p.name, outcome = ?outcome, "goal ended");
     driver.finish(outcome);
+}
+
+/// How often a STOP looks whether the robot is still yet.
+const STILL_POLL: Duration = Duration::from_millis(10);
+/// How long a STOP waits for an action server's cancel service to be matched: a planner that is not running has
+/// nothing to cancel, and must not delay the stop of the others.
+const STOP_MATCH_WAIT: Duration = Duration::from_millis(300);
+/// How long a STOP waits for one action server to answer its cancel: a server that died answers never, and the
+/// stillness check that follows is what confirms the stop.
+const STOP_CANCEL_WAIT: Duration = Duration::from_secs(1);
+
+/// STOP on one action server: cancel everything it runs. The number of goals it started cancelling.
+async fn stop_port<A: MotionAction>(inner: &Inner, p: &ActionPort<A>) -> usize
+where
+    A::Goal: Clone,
+    A::Result: Clone,
+{
+    if timeout(STOP_MATCH_WAIT, matching::wait_for_service(p.client.cancel_client(), inner.node.node())).await.is_err() {
+        debug!(action = p.name, "stop: no action server to cancel on");
+        return 0;
+    }
+    match cancel_all(p, STOP_CANCEL_WAIT).await {
+        Ok(n) => n,
+        Err(reason) => {
+            warn!(action = p.name, %reason, "stop: the cancel of all goals was not answered");
+            0
+        }
+    }
 }
 
 fn outcome_of<A: MotionAction>(
@@ -707,6 +980,49 @@ impl RobotPort for RosRobot {
         }
     }
 
+    fn stop_all(&self) -> impl Future<Output = Result<(), RobotError>> + Send {
+        let inner = self.inner.clone();
+        async move {
+            let asked = StdInstant::now();
+            let deadline = Instant::now() + inner.config.cancel_timeout;
+            // Every action server at once: a STOP must not wait for one that is gone before telling the next.
+            let (walk, turn, goto, grab, drop, head) = tokio::join!(
+                stop_port(&inner, &inner.walk),
+                stop_port(&inner, &inner.turn),
+                stop_port(&inner, &inner.goto),
+                stop_port(&inner, &inner.grab),
+                stop_port(&inner, &inner.drop),
+                stop_port(&inner, &inner.head),
+            );
+            let cancelling = walk + turn + goto + grab + drop + head;
+            info!(goals = cancelling, "stop: every goal cancelled; waiting for the robot to be still");
+            loop {
+                let now = StdInstant::now();
+                let verdict = inner.shared.stillness().verdict(now, asked);
+                match verdict {
+                    Verdict::Still => {
+                        info!(after_s = now.duration_since(asked).as_secs_f64(), "stop: the robot is still");
+                        return Ok(());
+                    }
+                    // The stream may be starting up, or the simulator restarting: give it the heartbeat's loss
+                    // time from the request before saying nobody can tell.
+                    Verdict::NoData if now.duration_since(asked) >= inner.config.lost_after => {
+                        let reason = format!("no {} for {:.1} s", names::JOINT_STATES, inner.config.lost_after.as_secs_f64());
+                        return Err(RobotError::NotStill { reason });
+                    }
+                    Verdict::Moving { fastest_rad_s } if Instant::now() >= deadline => {
+                        let reason = format!(
+                            "a joint still moves at {fastest_rad_s:.3} rad/s {:.1} s after the stop",
+                            inner.config.cancel_timeout.as_secs_f64()
+                        );
+                        return Err(RobotError::NotStill { reason });
+                    }
+                    _ => tokio::time::sleep(STILL_POLL).await,
+                }
+            }
+        }
+    }
+
     fn set_pose(&self, fix: PoseEstimate) -> impl Future<Output = Result<(), RobotError>> + Send {
         let inner = self.inner.clone();
         async move {
@@ -744,8 +1060,29 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_nodes_presence_is_its_parameter_service_request_topic() {
-        assert_eq!(presence_topic("/gait_planner"), "rq/gait_planner/get_parametersRequest");
-        assert_eq!(presence_topic("/ns/arm_planner/"), "rq/ns/arm_planner/get_parametersRequest");
+    fn an_action_servers_request_readers_are_on_its_dds_request_topics() {
+        assert_eq!(action_request_topic("/gait_planner/walk", "send_goal"), "rq/gait_planner/walk/_action/send_goalRequest");
+        assert_eq!(action_request_topic("/arm_planner/grab/", "get_result"), "rq/arm_planner/grab/_action/get_resultRequest");
+    }
+
+    #[test]
+    fn a_motion_depends_on_the_incarnations_it_started_with() {
+        let t0 = StdInstant::now();
+        let peer = |alive, incarnation: &str, silent_since| Peer { alive, incarnation: incarnation.into(), silent_since };
+        let started = vec![("/gait_planner".to_owned(), "a".to_owned()), ("/joint_state_sim".to_owned(), "s".to_owned())];
+        let mut peers = Peers::new();
+        peers.insert("/gait_planner".into(), peer(true, "a", None));
+        peers.insert("/joint_state_sim".into(), peer(true, "s", None));
+        assert_eq!(lost_dependency(&started, &peers, t0), None);
+        // The simulator silent for 0.6 s: the motion is lost, naming it.
+        peers.insert("/joint_state_sim".into(), peer(false, "s", Some(t0)));
+        let lost = lost_dependency(&started, &peers, t0 + Duration::from_millis(600));
+        assert!(matches!(&lost, Some(RobotError::Lost { node, silent_s }) if node == "/joint_state_sim" && (*silent_s - 0.6).abs() < 1e-9));
+        // A planner restarted so fast that it was never called lost: its new process knows nothing of the goal.
+        peers.insert("/joint_state_sim".into(), peer(true, "s", None));
+        peers.insert("/gait_planner".into(), peer(true, "b", None));
+        assert!(matches!(lost_dependency(&started, &peers, t0), Some(RobotError::Lost { node, .. }) if node == "/gait_planner"));
+        // A node the motion did not start with (it did not beat then) is not waited on.
+        assert_eq!(lost_dependency(&[], &peers, t0), None);
     }
 }

@@ -38,6 +38,8 @@ struct State {
     pose: Option<PoseEstimate>,
     sensors: Vec<(String, String)>,
     params: HashMap<ParamTarget, ParamValue>,
+    /// How many times the gateway asked the robot to stop everything.
+    stop_alls: usize,
 }
 
 impl TestRobot {
@@ -52,6 +54,7 @@ impl TestRobot {
                 pose: Some(PoseEstimate { x_m: 1.5, y_m: -0.25, confidence: 0.9 }),
                 sensors: vec![("imu".into(), "0.00 0.00 9.81".into()), ("l_foot_force".into(), "14.2".into())],
                 params: HashMap::new(),
+                stop_alls: 0,
             }),
             goals,
             goal_rx: tokio::sync::Mutex::new(goal_rx),
@@ -85,6 +88,11 @@ impl TestRobot {
     pub fn finish(&self, id: CommandId, outcome: Result<Option<String>, RobotError>) {
         let finisher = self.with(|s| s.finishers.remove(&id));
         finisher.expect("finish() of a motion that is not running").send(outcome).expect("motion task alive");
+    }
+
+    /// How many times the gateway asked the robot to stop everything.
+    pub fn stop_alls(&self) -> usize {
+        self.with(|s| s.stop_alls)
     }
 
     pub fn emit(&self, event: RobotEvent) {
@@ -133,6 +141,18 @@ impl RobotPort for TestRobot {
 
     async fn set_param(&self, target: ParamTarget, value: ParamValue) -> Result<(), RobotError> {
         self.with(|s| s.params.insert(target, value));
+        Ok(())
+    }
+
+    /// Like a cancel of all goals: every running motion ends `Cancelled`, and the robot is still at once.
+    async fn stop_all(&self) -> Result<(), RobotError> {
+        let finishers: Vec<_> = self.with(|s| {
+            s.stop_alls += 1;
+            s.finishers.drain().map(|(_, f)| f).collect()
+        });
+        for finisher in finishers {
+            let _ = finisher.send(Err(RobotError::Cancelled));
+        }
         Ok(())
     }
 
