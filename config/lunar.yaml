@@ -36,8 +36,15 @@ launch:
   record: true
   ground_domain_offset: 1
   time_scale: 1.0
+  # A node that ends unasked (crash, kill, even exit 0) is restarted after a backoff that doubles from the initial
+  # one up to the max; one restarted max_restarts times within restart_window_s that ends again is given up
+  # (an ERROR line and NOTIFY FAULT to the operators). One silent on /rcp/heartbeat for liveness_timeout_s after
+  # its first beat is killed and restarted the same way.
   restart_initial_backoff_s: 0.5
   restart_max_backoff_s: 10.0
+  max_restarts: 5
+  restart_window_s: 60.0
+  liveness_timeout_s: 3.0
   # Nodes start one at a time, in this order, each once the one before is on the DDS graph (or after this many
   # seconds): participants that start in the same instant can miss each other's discovery. 0: all at once.
   start_wait_s: 10.0

@@ -39,14 +39,19 @@ const DEFAULT_RELAY_CONFIG: &str = "config/delay_relay.yaml";
 /// Set by the launcher: ground domain = robot domain + this.
 const GROUND_OFFSET_ENV: &str = "RCP_GROUND_DOMAIN_OFFSET";
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     let args = Args::parse();
     rcp_common::logging::init();
+    rcp_common::process::end_with_supervisor();
+    rcp_common::process::exit_code(run_main(&args))
+}
+
+fn run_main(args: &Args) -> anyhow::Result<()> {
     if args.print_default_config {
         print!("{}", serde_yaml::to_string(&delay_relay::Config::default())?);
         return Ok(());
     }
-    let config = resolve_config(&args)?;
+    let config = resolve_config(args)?;
     if args.node.print_params {
         let decl = delay_relay::params::declarations(&config.uplink.link(), &config.downlink.link());
         println!("{}:\n  ros__parameters:", delay_relay::NODE_NAME);

@@ -16,8 +16,13 @@ struct Args {
 }
 
 #[tokio::main]
-async fn main() -> anyhow::Result<()> {
+async fn main() -> std::process::ExitCode {
     rcp_common::logging::init();
+    rcp_common::process::end_with_supervisor();
+    rcp_common::process::exit_code(run_main().await)
+}
+
+async fn run_main() -> anyhow::Result<()> {
     let args = Args::parse();
     let Some((scenario, node)) = args.common.prepare::<SimParams>(NODE_NAME)? else {
         return Ok(());

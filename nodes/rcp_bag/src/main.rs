@@ -1,5 +1,5 @@
 //! Binary entry point of `rcp_bag`: parses arguments and calls [`rcp_bag::run`].
-use std::io::{IsTerminal as _, Write as _};
+use std::io::IsTerminal as _;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -17,17 +17,16 @@ fn main() -> ExitCode {
         // The nodes' filter: the DDS stack (chatty at info while `play` runs) only when it errs, unless named.
         .with_env_filter(rcp_common::logging::filter_for(std::env::var("RUST_LOG").ok().as_deref()))
         .init();
+    rcp_common::process::exit_code(run_main())
+}
+
+fn run_main() -> anyhow::Result<()> {
     let cli = rcp_bag::Cli::parse();
-    let result = register_signals().and_then(|stop| rcp_bag::run(cli, stop, &mut std::io::stdout().lock()));
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
+    match register_signals().and_then(|stop| rcp_bag::run(cli, stop, &mut std::io::stdout().lock())) {
         // `rcp_bag info BAG | head -1`: the reader took what it wanted and left, which is no failure
         // (as ripgrep and friends treat it).
-        Err(e) if rcp_bag::is_broken_pipe(&e) => ExitCode::SUCCESS,
-        Err(e) => {
-            let _ = writeln!(std::io::stderr(), "Error: {e:?}");
-            ExitCode::FAILURE
-        }
+        Err(e) if rcp_bag::is_broken_pipe(&e) => Ok(()),
+        result => result,
     }
 }
 

@@ -58,7 +58,18 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    match run_main(Args::parse()) {
+        Ok(code) => code,
+        // One line, whatever RUST_BACKTRACE says: every error of the client already names its cause.
+        Err(e) => {
+            eprintln!("rcp: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The exit status of a finished run (see the `Args` doc).
+fn run_main(args: Args) -> Result<ExitCode, rcp_cli::CliError> {
     let addr = if args.direct { DIRECT_ADDR.to_owned() } else { args.addr.clone() };
     let seconds = |s: f64| Duration::try_from_secs_f64(s.max(0.0)).unwrap_or(Duration::MAX);
     let config = Config {
@@ -76,16 +87,12 @@ fn main() -> ExitCode {
         batch: BatchOptions { wait: seconds(args.wait_s), auto_strategy: args.auto_strategy, echo: args.echo, colour: false },
         history: args.history.or_else(|| std::env::var_os("HOME").map(|h| std::path::Path::new(&h).join(".rcp_history"))),
     };
-    match rcp_cli::run(config) {
-        Ok(Outcome::Done { any_ko }) if any_ko && args.fail_on_ko => ExitCode::from(3),
-        Ok(Outcome::Done { .. }) => ExitCode::SUCCESS,
-        Ok(Outcome::Incomplete { open, closed }) => {
+    Ok(match rcp_cli::run(config)? {
+        Outcome::Done { any_ko } if any_ko && args.fail_on_ko => ExitCode::from(3),
+        Outcome::Done { .. } => ExitCode::SUCCESS,
+        Outcome::Incomplete { open, closed } => {
             eprintln!("rcp: {open} command(s) without a final reply{}", closed.map(|c| format!(" ({c})")).unwrap_or_default());
             ExitCode::from(2)
         }
-        Err(e) => {
-            eprintln!("rcp: {e}");
-            ExitCode::from(1)
-        }
-    }
+    })
 }

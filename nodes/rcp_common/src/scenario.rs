@@ -100,6 +100,14 @@ pub struct Launch {
     /// long; 0 starts them all at once.
     #[serde(default = "default_start_wait_s")]
     pub start_wait_s: f64,
+    /// A node restarted this many times within `restart_window_s` that ends again is given up.
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    #[serde(default = "default_restart_window_s")]
+    pub restart_window_s: f64,
+    /// A node whose heartbeat stops this long is killed and restarted.
+    #[serde(default = "default_liveness_timeout_s")]
+    pub liveness_timeout_s: f64,
     pub nodes: Vec<LaunchNode>,
 }
 
@@ -123,6 +131,21 @@ fn yes() -> bool {
 fn default_start_wait_s() -> f64 {
     10.0
 }
+
+fn default_max_restarts() -> u32 {
+    5
+}
+
+fn default_restart_window_s() -> f64 {
+    60.0
+}
+
+fn default_liveness_timeout_s() -> f64 {
+    3.0
+}
+
+/// The shortest `liveness_timeout_s`: five heartbeat periods, so a busy machine's scheduling hiccup is no kill.
+pub const MIN_LIVENESS_TIMEOUT_S: f64 = 0.5;
 
 impl Scenario {
     /// The embedded default scenario.
@@ -185,6 +208,19 @@ impl Scenario {
         if !(self.launch.start_wait_s >= 0.0 && self.launch.start_wait_s <= 600.0) {
             return Err("launch.start_wait_s must be between 0 and 600".into());
         }
+        let l = &self.launch;
+        if l.max_restarts == 0 {
+            return Err("launch.max_restarts must be at least 1".into());
+        }
+        if !(l.restart_window_s > 0.0 && l.restart_window_s <= 86_400.0) {
+            return Err(format!("launch.restart_window_s must be above 0 and at most 86400 s, got {}", l.restart_window_s));
+        }
+        if !(l.liveness_timeout_s >= MIN_LIVENESS_TIMEOUT_S && l.liveness_timeout_s <= 3600.0) {
+            return Err(format!(
+                "launch.liveness_timeout_s must be between {MIN_LIVENESS_TIMEOUT_S} and 3600 s, got {}",
+                l.liveness_timeout_s
+            ));
+        }
         Ok(())
     }
 }
@@ -210,6 +246,34 @@ mod tests {
         assert!(Scenario::parse(&dup, Path::new("x.yaml")).expect_err("duplicate id").to_string().contains("twice"));
         let wait = LUNAR_YAML.replace("start_wait_s: 10.0", "start_wait_s: -1.0");
         assert!(Scenario::parse(&wait, Path::new("x.yaml")).expect_err("negative wait").to_string().contains("start_wait_s"));
+    }
+
+    #[test]
+    fn bad_supervisor_settings_are_errors_naming_the_key() {
+        for (from, to, key) in [
+            ("start_wait_s: 10.0", "start_wait_s: 10.0\n  max_restarts: 0", "max_restarts"),
+            ("start_wait_s: 10.0", "start_wait_s: 10.0\n  max_restarts: -1", "max_restarts"),
+            ("start_wait_s: 10.0", "start_wait_s: 10.0\n  max_restarts: many", "max_restarts"),
+            ("start_wait_s: 10.0", "start_wait_s: 10.0\n  restart_window_s: 0", "restart_window_s"),
+            ("start_wait_s: 10.0", "start_wait_s: 10.0\n  restart_window_s: .nan", "restart_window_s"),
+            ("start_wait_s: 10.0", "start_wait_s: 10.0\n  liveness_timeout_s: 0.1", "liveness_timeout_s"),
+            ("start_wait_s: 10.0", "start_wait_s: 10.0\n  liveness_timeout_s: -3", "liveness_timeout_s"),
+        ] {
+            let text = strip_supervisor_keys(LUNAR_YAML).replacen(from, to, 1);
+            let e = Scenario::parse(&text, Path::new("x.yaml")).expect_err(to);
+            assert!(e.to_string().contains(key), "{to}: {e}");
+        }
+    }
+
+    #[test]
+    fn supervisor_settings_default_when_absent() {
+        let l = Scenario::parse(&strip_supervisor_keys(LUNAR_YAML), Path::new("x.yaml")).expect("parses").launch;
+        assert_eq!((l.max_restarts, l.restart_window_s, l.liveness_timeout_s), (5, 60.0, 3.0));
+    }
+
+    fn strip_supervisor_keys(text: &str) -> String {
+        let keys = ["max_restarts:", "restart_window_s:", "liveness_timeout_s:"];
+        text.lines().filter(|l| !keys.iter().any(|k| l.trim_start().starts_with(k))).collect::<Vec<_>>().join("\n")
     }
 
     #[test]

@@ -27,8 +27,13 @@ struct Args {
 }
 
 #[tokio::main]
-async fn main() -> anyhow::Result<()> {
+async fn main() -> std::process::ExitCode {
     rcp_common::logging::init();
+    rcp_common::process::end_with_supervisor();
+    rcp_common::process::exit_code(run_main().await)
+}
+
+async fn run_main() -> anyhow::Result<()> {
     let args = Args::parse();
     let scenario = args.common.scenario()?;
     let params_path = args.common.params_path(&scenario);

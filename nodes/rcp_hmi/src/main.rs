@@ -33,8 +33,13 @@ struct Args {
 }
 
 #[tokio::main]
-async fn main() -> anyhow::Result<()> {
+async fn main() -> std::process::ExitCode {
     rcp_common::logging::init();
+    rcp_common::process::end_with_supervisor();
+    rcp_common::process::exit_code(run_main().await)
+}
+
+async fn run_main() -> anyhow::Result<()> {
     let args = Args::parse();
     let scenario = args.node.scenario().context("loading the scenario")?;
     if args.node.print_params {
@@ -57,5 +62,5 @@ async fn main() -> anyhow::Result<()> {
         node,
         ground_domain: (!args.no_telemetry).then_some(ground),
     };
-    rcp_hmi::run(config, shutdown).await.context("rcp_hmi")
+    Ok(rcp_hmi::run(config, shutdown).await?)
 }

@@ -1,8 +1,22 @@
-//! Supervisor: starts the node set of a scenario config, prefixes logs, restarts crashed nodes, stops all on Ctrl-C.
+//! Supervisor: starts the node set of a scenario config, prefixes logs, restarts ended nodes, gives up on a node
+//! that keeps ending, kills a hung one, stops all on Ctrl-C.
 //!
-//! The policy (what to start when) is the sans-IO [`supervisor::Supervisor`]; this module is the process side.
-//! Restarts follow systemd's `on-failure`: a node that exits with an error or is killed by a signal other than
-//! SIGINT/SIGTERM is restarted with backoff; a clean exit (including one asked for by Ctrl-C) is not.
+//! The policy (what to start when, what to give up) is the sans-IO [`supervisor::Supervisor`]; this module is the
+//! process and DDS side. The launcher is a ROS node itself, `/rcp_launch` on the robot domain: it beats like
+//! every node, reads the nodes' beats on [`heartbeat::TOPIC`] to find a hung one, and reports what the beats
+//! cannot (a node given up, one killed for silence) on [`heartbeat::FAULTS_TOPIC`], which the gateway turns into
+//! `NOTIFY FAULT` for the operators.
+//!
+//! A beat belongs to the child whose pid it carries, so only the nodes that beat on the robot domain are
+//! watched (the simulator, the planners, the gateway, the recorder); the HMI beats on the ground domain only,
+//! which the launcher does not join, and is never killed for silence. A node is watched from its first beat on:
+//! a node still starting has not beaten yet, and a node that never beats is never killed.
+//!
+//! The nodes never outlive the launcher: each child gets the launcher's pid in
+//! [`rcp_common::process::SUPERVISOR_PID_VAR`] and ends itself when the launcher is gone (even after a
+//! `kill -9`, see [`rcp_common::process::end_with_supervisor`]). Each child runs in its own process group, so a
+//! Ctrl-C on the terminal reaches the launcher only, which then stops the nodes itself: no node ends before the
+//! launcher knows it is shutting down, which it would otherwise take for an unasked exit to restart.
 
 pub mod supervisor;
 
@@ -12,18 +26,63 @@ use std::path::{Path, PathBuf};
 use std::process::{ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context as _};
+use futures::StreamExt as _;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
-use rcp_common::{Scenario, Shutdown};
+use rcp_common::heartbeat::{self, Liveness, LivenessTracker};
+use rcp_common::ros2_client::{Publisher, Subscription};
+use rcp_common::{CommonError, NodeParams, RosNodeBuilder, Scenario, Shutdown};
+use rcp_msgs::rcp::{Heartbeat, Notification};
+use serde::{Deserialize, Serialize};
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::{Child, Command};
 use tokio::sync::mpsc;
 
-use supervisor::{Action, Supervisor};
+use supervisor::{Action, Exit, Policy, PolicyError, Supervisor};
 
 /// How long children get to finish (close bags, leave the DDS graph) after SIGINT before SIGKILL.
 pub const STOP_GRACE: Duration = Duration::from_secs(10);
+/// The launcher's own ROS node.
+pub const NODE_NAME: &str = "rcp_launch";
+/// The `kind` of the notifications on [`heartbeat::FAULTS_TOPIC`].
+pub const FAULT_KIND: &str = "fault";
+/// Exits, "node up" lines and beats waiting for the loop. Beats beyond it are dropped: the next one comes 100 ms
+/// later.
+const EVENT_QUEUE: usize = 256;
+
+/// Why the launcher cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("no node to launch: every node of the scenario is disabled or filtered out")]
+    NoNodes,
+    #[error("--only names {unknown:?}, which the scenario does not list (it has {known:?})")]
+    UnknownNodes { unknown: Vec<String>, known: Vec<String> },
+    #[error("missing node binaries in {dir}: {names:?} (build them with `cargo build --release`, or drop --no-build)")]
+    MissingBinaries { dir: PathBuf, names: Vec<String> },
+    #[error("cannot run cargo to build {names:?}: {source}")]
+    CargoNotRun {
+        names: Vec<String>,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cargo build of {names:?} failed ({status})")]
+    BuildFailed { names: Vec<String>, status: ExitStatus },
+    #[error("{path}: {source}")]
+    Policy {
+        path: PathBuf,
+        #[source]
+        source: PolicyError,
+    },
+    #[error("cannot bring up the launcher's ROS node /{NODE_NAME}: {0}")]
+    Node(#[from] CommonError),
+}
+
+/// The launcher's ROS parameters: none of its own (its settings are the scenario's `launch:` section).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchParams {}
+
+impl NodeParams for LaunchParams {}
 
 /// What to launch.
 #[derive(Debug, Clone)]
@@ -41,6 +100,8 @@ pub struct LaunchConfig {
     pub time_scale: Option<f64>,
     /// Build missing node binaries with cargo before starting.
     pub build_missing: bool,
+    /// The robot's DDS domain, for the launcher and every node (default: `ROS_DOMAIN_ID`).
+    pub domain: Option<u16>,
 }
 
 impl LaunchConfig {
@@ -60,6 +121,18 @@ impl LaunchConfig {
             .filter(|n| self.only.as_ref().is_none_or(|only| only.contains(&n.name)))
             .map(|n| n.name.clone())
             .collect()
+    }
+
+    /// The names of `--only` the scenario does not list.
+    fn check_only(&self) -> Result<(), LaunchError> {
+        let Some(only) = &self.only else { return Ok(()) };
+        let known: Vec<String> = self.scenario.launch.nodes.iter().map(|n| n.name.clone()).collect();
+        let unknown: Vec<String> = only.iter().filter(|n| !known.contains(n)).cloned().collect();
+        if unknown.is_empty() {
+            Ok(())
+        } else {
+            Err(LaunchError::UnknownNodes { unknown, known })
+        }
     }
 
     /// The command line of one node.
@@ -89,7 +162,7 @@ pub fn workspace_root() -> PathBuf {
 }
 
 /// Builds the named binaries with the launcher's own profile.
-pub async fn build_binaries(names: &[String], bin_dir: &Path) -> anyhow::Result<()> {
+pub async fn build_binaries(names: &[String], bin_dir: &Path) -> Result<(), LaunchError> {
     let mut cmd = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     cmd.arg("build").current_dir(workspace_root());
     if bin_dir.ends_with("release") {
@@ -99,138 +172,271 @@ pub async fn build_binaries(names: &[String], bin_dir: &Path) -> anyhow::Result<
         cmd.args(["--bin", n]);
     }
     tracing::info!(nodes = ?names, "building node binaries");
-    let status = cmd.status().await.context("running cargo build")?;
+    let status = cmd.status().await.map_err(|source| LaunchError::CargoNotRun { names: names.to_vec(), source })?;
     if !status.success() {
-        bail!("cargo build of {names:?} failed ({status})");
+        return Err(LaunchError::BuildFailed { names: names.to_vec(), status });
     }
     Ok(())
 }
 
+#[derive(Debug)]
 enum Event {
-    Exited { name: String, status: std::io::Result<ExitStatus> },
+    Exited { name: String, pid: u32, status: std::io::Result<ExitStatus> },
     /// The node logged [`rcp_common::node::UP_MESSAGE`].
     Up { name: String },
+    /// A beat on the robot domain, and when it arrived.
+    Beat { beat: Heartbeat, at: Instant },
 }
 
 /// Runs the node set until `shutdown`, then stops every node (SIGINT, then SIGKILL after [`STOP_GRACE`]).
-pub async fn run(config: LaunchConfig, shutdown: Shutdown) -> anyhow::Result<()> {
+pub async fn run(config: LaunchConfig, shutdown: Shutdown) -> Result<(), LaunchError> {
+    let policy = Policy::from_launch(&config.scenario.launch)
+        .map_err(|source| LaunchError::Policy { path: config.scenario_path.clone(), source })?;
+    config.check_only()?;
     let names = config.node_names();
     if names.is_empty() {
-        bail!("no node to launch");
+        return Err(LaunchError::NoNodes);
     }
     let missing: Vec<String> = names.iter().filter(|n| !config.bin_dir.join(n).exists()).cloned().collect();
     if !missing.is_empty() {
         if config.build_missing {
             build_binaries(&missing, &config.bin_dir).await?;
         } else {
-            bail!("missing node binaries in {}: {missing:?}", config.bin_dir.display());
+            return Err(LaunchError::MissingBinaries { dir: config.bin_dir.clone(), names: missing });
         }
     }
 
-    let t0 = Instant::now();
-    let now = || t0.elapsed().as_secs_f64();
-    let sc = &config.scenario.launch;
-    let mut sup = Supervisor::new(
-        names.clone(),
-        Duration::from_secs_f64(sc.restart_initial_backoff_s),
-        Duration::from_secs_f64(sc.restart_max_backoff_s),
-        Duration::from_secs_f64(sc.start_wait_s),
-        now(),
-    );
-    let (tx, mut rx) = mpsc::channel::<Event>(64);
-    let mut pids: BTreeMap<String, u32> = BTreeMap::new();
+    let mut builder = RosNodeBuilder::new(NODE_NAME);
+    if let Some(d) = config.domain {
+        builder = builder.domain(d);
+    }
+    let (mut node, _params) = builder.build::<LaunchParams>()?;
+    let endpoints = node
+        .publisher::<Notification>(heartbeat::FAULTS_TOPIC, &rcp_common::qos::reliable(10))
+        .and_then(|faults| Ok((faults, node.subscription::<Heartbeat>(heartbeat::TOPIC, &heartbeat::qos())?)));
+    let (faults, beats) = match endpoints {
+        Ok(e) => e,
+        Err(e) => {
+            node.shutdown().await;
+            return Err(e.into());
+        }
+    };
+    let (tx, rx) = mpsc::channel::<Event>(EVENT_QUEUE);
+    let beat_reader = tokio::spawn(forward_beats(beats, tx.clone()));
 
-    loop {
-        for Action::Start(name) in sup.poll(now()) {
-            match spawn_node(&config, &name, tx.clone()) {
-                Ok(pid) => {
-                    pids.insert(name.clone(), pid);
-                    tracing::info!(node = %name, pid, "started");
-                }
-                Err(e) => {
-                    tracing::error!(node = %name, error = %e, "cannot start");
-                    if let Some(d) = sup.exited(&name, now()) {
-                        tracing::info!(node = %name, retry_in_s = d, "will retry");
-                    }
-                }
-            }
-        }
-        if sup.launch_can_proceed() {
-            continue;
-        }
-        let wait = sup.next_deadline().map(|d| Duration::from_secs_f64((d - now()).max(0.0))).unwrap_or(Duration::from_secs(3600));
-        tokio::select! {
-            _ = shutdown.wait() => break,
-            _ = tokio::time::sleep(wait) => {}
-            Some(event) = rx.recv() => match event {
-                Event::Up { name } => {
-                    tracing::debug!(node = %name, "up");
-                    sup.ready(&name);
-                }
-                Event::Exited { name, status } => {
-                    pids.remove(&name);
-                    let crashed = match &status {
-                        Ok(s) => is_failure(s),
-                        Err(_) => true,
-                    };
-                    let how = describe(&status);
-                    if crashed {
-                        match sup.exited(&name, now()) {
-                            Some(d) => tracing::warn!(node = %name, exit = %how, restart_in_s = d, "node died; restarting"),
-                            None => tracing::warn!(node = %name, exit = %how, "node died"),
-                        }
-                    } else {
-                        tracing::info!(node = %name, exit = %how, "node exited cleanly; not restarting");
-                        sup.mark_stopped(&name);
-                    }
-                }
-            },
-        }
-    }
+    let mut launcher = Launcher::new(&config, &policy, names, faults, tx);
+    launcher.supervise(rx, &shutdown).await;
 
-    sup.begin_shutdown();
-    tracing::info!("stopping all nodes");
-    for (name, pid) in &pids {
-        if let Err(e) = kill(Pid::from_raw(*pid as i32), Signal::SIGINT) {
-            tracing::debug!(node = %name, error = %e, "SIGINT failed (already gone?)");
-        }
-    }
-    let deadline = tokio::time::Instant::now() + STOP_GRACE;
-    while !pids.is_empty() {
-        match tokio::time::timeout_at(deadline, rx.recv()).await {
-            Ok(Some(Event::Exited { name, status })) => {
-                tracing::info!(node = %name, exit = %describe(&status), "stopped");
-                pids.remove(&name);
-            }
-            Ok(Some(Event::Up { .. })) => {}
-            Ok(None) => break,
-            Err(_) => {
-                for (name, pid) in &pids {
-                    tracing::warn!(node = %name, "did not stop in time; killing");
-                    let _ = kill(Pid::from_raw(*pid as i32), Signal::SIGKILL);
-                }
-                // Reap them so nothing is left behind.
-                let reap = tokio::time::Instant::now() + Duration::from_secs(5);
-                while !pids.is_empty() {
-                    match tokio::time::timeout_at(reap, rx.recv()).await {
-                        Ok(Some(Event::Exited { name, .. })) => {
-                            pids.remove(&name);
-                        }
-                        Ok(Some(Event::Up { .. })) => {}
-                        _ => break,
-                    }
-                }
-                break;
-            }
-        }
-    }
+    // Every DDS endpoint goes before the participant (rcp_common::RosNode::shutdown).
+    beat_reader.abort();
+    let _ = beat_reader.await;
+    drop(launcher);
+    node.shutdown().await;
     Ok(())
 }
 
-fn is_failure(s: &ExitStatus) -> bool {
-    match s.signal() {
-        Some(sig) => sig != Signal::SIGINT as i32 && sig != Signal::SIGTERM as i32,
-        None => !s.success(),
+/// Passes the beats on the robot domain to the loop, with their arrival time.
+async fn forward_beats(beats: Subscription<Heartbeat>, events: mpsc::Sender<Event>) {
+    let stream = beats.async_stream();
+    futures::pin_mut!(stream);
+    while let Some(sample) = stream.next().await {
+        match sample {
+            // A full queue drops the beat: the next comes one period later, well within any liveness timeout.
+            Ok((beat, _)) => {
+                let _ = events.try_send(Event::Beat { beat, at: Instant::now() });
+            }
+            Err(e) => tracing::debug!(error = ?e, "undecodable heartbeat"),
+        }
+    }
+}
+
+/// The running launcher: the policy, the children and the liveness of those that beat.
+struct Launcher<'a> {
+    config: &'a LaunchConfig,
+    sup: Supervisor,
+    liveness: LivenessTracker,
+    /// The pid of each node's current process.
+    pids: BTreeMap<String, u32>,
+    faults: Publisher<Notification>,
+    events: mpsc::Sender<Event>,
+    t0: Instant,
+    /// Width of the `[name]` prefix of the nodes' lines.
+    width: usize,
+}
+
+impl<'a> Launcher<'a> {
+    fn new(config: &'a LaunchConfig, policy: &Policy, names: Vec<String>, faults: Publisher<Notification>, events: mpsc::Sender<Event>) -> Self {
+        let t0 = Instant::now();
+        let width = names.iter().map(String::len).max().unwrap_or(8);
+        Self {
+            config,
+            sup: Supervisor::new(names, policy, 0.0),
+            liveness: LivenessTracker::new(policy.liveness_timeout),
+            pids: BTreeMap::new(),
+            faults,
+            events,
+            t0,
+            width,
+        }
+    }
+
+    fn now(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64()
+    }
+
+    /// Until `shutdown`: starts what is due, handles exits and beats, kills hung nodes; then stops them all.
+    async fn supervise(&mut self, mut events: mpsc::Receiver<Event>, shutdown: &Shutdown) {
+        loop {
+            for Action::Start(name) in self.sup.poll(self.now()) {
+                self.start(&name);
+            }
+            if self.sup.launch_can_proceed() {
+                continue;
+            }
+            let wake = self.next_wake();
+            tokio::select! {
+                _ = shutdown.wait() => break,
+                _ = tokio::time::sleep_until(wake.into()) => {}
+                Some(event) = events.recv() => self.handle(event),
+            }
+            self.kill_the_silent(Instant::now());
+        }
+        self.stop_all(&mut events).await;
+    }
+
+    /// The next start that is due or the next node that would go silent, whichever is first.
+    fn next_wake(&self) -> Instant {
+        let start = self.sup.next_deadline().map(|s| self.t0 + Duration::from_secs_f64(s.max(0.0)));
+        let silent = self.liveness.next_deadline();
+        [start, silent].into_iter().flatten().min().unwrap_or_else(|| Instant::now() + Duration::from_secs(3600))
+    }
+
+    fn start(&mut self, name: &str) {
+        match spawn_node(self.config, name, self.width, self.events.clone()) {
+            Ok(pid) => {
+                self.pids.insert(name.to_owned(), pid);
+                tracing::info!(node = %name, pid, "started");
+            }
+            Err(e) => {
+                tracing::error!(node = %name, error = %e, "cannot start");
+                self.ended(name, &format!("not started: {e}"), false);
+            }
+        }
+    }
+
+    fn handle(&mut self, event: Event) {
+        match event {
+            Event::Up { name } => {
+                tracing::debug!(node = %name, "up");
+                self.sup.ready(&name);
+            }
+            Event::Exited { name, pid, status } => {
+                if self.pids.get(&name) == Some(&pid) {
+                    self.pids.remove(&name);
+                }
+                let clean = status.as_ref().is_ok_and(ExitStatus::success);
+                self.ended(&name, &describe(&status), clean);
+            }
+            Event::Beat { beat, at } => {
+                // Only our children's beats: the launcher's own, and those of nodes some other launcher or a
+                // person started on this domain, are none of its business.
+                let Some(name) = self.pids.iter().find(|(_, pid)| **pid == beat.pid).map(|(n, _)| n.clone()) else {
+                    return;
+                };
+                if let Some(Liveness::Up { node, pid, .. }) = self.liveness.on_beat(&beat, at) {
+                    tracing::info!(node = %name, pid, ros_node = %node, "heartbeat seen; liveness watched");
+                    self.sup.ready(&name);
+                }
+            }
+        }
+    }
+
+    /// A node's process ended (or could not start): restart it later, or give it up.
+    fn ended(&mut self, name: &str, how: &str, clean: bool) {
+        match self.sup.exited(name, self.now()) {
+            Exit::Restart { delay_s, in_window } => {
+                let what = if clean { "node exited unasked; restarting" } else { "node died; restarting" };
+                tracing::warn!(node = %name, exit = %how, restart_in_s = delay_s, restarts_in_window = in_window, "{what}");
+            }
+            Exit::GiveUp { restarts, window_s } => {
+                tracing::error!(node = %name, exit = %how, restarts, window_s, "node keeps ending; given up, not restarted again");
+                self.fault(name, format!("ended ({how}) after {restarts} restarts within {window_s} s; not restarted again"));
+            }
+            Exit::Stopped => tracing::info!(node = %name, exit = %how, "stopped"),
+        }
+    }
+
+    /// SIGKILLs every child that stopped beating; its exit then restarts it like a crash.
+    fn kill_the_silent(&mut self, now: Instant) {
+        for lost in self.liveness.expire(now) {
+            let Liveness::Lost { node, pid, silent, .. } = lost else { continue };
+            let Some(name) = self.pids.iter().find(|(_, p)| **p == pid).map(|(n, _)| n.clone()) else {
+                // An earlier process of a node, already gone: its silence is its exit's.
+                continue;
+            };
+            if !self.sup.hung(&name) {
+                continue;
+            }
+            let silent_s = silent.as_secs_f64();
+            tracing::warn!(node = %name, pid, ros_node = %node, silent_s, "no heartbeat; killing the hung node");
+            self.fault(&name, format!("no heartbeat for {silent_s:.1} s; killed (pid {pid}) to be restarted"));
+            if let Err(e) = kill(Pid::from_raw(pid as i32), Signal::SIGKILL) {
+                tracing::warn!(node = %name, pid, error = %e, "SIGKILL failed (already gone?)");
+            }
+        }
+    }
+
+    /// A `fault` notification about `name` on [`heartbeat::FAULTS_TOPIC`].
+    fn fault(&self, name: &str, text: String) {
+        let n = Notification {
+            stamp: rcp_common::clock::time_from_ns(rcp_common::clock::system_now_ns()),
+            kind: FAULT_KIND.into(),
+            subject: format!("/{name}"),
+            text,
+        };
+        if let Err(e) = self.faults.publish(n) {
+            tracing::warn!(node = %name, error = ?e, "fault notification not sent");
+        }
+    }
+
+    /// SIGINT to every node, SIGKILL to those still there after [`STOP_GRACE`]; returns once all are reaped.
+    async fn stop_all(&mut self, events: &mut mpsc::Receiver<Event>) {
+        self.sup.begin_shutdown();
+        tracing::info!("stopping all nodes");
+        for (name, pid) in &self.pids {
+            if let Err(e) = kill(Pid::from_raw(*pid as i32), Signal::SIGINT) {
+                tracing::debug!(node = %name, error = %e, "SIGINT failed (already gone?)");
+            }
+        }
+        let deadline = tokio::time::Instant::now() + STOP_GRACE;
+        while !self.pids.is_empty() {
+            match tokio::time::timeout_at(deadline, events.recv()).await {
+                Ok(Some(Event::Exited { name, pid, status })) => {
+                    self.pids.remove(&name);
+                    tracing::info!(node = %name, pid, exit = %describe(&status), "stopped");
+                }
+                Ok(Some(_)) => {}
+                Ok(None) => break,
+                Err(_) => {
+                    for (name, pid) in &self.pids {
+                        tracing::warn!(node = %name, "did not stop in time; killing");
+                        let _ = kill(Pid::from_raw(*pid as i32), Signal::SIGKILL);
+                    }
+                    // Reap them so nothing is left behind.
+                    let reap = tokio::time::Instant::now() + Duration::from_secs(5);
+                    while !self.pids.is_empty() {
+                        match tokio::time::timeout_at(reap, events.recv()).await {
+                            Ok(Some(Event::Exited { name, .. })) => {
+                                self.pids.remove(&name);
+                            }
+                            Ok(Some(_)) => {}
+                            _ => break,
+                        }
+                    }
+                    break;
+                }
+            }
+        }
     }
 }
 
@@ -246,19 +452,26 @@ fn describe(s: &std::io::Result<ExitStatus>) -> String {
 }
 
 /// Starts one node with its output prefixed by `[name]`; its exit is reported on `events`.
-fn spawn_node(config: &LaunchConfig, name: &str, events: mpsc::Sender<Event>) -> anyhow::Result<u32> {
+///
+/// Called from the supervising loop, never from a blocking-pool thread: the kernel's parent-death signal the
+/// child asks for fires when the *thread* that spawned it ends, and the loop's thread lives as long as the
+/// launcher.
+fn spawn_node(config: &LaunchConfig, name: &str, width: usize, events: mpsc::Sender<Event>) -> std::io::Result<u32> {
     let bin = config.bin_dir.join(name);
-    let mut child: Child = Command::new(&bin)
-        .args(config.args_for(name))
+    let mut cmd = Command::new(&bin);
+    cmd.args(config.args_for(name))
         .env("RCP_GROUND_DOMAIN_OFFSET", config.scenario.launch.ground_domain_offset.to_string())
+        .env(rcp_common::process::SUPERVISOR_PID_VAR, std::process::id().to_string())
+        .process_group(0)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()
-        .with_context(|| format!("spawning {}", bin.display()))?;
-    let pid = child.id().context("child has no pid")?;
-    let width = config.node_names().iter().map(String::len).max().unwrap_or(8);
+        .kill_on_drop(true);
+    if let Some(d) = config.domain {
+        cmd.env("ROS_DOMAIN_ID", d.to_string());
+    }
+    let mut child: Child = cmd.spawn().map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", bin.display())))?;
+    let pid = child.id().ok_or_else(|| std::io::Error::other("child has no pid"))?;
     let prefix = format!("[{name:<width$}]");
     if let Some(out) = child.stdout.take() {
         tokio::spawn(prefix_lines(BufReader::new(out), prefix.clone(), false, None));
@@ -270,7 +483,7 @@ fn spawn_node(config: &LaunchConfig, name: &str, events: mpsc::Sender<Event>) ->
     let name = name.to_owned();
     tokio::spawn(async move {
         let status = child.wait().await;
-        let _ = events.send(Event::Exited { name, status }).await;
+        let _ = events.send(Event::Exited { name, pid, status }).await;
     });
     Ok(pid)
 }
