@@ -105,6 +105,22 @@ pub fn trajectory(plan: &Plan, window: &Window, stamp: Time) -> JointTrajectory 
     }
 }
 
+/// A trajectory that brings every joint to `q` within `after_s` and keeps it there: a stop whose continuation
+/// could not be used.
+pub fn hold(q: &JointVector, after_s: f64, stamp: Time) -> JointTrajectory {
+    JointTrajectory {
+        header: Header { stamp, frame_id: String::new() },
+        joint_names: JOINT_NAMES.iter().map(|n| (*n).to_owned()).collect(),
+        points: vec![JointTrajectoryPoint {
+            positions: q.to_vec(),
+            velocities: vec![0.0; JOINT_COUNT],
+            accelerations: vec![],
+            effort: vec![],
+            time_from_start: duration_from_s(after_s),
+        }],
+    }
+}
+
 /// Largest joint difference between a measured vector and a planned one, and the joint.
 pub fn max_joint_error(measured: &JointVector, planned: &JointVector) -> (f64, &'static str) {
     measured.iter().zip(planned).enumerate().fold((0.0, JOINT_NAMES[0]), |(best, name), (i, (a, b))| {
@@ -120,6 +136,18 @@ pub fn max_joint_error(measured: &JointVector, planned: &JointVector) -> (f64, &
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_hold_names_every_joint_once_and_reaches_the_posture_at_rest() {
+        let q = [0.1; JOINT_COUNT];
+        let msg = hold(&q, 0.1, Time { sec: 5, nanosec: 7 });
+        assert_eq!(msg.joint_names.len(), JOINT_COUNT);
+        assert_eq!(msg.points.len(), 1);
+        assert_eq!(msg.points[0].positions, q.to_vec());
+        assert!(msg.points[0].velocities.iter().all(|v| *v == 0.0));
+        assert_eq!(msg.points[0].time_from_start, duration_from_s(0.1));
+        assert_eq!(trajectory_id(&msg.header.stamp), "5.000000007");
+    }
     use crate::{GaitParams, GaitPlanner, Motion, StartState};
 
     fn state(names: &[&str], positions: &[f64]) -> JointState {

@@ -102,6 +102,8 @@ pub enum GoalFailure {
     Planner(String),
     #[error("the robot rejected trajectory {id}: {reason}")]
     TrajectoryRejected { id: String, reason: String },
+    #[error("the robot rejected the stop continuation {id} ({reason}); the joints were held where they were")]
+    StopRefused { id: String, reason: String },
     #[error("trajectory {id} was replaced by another controller's trajectory ({reason})")]
     Preempted { id: String, reason: String },
     #[error("the robot did not acknowledge trajectory {id} within {timeout_s} s on /joint_trajectory_status")]
@@ -134,6 +136,10 @@ pub struct Outcome {
     /// GOTO only: from the estimated body pose (between the feet) to the target.
     pub distance_to_target_m: f64,
 }
+
+/// How long a hold of the measured posture takes to reach it: a few simulator ticks, so the move back to where the
+/// joints were a moment ago stays far below their speed limits.
+const HOLD_S: f64 = 0.1;
 
 /// The last joint state and when it arrived (wall clock).
 #[derive(Debug, Clone, Copy)]
@@ -701,6 +707,8 @@ struct Run<'a> {
     delay_s: f64,
     steps_before: usize,
     cancelled: bool,
+    /// The trajectory that brings the robot to a stop, once a cancel sent it.
+    stop_trajectory: Option<String>,
     note: String,
 }
 
@@ -719,6 +727,7 @@ impl<'a> Run<'a> {
             delay_s: 0.0,
             steps_before,
             cancelled: false,
+            stop_trajectory: None,
             note: String::new(),
         }
     }
@@ -832,7 +841,8 @@ impl<'a> Run<'a> {
                 self.plan = cont;
                 self.plan_start_s = at;
                 let to_s = self.chunk_end(0.0);
-                self.send(Window { plan_time_at_stamp_s: -lead, from_s: 0.0, to_s });
+                let (id, _) = self.send(Window { plan_time_at_stamp_s: -lead, from_s: 0.0, to_s });
+                self.stop_trajectory = Some(id);
                 self.cancelled = true;
                 tracing::info!(duration_s = self.plan.duration_s(), "stopping: continuation to double support sent");
             }
@@ -960,6 +970,12 @@ impl<'a> Run<'a> {
                 self.note_delay(rcp_common::clock::ns_from_time(&st.header.stamp), stamp_ns);
                 Ok(())
             }
+            TrajectoryStatus::REJECTED if self.stop_trajectory.as_ref() == Some(&st.trajectory_id) => {
+                // A refused stop must still stop: the robot would otherwise walk on along the trajectory it
+                // has. Holding the measured posture is the last resort (the feet may not both be down).
+                self.hold_where_measured();
+                Err(GoalFailure::StopRefused { id: st.trajectory_id.clone(), reason: st.reason.clone() })
+            }
             TrajectoryStatus::REJECTED => {
                 Err(GoalFailure::TrajectoryRejected { id: st.trajectory_id.clone(), reason: st.reason.clone() })
             }
@@ -974,6 +990,19 @@ impl<'a> Run<'a> {
             }
             _ => Ok(()),
         }
+    }
+
+    /// Replaces whatever the robot executes by the posture last measured, reached within [`HOLD_S`].
+    fn hold_where_measured(&mut self) {
+        let Some(measured) = *self.shared.joints.borrow() else {
+            tracing::error!("stop refused and no joint state to hold: the robot may go on moving");
+            return;
+        };
+        let stamp_ns = self.shared.clock.now_ns();
+        let msg = convert::hold(&measured.q, HOLD_S, time_from_ns(stamp_ns));
+        self.mine.insert(convert::trajectory_id(&msg.header.stamp), stamp_ns);
+        tracing::warn!("stop continuation refused: holding the measured posture");
+        self.shared.publish(msg);
     }
 
     /// On shutdown the robot is left on its way to double support, not mid-swing.
