@@ -27,9 +27,10 @@ pub const TOPIC: &str = "/rcp/heartbeat";
 pub const FAULTS_TOPIC: &str = "/rcp/faults";
 /// Time between two beats of a node.
 pub const PERIOD: Duration = Duration::from_millis(100);
-/// A node silent this long is lost: five beats missed, so a busy machine's scheduling hiccup does not count, and
-/// the fault still reaches the operator well within a second.
-pub const LOST_AFTER: Duration = Duration::from_millis(500);
+/// A node silent this long is lost: eight beats missed, so a loaded two-core machine's scheduling stalls (half a
+/// second was seen while the simulator and a build shared the cores) do not count, and the fault still reaches
+/// the operator within a second.
+pub const LOST_AFTER: Duration = Duration::from_millis(800);
 
 /// Best effort, newest only: a late beat is worth nothing, and a reliable writer would keep a dead watcher's
 /// window full.
@@ -222,7 +223,7 @@ mod tests {
         let t0 = Instant::now();
         let mut t = LivenessTracker::default();
         t.on_beat(&beat("/joint_state_sim", "a"), t0);
-        assert_eq!(t.expire(t0 + Duration::from_secs(1)).len(), 1);
+        assert_eq!(t.expire(t0 + Duration::from_secs(2)).len(), 1);
         let up = t.on_beat(&beat("/joint_state_sim", "a"), t0 + Duration::from_secs(2));
         assert!(matches!(up, Some(Liveness::Up { restarted: false, .. })));
         assert!(t.is_alive("/joint_state_sim"));
