@@ -10,7 +10,8 @@
 //! A beat belongs to the child whose pid it carries, so only the nodes that beat on the robot domain are
 //! watched (the simulator, the planners, the gateway, the recorder); the HMI beats on the ground domain only,
 //! which the launcher does not join, and is never killed for silence. A node is watched from its first beat on:
-//! a node still starting has not beaten yet, and a node that never beats is never killed.
+//! a node still starting has not beaten yet, and a node that never beats is never killed. A silent node is
+//! killed only if it is not working either ([`liveness`]: stopped, or next to no CPU used while silent).
 //!
 //! The nodes never outlive the launcher: each child gets the launcher's pid in
 //! [`rcp_common::process::SUPERVISOR_PID_VAR`] and ends itself when the launcher is gone (even after a
@@ -18,6 +19,7 @@
 //! Ctrl-C on the terminal reaches the launcher only, which then stops the nodes itself: no node ends before the
 //! launcher knows it is shutting down, which it would otherwise take for an unasked exit to restart.
 
+pub mod liveness;
 pub mod supervisor;
 
 use std::collections::BTreeMap;
@@ -38,6 +40,7 @@ use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::{Child, Command};
 use tokio::sync::mpsc;
 
+use liveness::{HangJudge, Probe, Verdict};
 use supervisor::{Action, Exit, Policy, PolicyError, Supervisor};
 
 /// How long children get to finish (close bags, leave the DDS graph) after SIGINT before SIGKILL.
@@ -49,6 +52,10 @@ pub const FAULT_KIND: &str = "fault";
 /// Exits, "node up" lines and beats waiting for the loop. Beats beyond it are dropped: the next one comes 100 ms
 /// later.
 const EVENT_QUEUE: usize = 256;
+/// History of the launcher's heartbeat reader. The topic has no key, so every node's beats share one instance:
+/// with the beats' own depth of 1, one node's beat would replace another's whenever two arrive before the reader
+/// takes them.
+const BEAT_READER_DEPTH: usize = 64;
 
 /// Why the launcher cannot run.
 #[derive(Debug, thiserror::Error)]
@@ -213,7 +220,10 @@ pub async fn run(config: LaunchConfig, shutdown: Shutdown) -> Result<(), LaunchE
     let (mut node, _params) = builder.build::<LaunchParams>()?;
     let endpoints = node
         .publisher::<Notification>(heartbeat::FAULTS_TOPIC, &rcp_common::qos::reliable(10))
-        .and_then(|faults| Ok((faults, node.subscription::<Heartbeat>(heartbeat::TOPIC, &heartbeat::qos())?)));
+        .and_then(|faults| {
+            let beats = node.subscription::<Heartbeat>(heartbeat::TOPIC, &rcp_common::qos::sensor(BEAT_READER_DEPTH))?;
+            Ok((faults, beats))
+        });
     let (faults, beats) = match endpoints {
         Ok(e) => e,
         Err(e) => {
@@ -255,6 +265,9 @@ struct Launcher<'a> {
     config: &'a LaunchConfig,
     sup: Supervisor,
     liveness: LivenessTracker,
+    judge: HangJudge,
+    /// `/proc`'s unit of CPU time, per second.
+    clock_ticks: Option<u64>,
     /// The pid of each node's current process.
     pids: BTreeMap<String, u32>,
     faults: Publisher<Notification>,
@@ -272,6 +285,8 @@ impl<'a> Launcher<'a> {
             config,
             sup: Supervisor::new(names, policy, 0.0),
             liveness: LivenessTracker::new(policy.liveness_timeout),
+            judge: HangJudge::new(policy.liveness_timeout),
+            clock_ticks: nix::unistd::sysconf(nix::unistd::SysconfVar::CLK_TCK).ok().flatten().and_then(|t| u64::try_from(t).ok()),
             pids: BTreeMap::new(),
             faults,
             events,
@@ -299,16 +314,24 @@ impl<'a> Launcher<'a> {
                 _ = tokio::time::sleep_until(wake.into()) => {}
                 Some(event) = events.recv() => self.handle(event),
             }
+            // Every beat already here first: a launcher that was itself held up must not judge on stale news.
+            while let Ok(event) = events.try_recv() {
+                self.handle(event);
+            }
             self.kill_the_silent(Instant::now());
         }
         self.stop_all(&mut events).await;
     }
 
-    /// The next start that is due or the next node that would go silent, whichever is first.
+    /// The next start that is due, the next node that would go silent or the next silent one to judge again,
+    /// whichever is first.
     fn next_wake(&self) -> Instant {
         let start = self.sup.next_deadline().map(|s| self.t0 + Duration::from_secs_f64(s.max(0.0)));
-        let silent = self.liveness.next_deadline();
-        [start, silent].into_iter().flatten().min().unwrap_or_else(|| Instant::now() + Duration::from_secs(3600))
+        [start, self.liveness.next_deadline(), self.judge.next_deadline()]
+            .into_iter()
+            .flatten()
+            .min()
+            .unwrap_or_else(|| Instant::now() + Duration::from_secs(3600))
     }
 
     fn start(&mut self, name: &str) {
@@ -334,6 +357,7 @@ impl<'a> Launcher<'a> {
                 if self.pids.get(&name) == Some(&pid) {
                     self.pids.remove(&name);
                 }
+                self.judge.forget(pid);
                 let clean = status.as_ref().is_ok_and(ExitStatus::success);
                 self.ended(&name, &describe(&status), clean);
             }
@@ -343,9 +367,17 @@ impl<'a> Launcher<'a> {
                 let Some(name) = self.pids.iter().find(|(_, pid)| **pid == beat.pid).map(|(n, _)| n.clone()) else {
                     return;
                 };
+                let spared = self.judge.is_spared(beat.pid);
+                self.judge.beat(beat.pid, at, self.probe(beat.pid));
+                // Known incarnation: the same process, silent for a while and beating again.
+                let back = self.liveness.incarnation(&beat.node) == Some(beat.incarnation.as_str());
                 if let Some(Liveness::Up { node, pid, .. }) = self.liveness.on_beat(&beat, at) {
-                    tracing::info!(node = %name, pid, ros_node = %node, "heartbeat seen; liveness watched");
-                    self.sup.ready(&name);
+                    if back {
+                        tracing::info!(node = %name, pid, ros_node = %node, spared, "beating again");
+                    } else {
+                        tracing::info!(node = %name, pid, ros_node = %node, "heartbeat seen; liveness watched");
+                        self.sup.ready(&name);
+                    }
                 }
             }
         }
@@ -366,24 +398,57 @@ impl<'a> Launcher<'a> {
         }
     }
 
-    /// SIGKILLs every child that stopped beating; its exit then restarts it like a crash.
+    /// Judges every child that stopped beating, and those spared before that stay silent; SIGKILLs the hung
+    /// ones, whose exits then restart them like crashes.
     fn kill_the_silent(&mut self, now: Instant) {
+        let mut silent: Vec<(u32, String, bool)> = vec![];
         for lost in self.liveness.expire(now) {
-            let Liveness::Lost { node, pid, silent, .. } = lost else { continue };
+            if let Liveness::Lost { node, pid, .. } = lost {
+                silent.push((pid, node, true));
+            }
+        }
+        for pid in self.judge.due(now) {
+            silent.push((pid, String::new(), false));
+        }
+        for (pid, ros_node, first) in silent {
             let Some(name) = self.pids.iter().find(|(_, p)| **p == pid).map(|(n, _)| n.clone()) else {
                 // An earlier process of a node, already gone: its silence is its exit's.
+                self.judge.forget(pid);
                 continue;
             };
             if !self.sup.hung(&name) {
                 continue;
             }
-            let silent_s = silent.as_secs_f64();
-            tracing::warn!(node = %name, pid, ros_node = %node, silent_s, "no heartbeat; killing the hung node");
-            self.fault(&name, format!("no heartbeat for {silent_s:.1} s; killed (pid {pid}) to be restarted"));
-            if let Err(e) = kill(Pid::from_raw(pid as i32), Signal::SIGKILL) {
-                tracing::warn!(node = %name, pid, error = %e, "SIGKILL failed (already gone?)");
+            let timeout_s = self.liveness.lost_after().as_secs_f64();
+            match self.judge.silent(pid, now, self.probe(pid)) {
+                Verdict::Working { cpu_share } if first => tracing::warn!(
+                    node = %name, pid, ros_node = %ros_node, timeout_s, cpu_share,
+                    "no heartbeat, but the node is working; not killed"
+                ),
+                Verdict::Working { cpu_share } => tracing::debug!(node = %name, pid, cpu_share, "still silent and working"),
+                Verdict::Hung { cpu_share } => {
+                    tracing::warn!(node = %name, pid, ros_node = %ros_node, cpu_share = ?cpu_share, "no heartbeat; killing the hung node");
+                    self.fault(&name, format!("no heartbeat for {timeout_s:.1} s or more and not working; killed (pid {pid}) to be restarted"));
+                    if let Err(e) = kill(Pid::from_raw(pid as i32), Signal::SIGKILL) {
+                        tracing::warn!(node = %name, pid, error = %e, "SIGKILL failed (already gone?)");
+                    }
+                }
             }
         }
+    }
+
+    /// CPU time and state of process `pid`, from `/proc/<pid>/stat`.
+    fn probe(&self, pid: u32) -> Option<Probe> {
+        let ticks_per_s = self.clock_ticks.filter(|t| *t > 0)?;
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // The command name, in parentheses, may hold spaces and parentheses itself: the fields follow the last ')'.
+        let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+        let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<u64>().ok());
+        let (user, system) = (ticks(11)?, ticks(12)?);
+        Some(Probe {
+            cpu: Duration::from_secs_f64((user + system) as f64 / ticks_per_s as f64),
+            stopped: matches!(fields.first(), Some(&"T") | Some(&"t")),
+        })
     }
 
     /// A `fault` notification about `name` on [`heartbeat::FAULTS_TOPIC`].

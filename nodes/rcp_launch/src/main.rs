@@ -47,7 +47,7 @@ async fn run_main() -> anyhow::Result<()> {
         Some(p) => p,
         None => rcp_common::cli::default_config_path().context("config/lunar.yaml not found: pass --config")?,
     };
-    let scenario_path = scenario_path.canonicalize().with_context(|| format!("scenario {}", scenario_path.display()))?;
+    let scenario_path = scenario_path.canonicalize().with_context(|| format!("cannot open the scenario {}", scenario_path.display()))?;
     let scenario = Scenario::load(&scenario_path)?;
     if let Some(s) = args.time_scale {
         anyhow::ensure!(s.is_finite() && s > 0.0, "--time-scale must be positive");
