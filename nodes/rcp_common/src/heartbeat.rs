@@ -32,10 +32,11 @@ pub const PERIOD: Duration = Duration::from_millis(100);
 /// the operator within a second.
 pub const LOST_AFTER: Duration = Duration::from_millis(800);
 
-/// Best effort, newest only: a late beat is worth nothing, and a reliable writer would keep a dead watcher's
-/// window full.
+/// Best effort: a late beat is worth nothing, and a reliable writer would keep a dead watcher's window full. The
+/// depth is for the readers: the topic has no key, so every node's beats share one history, and with a depth of
+/// one a beat from one node would replace another's that the watcher had not yet taken.
 pub fn qos() -> ros2_client::qos::QosProfile {
-    crate::qos::sensor(1)
+    crate::qos::sensor(64)
 }
 
 /// The incarnation of a participant: its GUID prefix in hex.
