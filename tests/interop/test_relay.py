@@ -31,9 +31,10 @@ def peers(domains):
     g.close()
 
 
-def relay_config(tmp_path, robot: int, ground: int) -> str:
+def relay_config(tmp_path, robot: int, ground: int, qos_depth: int = 10) -> str:
     path = tmp_path / "relay.yaml"
     path.write_text(f"""
+qos_depth: {qos_depth}
 robot_domain_id: {robot}
 ground_domain_id: {ground}
 uplink:
@@ -57,14 +58,15 @@ rng_seed: 1
 class Stream:
     """Publishes stamped samples on one side and records their latency on the other."""
 
-    def __init__(self, pub_peer: RclpyPeer, sub_peer: RclpyPeer, msg_type, topic: str, stamp, read_stamp):
+    def __init__(self, pub_peer: RclpyPeer, sub_peer: RclpyPeer, msg_type, topic: str, stamp, read_stamp,
+                 pub_depth: int = 10, sub_depth: int = 100):
         self.latencies: list[float] = []
         self.samples: list[tuple[float, float]] = []  # (send time, latency)
         self.received = 0
         self.pub_peer, self.stamp, self.read_stamp = pub_peer, stamp, read_stamp
         self.msg_type = msg_type
-        self.pub = pub_peer.node.create_publisher(msg_type, topic, 10)
-        sub_peer.node.create_subscription(msg_type, topic, self._on_sample, 100)
+        self.pub = pub_peer.node.create_publisher(msg_type, topic, pub_depth)
+        sub_peer.node.create_subscription(msg_type, topic, self._on_sample, sub_depth)
 
     def _on_sample(self, msg):
         now = time.monotonic()
@@ -73,19 +75,22 @@ class Stream:
         self.samples.append((sent, now - sent))
         self.received += 1
 
-    def publish(self):
+    def publish(self) -> float:
+        """Publishes one sample; returns its stamp (its send time, which also names it)."""
         msg = self.msg_type()
-        self.stamp(msg, time.monotonic())
+        t = time.monotonic()
+        self.stamp(msg, t)
         self.pub.publish(msg)
+        return t
 
 
-def float_array_stream(pub_peer, sub_peer, topic):
+def float_array_stream(pub_peer, sub_peer, topic, **depths):
     from std_msgs.msg import Float64MultiArray
 
     def stamp(m, t):
         m.data = [t, 1.0, 2.0, 3.0]
 
-    return Stream(pub_peer, sub_peer, Float64MultiArray, topic, stamp, lambda m: m.data[0])
+    return Stream(pub_peer, sub_peer, Float64MultiArray, topic, stamp, lambda m: m.data[0], **depths)
 
 
 def twist_stream(pub_peer, sub_peer, topic):
@@ -220,50 +225,123 @@ def test_delay_changes_through_ros_parameters_and_link_state_is_published(procs,
                  15, "/link_state with its type in the graph")
 
 
+def paced(rate_hz: float):
+    """Yields once for each sample due at `rate_hz`. A late wake (a loaded machine sleeps long) is made up with a
+    burst, so the stream keeps its rate on average; more than 0.1 s behind, the schedule starts again from now."""
+    period = 1.0 / rate_hz
+    due = time.monotonic()
+    while True:
+        now = time.monotonic()
+        if now < due:
+            time.sleep(due - now)
+        elif now - due > 0.1:
+            due = now
+        yield
+        due += period
+
+
+def missing_runs(sent_at: list[float], arrived: set[float]) -> list[tuple[int, int]]:
+    """Runs (first index, last index) of samples, named by their send times, that never arrived."""
+    runs, start = [], None
+    for i in range(len(sent_at)):
+        if sent_at[i] not in arrived:
+            start = i if start is None else start
+        elif start is not None:
+            runs.append((start, i - 1))
+            start = None
+    if start is not None:
+        runs.append((start, len(sent_at) - 1))
+    return runs
+
+
+def run_length_s(sent_at: list[float], run: tuple[int, int]) -> float:
+    """How much of the stream a run of missing samples is: from the last sample before it to the first after it,
+    less one period (the stream's own spacing)."""
+    a, b = run
+    before = sent_at[max(a - 1, 0)]
+    after = sent_at[min(b + 1, len(sent_at) - 1)]
+    period = (sent_at[-1] - sent_at[0]) / max(len(sent_at) - 1, 1)
+    return max(after - before - period, 0.0)
+
+
+# What the relay logs when the dead reader's window is full and it switches writers (README, "Known issues").
+SWITCHED = "switched writers"
+# RustDDS's send window: the dead reader holds it full once this many samples have gone unacknowledged.
+WINDOW = 8192
+# Samples sent after the switch that must all arrive: "back at full rate", by count, not by time.
+AFTER_SWITCH_SAMPLES = 2000
+# The longest a live reader waited for the next sample; the old writer's replacement cost a second or more.
+MAX_ARRIVAL_WAIT_S = 1.0
+
+
 def test_a_killed_reliable_reader_on_the_ground_does_not_stall_the_link_for_the_others(procs, domains, peers,
                                                                                    tmp_path):
     """A reliable reader killed with SIGKILL (here the recorder on the ground domain) acknowledges nothing until
     DDS drops it at the end of its 50 s lease, and RustDDS holds the relay's writer's send window (8192 samples)
-    for it. The relay's writers never wait for room (a wait would hold up the link thread, and so every topic of
-    the direction) and replace a writer whose every write has failed for a second: a live rclpy reader on the
-    ground sees one short gap, then the stream again at full rate."""
+    for it. The relay's writer takes a reader silent for `dead_reader_timeout_s` for dead, creates a standby
+    writer at once, and switches to it when the window is full: a live rclpy reader on the ground loses nothing.
+
+    Every sample is named by its send time, so what the live reader missed is counted, not guessed from a time
+    window. The depths (publisher, relay, subscriber) are deep enough that a slow Python callback or a stalled
+    task loses nothing either: a loss here is the relay's writer's."""
     import os
     robot_domain, ground_domain = domains
     robot, ground = peers
-    relay = procs.start("delay_relay", "--relay-config", relay_config(tmp_path, robot_domain, ground_domain))
-    stream = float_array_stream(robot, ground, "/probe/telemetry_fast")
+    relay = procs.start("delay_relay", "--relay-config",
+                        relay_config(tmp_path, robot_domain, ground_domain, qos_depth=1000))
+    stream = float_array_stream(robot, ground, "/probe/telemetry_fast", pub_depth=1000, sub_depth=50000)
     run_streams([stream], rate_hz=200, settle_s=30, measure_s=0.5)
     recorder = procs.start("recorder", "--output", str(tmp_path / "bags"), domain=ground_domain)
     wait_for(lambda: "recording topic" in procs.log_of(recorder) and "/probe/telemetry_fast" in procs.log_of(recorder)
              or recorder.poll() is not None, 30, "the ground recorder recording /probe/telemetry_fast")
     assert recorder.poll() is None, procs.log_of(recorder)
     run_streams([stream], rate_hz=1000, settle_s=5, measure_s=1.0)
-    os.kill(recorder.pid, signal.SIGKILL)
-    t_kill = time.monotonic()
-    # At about 1 kHz the dead reader's window is full some 8192 samples (8-10 s) after the kill; 22 s covers the
-    # stall, the replacement and a stretch at full rate after it.
-    sent_at: list[float] = []
-    while time.monotonic() - t_kill < 22:
-        stream.publish()
-        sent_at.append(time.monotonic())
-        time.sleep(0.001)
-    last = [t for t in sent_at if t >= sent_at[-1] - 5.0]
 
-    def arrived_late():
+    os.kill(recorder.pid, signal.SIGKILL)
+    recorder.wait(timeout=5)
+    sent_at: list[float] = []
+    # The stream goes on at up to 1 kHz until the relay has switched writers, and for AFTER_SWITCH_SAMPLES more.
+    switch_seen_at = None
+    next_look = time.monotonic()
+    for _ in paced(1000):
+        if switch_seen_at is not None and len(sent_at) - switch_seen_at >= AFTER_SWITCH_SAMPLES:
+            break
+        sent_at.append(stream.publish())
+        if switch_seen_at is None and time.monotonic() >= next_look:
+            # Counted in samples, not seconds: how fast Python publishes depends on the machine's load. Below about
+            # 170 Hz the dead reader's lease (50 s) ends before it has filled the window.
+            assert len(sent_at) < 3 * WINDOW, \
+                f"{len(sent_at)} samples in {sent_at[-1] - sent_at[0]:.0f} s after the kill and the relay has not " \
+                "switched writers\n" + procs.log_of(relay)
+            next_look += 0.1
+            if SWITCHED in procs.log_of(relay):
+                switch_seen_at = len(sent_at)
+
+    def arrived() -> set[float]:
         with ground.lock:
-            return sum(1 for sent, _ in stream.samples if sent >= sent_at[-1] - 5.0)
-    # The last samples are due one delay after they were sent; give them that and some (judged below).
-    deadline = time.monotonic() + DOWNLINK_DELAY_S + 5.0
-    while time.monotonic() < deadline and arrived_late() < len(last):
-        time.sleep(0.05)
+            return {sent for sent, _ in stream.samples}
+    # The last sample is due one delay after it was sent; a slow subscriber callback gets 30 s more to catch up.
+    wait_for(lambda: sent_at[-1] in arrived(), DOWNLINK_DELAY_S + 30, "the last sample sent after the kill")
     assert relay.poll() is None, procs.log_of(relay)
     log = procs.log_of(relay)
-    assert "writer replaced" in log, "the dead reader never filled the window: the test did not test anything\n" + log
-    with robot.lock, ground.lock:
-        arrivals = sorted(sent + lat for sent, lat in stream.samples if sent >= t_kill)
-        got_late = [sent for sent, _ in stream.samples if sent >= sent_at[-1] - 5.0]
-    # The last sample sent is due one delay after it was sent: a stream that stopped early ends in a gap too.
-    gaps = [b - a for a, b in zip(arrivals, arrivals[1:] + [sent_at[-1] + DOWNLINK_DELAY_S])]
-    print(f"after the kill: {len(sent_at)} sent, {len(arrivals)} received, longest gap {max(gaps):.2f} s")
-    assert max(gaps) < 2.5, f"the live reader waited {max(gaps):.2f} s for a sample"
-    assert len(got_late) >= 0.9 * len(last), f"only {len(got_late)} of the last {len(last)} samples arrived"
+    switch_lines = [line for line in log.splitlines() if SWITCHED in line]
+    assert all("standby=true" in line for line in switch_lines), \
+        "the window was full before a standby writer was ready\n" + "\n".join(switch_lines)
+
+    got = arrived()
+    runs = missing_runs(sent_at, got)
+    with ground.lock:
+        arrivals = sorted(sent + lat for sent, lat in stream.samples if sent >= sent_at[0])
+    longest_gap = max((run_length_s(sent_at, r) for r in runs), default=0.0)
+    longest_wait = max((b - a for a, b in zip(arrivals, arrivals[1:])), default=0.0)
+    print(f"after the kill: {len(sent_at)} sent at {len(sent_at) / (sent_at[-1] - sent_at[0]):.0f} Hz, "
+          f"{len(sent_at) - sum(b - a + 1 for a, b in runs)} received, {len(runs)} missing run(s), longest "
+          f"{1e3 * longest_gap:.0f} ms; longest wait between two arrivals {1e3 * longest_wait:.0f} ms; "
+          f"{len(switch_lines)} switch(es)")
+    where = [f"{b - a + 1} sample(s) sent {sent_at[a] - sent_at[0]:.2f} s after the kill" for a, b in runs[:10]]
+    # What was lost around the kill: nothing (README, "Known issues").
+    assert not runs, f"the live reader missed {sum(b - a + 1 for a, b in runs)} samples, longest run " \
+        f"{1e3 * longest_gap:.0f} ms: " + "; ".join(where)
+    # Back at full rate after the switch: every sample sent since arrived (above), and none waited in a stall.
+    assert len(sent_at) - switch_seen_at >= AFTER_SWITCH_SAMPLES
+    assert longest_wait < MAX_ARRIVAL_WAIT_S, f"the live reader waited {longest_wait:.2f} s for a sample"

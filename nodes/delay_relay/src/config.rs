@@ -27,6 +27,10 @@ pub struct Config {
     pub store: StoreConfig,
     /// History depth of the relay's readers and writers (discovery does not carry the writer's).
     pub qos_depth: usize,
+    /// A reliable reader on the far side that has acknowledged nothing for this long is taken for dead (killed
+    /// without leaving the graph): the topic's writer gets a standby that the live readers switch to, losing
+    /// nothing, when the dead reader has filled the send window (`handover`).
+    pub dead_reader_timeout_s: f64,
     /// How often the domains are scanned for new writers to relay.
     pub discovery_interval_s: f64,
     /// How often `/link_state` is published.
@@ -107,6 +111,7 @@ impl Default for Config {
             rcp: RcpPortConfig::default(),
             store: StoreConfig::default(),
             qos_depth: 10,
+            dead_reader_timeout_s: 0.5,
             discovery_interval_s: 0.5,
             link_state_rate_hz: 1.0,
             rng_seed: None,
@@ -178,6 +183,7 @@ impl Config {
         }
         for (name, value) in [
             ("discovery_interval_s", self.discovery_interval_s),
+            ("dead_reader_timeout_s", self.dead_reader_timeout_s),
             ("link_state_rate_hz", self.link_state_rate_hz),
             ("rcp.connect_timeout_s", self.rcp.connect_timeout_s),
             ("qos_depth", self.qos_depth as f64),
@@ -257,6 +263,7 @@ mod tests {
         assert!(Config::parse("bogus: 1\n", "t").is_err());
         assert!(matches!(Config::parse("uplink: { loss: 2 }\n", "t"), Err(ConfigError::Link { .. })));
         assert!(matches!(Config::parse("uplink: { topics: ['(('] }\n", "t"), Err(ConfigError::Pattern { .. })));
+        assert!(matches!(Config::parse("dead_reader_timeout_s: 0\n", "t"), Err(ConfigError::NotPositive { .. })));
     }
 
     #[test]

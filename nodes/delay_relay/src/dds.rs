@@ -10,7 +10,7 @@
 //! carried both ways from echoing.
 
 use std::collections::HashMap;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 use regex::Regex;
@@ -26,7 +26,7 @@ use tracing::{debug, info, warn};
 
 use crate::link::TopicId;
 use crate::runner::LinkHandle;
-use crate::writer::RelayWriter;
+use crate::writer::{RelayWriter, WriterSpec};
 
 /// Reliability assumed when discovery leaves it out (the DDS default for writers).
 const DEFAULT_RELIABILITY: Reliability =
@@ -65,6 +65,7 @@ pub(crate) struct Bridge {
     patterns: Vec<Regex>,
     link: LinkHandle,
     depth: usize,
+    dead_reader_timeout: Duration,
     own: [GUID; 2],
     relayed: HashMap<String, TopicId>,
     next_id: u32,
@@ -86,6 +87,7 @@ pub(crate) struct BridgeSpec {
     pub patterns: Vec<Regex>,
     pub link: LinkHandle,
     pub depth: usize,
+    pub dead_reader_timeout: Duration,
 }
 
 impl Bridge {
@@ -104,6 +106,7 @@ impl Bridge {
             patterns: spec.patterns,
             link: spec.link,
             depth: spec.depth,
+            dead_reader_timeout: spec.dead_reader_timeout,
             own,
             relayed: HashMap::new(),
             next_id: 0,
@@ -157,21 +160,23 @@ impl Bridge {
             .dst
             .create_topic(dds_topic.to_owned(), type_name.to_owned(), qos, TopicKind::NoKey)
             .map_err(|e| err("destination topic", e))?;
-        let mut writer = RelayWriter::new(self.dst_pub.clone(), dst_topic, qos).map_err(|e| err("writer", e))?;
+        let mut writer = RelayWriter::new(WriterSpec {
+            direction: self.name,
+            topic_name: dds_topic.to_owned(),
+            publisher: self.dst_pub.clone(),
+            topic: dst_topic,
+            qos: qos.clone(),
+            dead_reader_timeout: self.dead_reader_timeout,
+        })
+        .map_err(|e| err("writer", e))?;
         let reader = self
             .src_sub
             .create_datareader_no_key::<RawSample, RawAdapter>(&src_topic, Some(qos.clone()))
             .map_err(|e| err("reader", e))?;
         self.next_id += 1;
         let id = TopicId(self.next_id);
-        let topic_name = dds_topic.to_owned();
+        self.link.route(id, Box::new(move |d| writer.write(d.bytes))).map_err(|_| DdsError::LinkStopped)?;
         let direction = self.name;
-        self.link
-            .route(
-                id,
-                Box::new(move |d| writer.write(direction, &topic_name, d.bytes)),
-            )
-            .map_err(|_| DdsError::LinkStopped)?;
         let link = self.link.clone();
         let own = self.own;
         let shutdown = self.shutdown.clone();

@@ -8,6 +8,7 @@
 
 pub mod config;
 pub mod dds;
+pub mod handover;
 pub mod link;
 pub mod params;
 pub mod rcp_port;
