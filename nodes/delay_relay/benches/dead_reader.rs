@@ -13,6 +13,9 @@
 //! switch to a fresh writer, which the live readers have not discovered yet; `RUST_LOG`, default `warn`, for the
 //! relay's own lines).
 
+#[path = "common/pacing.rs"]
+mod pacing;
+use pacing::sleep_until;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::net::UdpSocket;
@@ -148,21 +151,6 @@ fn relay_config(robot: u16, ground: u16) -> Config {
     }
 }
 
-/// Sleeps to an absolute deadline (coarse sleep, then a short spin), so the stream is paced by the clock.
-fn sleep_until(deadline: Instant) {
-    loop {
-        let now = Instant::now();
-        if now >= deadline {
-            return;
-        }
-        let left = deadline - now;
-        if left > Duration::from_micros(200) {
-            std::thread::sleep(left - Duration::from_micros(150));
-        } else {
-            std::hint::spin_loop();
-        }
-    }
-}
 
 /// The robot side's stream: sample `i` carries `i` and was written at `sent_at[i]`.
 struct Stream {

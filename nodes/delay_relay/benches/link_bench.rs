@@ -4,6 +4,9 @@
 //! `cargo bench -p delay_relay --bench link_bench` (env: `BENCH_SECONDS`, default 10, the length of
 //! the 1 kHz accuracy run; `BENCH_DELAY_S`, default 0.25).
 
+#[path = "common/pacing.rs"]
+mod pacing;
+use pacing::sleep_until;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -29,22 +32,6 @@ fn spawn_link(params: LinkParams, store: StoreConfig, capacity: usize) -> (LinkH
     runner::spawn("bench", link, Instant::now(), capacity).expect("link thread")
 }
 
-/// Sleeps to an absolute deadline: coarse sleep, then a short spin (the sender must be punctual
-/// for the measurement to be about the relay, not about the sender).
-fn sleep_until(deadline: Instant) {
-    loop {
-        let now = Instant::now();
-        if now >= deadline {
-            return;
-        }
-        let left = deadline - now;
-        if left > Duration::from_micros(200) {
-            std::thread::sleep(left - Duration::from_micros(150));
-        } else {
-            std::hint::spin_loop();
-        }
-    }
-}
 
 fn accuracy(seconds: f64, delay_s: f64) {
     let (h, join) = spawn_link(
