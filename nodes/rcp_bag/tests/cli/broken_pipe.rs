@@ -12,7 +12,8 @@ fn assert_quiet_on_closed_stdout(args: &[&str]) {
     let stderr = String::from_utf8_lossy(&closed.stderr);
     assert!(closed.status.success(), "{args:?} into a closed pipe ended with {}: {stderr}", closed.status);
     assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-    assert!(!stderr.contains("Error"), "{args:?} reported an error: {stderr}");
+    // Errors are reported as one `rcp_bag: error: ...` line (rcp_common::process::exit_code).
+    assert!(!stderr.contains("error"), "{args:?} reported an error: {stderr}");
 }
 
 #[test]
@@ -54,5 +55,6 @@ fn a_real_error_still_fails_into_a_closed_pipe() {
     // Only a closed pipe is forgiven: a missing bag is still an error, with its report.
     let out = run_into_closed_pipe(rcp_bag(&["info", &missing.to_string_lossy()]), false);
     assert!(!out.status.success(), "info of a missing bag succeeded");
-    assert!(String::from_utf8_lossy(&out.stderr).contains("Error"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("rcp_bag: error:") && stderr.contains("no_such_bag"), "no error report: {stderr}");
 }
