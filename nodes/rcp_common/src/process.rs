@@ -70,10 +70,32 @@ where
             let program = std::env::args().next().map(|p| {
                 std::path::Path::new(&p).file_name().map_or(p.clone(), |f| f.to_string_lossy().into_owned())
             });
-            eprintln!("{}: error: {}", program.as_deref().unwrap_or("rcp"), one_line(e.as_ref()));
+            let hint = hint(e.as_ref()).map(|h| format!(" ({h})")).unwrap_or_default();
+            eprintln!("{}: error: {}{hint}", program.as_deref().unwrap_or("rcp"), one_line(e.as_ref()));
             ExitCode::FAILURE
         }
     }
+}
+
+/// What to do about an error whose cause is a common operating-system refusal, if it is one.
+pub fn hint(error: &(dyn std::error::Error + 'static)) -> Option<&'static str> {
+    use std::io::ErrorKind;
+    let mut cause = Some(error);
+    while let Some(e) = cause {
+        if let Some(io) = e.downcast_ref::<std::io::Error>() {
+            return match io.kind() {
+                ErrorKind::AddrInUse => {
+                    Some("another process holds that port: stop it (is an earlier rcp_launch still running?) or choose another address")
+                }
+                ErrorKind::AddrNotAvailable => Some("that address is not one of this machine's: check the listen address"),
+                ErrorKind::PermissionDenied => Some("permission denied: check the file's or the port's permissions"),
+                ErrorKind::NotFound => Some("check the path"),
+                _ => None,
+            };
+        }
+        cause = e.source();
+    }
+    None
 }
 
 #[cfg(test)]
@@ -97,5 +119,13 @@ mod tests {
         assert_eq!(one_line(&bind), "cannot listen on 127.0.0.1:4747: Address in use");
         let wrapped = Repeats(Bind { source: std::io::Error::new(std::io::ErrorKind::AddrInUse, "Address in use") });
         assert_eq!(one_line(&wrapped), "starting the gateway: cannot listen on 127.0.0.1:4747: Address in use");
+    }
+
+    #[test]
+    fn a_port_in_use_says_what_to_do() {
+        let wrapped = Repeats(Bind { source: std::io::Error::new(std::io::ErrorKind::AddrInUse, "Address in use") });
+        assert!(hint(&wrapped).is_some_and(|h| h.contains("another process holds that port")));
+        let other = Bind { source: std::io::Error::other("boom") };
+        assert_eq!(hint(&other), None);
     }
 }
