@@ -151,8 +151,10 @@ def test_stop_stops_a_walk_the_gateway_never_started_and_completes_once_the_robo
         if walker.poll() is None:
             walker.kill()
             walker.wait()
-    # And the robot takes the next motion.
+    # And the robot takes the next motion: the stop was the planner's continuation to double support, not the
+    # last-resort hold of a refused one (which leaves the feet where a new plan cannot start).
     first_walk(c, within=20)
+    assert "holding the measured posture" not in stack.procs.log_of(stack.gait)
 
 
 def test_after_a_gateway_is_killed_mid_walk_its_successor_stops_the_walk_it_left(stack, truth):
@@ -173,16 +175,9 @@ def test_after_a_gateway_is_killed_mid_walk_its_successor_stops_the_walk_it_left
     assert moved < 0.02, f"the robot moved {moved:.3f} m in the 2 s after STOP completed"
     # The walk of 30 steps (3 m) was ended, not run out.
     assert truth.latest()[1] - x0 < 1.5, truth.latest()
-    try:
-        last = first_walk(c, within=20)
-    except AssertionError as e:
-        # Known defect (issue 13's note): at some gait phases the simulator refuses the planner's stop continuation;
-        # the planner then holds the measured posture (the robot stopped, as asserted above), and plans nothing
-        # from a posture that is not a flat double support until the robot is stood up again.
-        held = "holding the measured posture" in stack.procs.log_of(stack.gait)
-        if held and "not a flat double support" in str(e):
-            pytest.xfail("stop continuation refused at this gait phase; robot held, not yet re-standable")
-        raise
+    last = first_walk(c, within=20)
+    # The stop was the planner's continuation to double support, not the last-resort hold of a refused one.
+    assert "holding the measured posture" not in stack.procs.log_of(stack.gait)
     assert " COMPLETED" in last
 
 

@@ -5,7 +5,8 @@ use crate::error::PlanError;
 use crate::geometry::{convex_hull, signed_distance_inside, sole_corners};
 use crate::joints::{JointLimits, JOINT_NAMES};
 use crate::leg_ik::LegGeometry;
-use crate::plan::{Plan, Sample, Support};
+use crate::params::GaitParams;
+use crate::sample::{Sample, Support};
 
 /// Support polygon of a sample, counter-clockwise: the stance sole in single support, the hull
 /// of both soles in double support.
@@ -29,16 +30,15 @@ pub fn zmp_clearance_m(sample: &Sample, geometry: &LegGeometry) -> f64 {
     signed_distance_inside(&support_polygon(sample, geometry), sample.zmp_m)
 }
 
-/// Every check on every sample; the first violation is returned.
-pub fn check_plan(plan: &Plan, limits: &JointLimits, geometry: &LegGeometry) -> Result<(), PlanError> {
-    let p = &plan.params;
+/// Every check on every sample of a plan made with `p`; the first violation is returned.
+pub fn check_samples(samples: &[Sample], p: &GaitParams, limits: &JointLimits, geometry: &LegGeometry) -> Result<(), PlanError> {
     let dt = p.dt_s();
     let margin = p.joint_limit_margin_rad;
     let mut previous: Option<&Sample> = None;
     // The polygon only changes when a foot moves or the support changes: reuse it meanwhile.
     let mut polygon: Vec<[f64; 2]> = Vec::new();
     let mut polygon_key = None;
-    for (i, s) in plan.samples.iter().enumerate() {
+    for (i, s) in samples.iter().enumerate() {
         for (j, (&q, lim)) in s.positions_rad.iter().zip(&limits.joints).enumerate() {
             let (lo, hi) = (lim.lower_rad + margin, lim.upper_rad - margin);
             // The negated comparison also rejects NaN.

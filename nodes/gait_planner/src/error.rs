@@ -2,7 +2,7 @@
 
 use crate::leg_ik::IkError;
 use crate::params::ParamError;
-use crate::plan::Support;
+use crate::sample::Support;
 use crate::preview::PreviewError;
 
 /// Why a plan (or a cancel continuation) was refused. Nothing is sent to the robot in that case.

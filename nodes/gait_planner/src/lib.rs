@@ -1,8 +1,11 @@
 //! Gait planner: footsteps, ZMP preview control / 3D-LIPM, swing feet, analytic leg IK, GOTO navigation.
 //!
-//! Everything but the node is sans-IO: plans are pure functions of parameters, robot geometry,
-//! limits and the start state. The node ([`run`]) serves the walk, turn and GOTO actions and
-//! streams [`plan::Plan`] samples to the robot as joint trajectories.
+//! Everything but the node is sans-IO. Plans ([`plan`]) are pure functions of parameters, robot geometry,
+//! limits and the start state, checked ([`check`]) before anything moves; a request ([`request`], [`goto`]) becomes
+//! a route of primitives; a [`session::Session`] advances a route's plans by the caller's clock; a
+//! [`stream::Streamer`] decides which samples go to the robot in which message and how a stop joins the running
+//! motion. The I/O edge is the node ([`run`], `src/node/`): the walk, turn and GOTO action servers, the robot's
+//! topics, and the publishing of what the streamer says; [`convert`] and [`topics`] are its message mappings.
 //!
 //! ```
 //! use gait_planner::{robot_model, GaitParams, Motion, StartState};
@@ -37,8 +40,10 @@ pub mod params;
 pub mod plan;
 pub mod preview;
 pub mod request;
+pub mod sample;
 pub mod robot_model;
 pub mod session;
+pub mod stream;
 pub mod swing;
 pub mod topics;
 

@@ -12,6 +12,7 @@ use serde_json::{Map, Value};
 use crate::goto::NavParams;
 use crate::params::GaitParams;
 use crate::plan::GaitPlanner;
+use crate::request::RouteParams;
 
 /// How plans go to the robot and how GOTO re-plans on the way.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -135,6 +136,18 @@ impl<'de> Deserialize<'de> for GaitNodeParams {
             nav: serde_json::from_value(Value::Object(nav)).map_err(D::Error::custom)?,
             stream: serde_json::from_value(Value::Object(stream)).map_err(D::Error::custom)?,
         })
+    }
+}
+
+impl GaitNodeParams {
+    /// What checking and routing a request need of these parameters.
+    pub fn route(&self) -> RouteParams<'_> {
+        RouteParams {
+            gait: &self.gait,
+            nav: &self.nav,
+            approach_margin_m: self.stream.approach_margin_m,
+            goto_leg_steps: self.stream.goto_leg_steps,
+        }
     }
 }
 

@@ -2,7 +2,7 @@
 //! joint samples at the sample rate, with the pelvis pose of each sample; and the cancel
 //! continuation that ends a running plan in double support.
 
-use crate::check::check_plan;
+use crate::check::check_samples;
 use crate::error::PlanError;
 use crate::footsteps::{closing_step, plan_footsteps, Feet, Footstep, Motion};
 use crate::geometry::{mean_angle, wrap_angle, FlatPose, Pose2};
@@ -13,16 +13,7 @@ use crate::params::GaitParams;
 use crate::preview::{AxisState, PreviewGains, PreviewWeights};
 use crate::swing::{min_jerk, swing_pose};
 
-/// What carries the robot at a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Support {
-    /// Both soles on the floor.
-    Double,
-    /// Standing on the left sole, the right one swinging.
-    Left,
-    /// Standing on the right sole, the left one swinging.
-    Right,
-}
+pub use crate::sample::{Sample, Support};
 
 /// The robot at the start of a plan, in the plan frame (x forward, y left, z up, on the floor).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,31 +68,6 @@ impl StartState {
             pelvis: FlatPose::new(0.0, 0.0, height, 0.0),
         })
     }
-}
-
-/// One planned instant.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Sample {
-    /// Time from the start of this plan.
-    pub time_s: f64,
-    /// All 28 joints, canonical order: legs from IK, the others held.
-    pub positions_rad: JointVector,
-    /// Central-difference joint velocities (one-sided at the ends).
-    pub velocities_rad_s: JointVector,
-    /// Pelvis (`base_link`) pose in the plan frame.
-    pub pelvis: FlatPose,
-    pub left_sole: FlatPose,
-    pub right_sole: FlatPose,
-    /// Planned CoM (x, y on the model plane; z = `com_height_m`).
-    pub com_m: [f64; 3],
-    pub com_velocity_m_s: [f64; 2],
-    /// Cart-table ZMP of the planned CoM.
-    pub zmp_m: [f64; 2],
-    /// ZMP reference the preview controller tracks.
-    pub zmp_ref_m: [f64; 2],
-    pub support: Support,
-    /// Footsteps landed so far (the closing step included when it has landed).
-    pub steps_done: usize,
 }
 
 /// A checked whole-body plan.
@@ -185,6 +151,24 @@ impl Plan {
 
 /// Part of the starting double support during which the ZMP reference stays under the CoM.
 const START_HOLD_FRACTION: f64 = 0.6;
+
+/// Samples between the tries of [`GaitPlanner::cancel_nearest`] (20 ms at 200 Hz).
+pub const CANCEL_SEARCH_STRIDE: usize = 4;
+
+/// `cont`, a continuation of `plan` from its sample `later`, preceded by `plan`'s samples from `sample` on.
+fn prefixed(plan: &Plan, sample: usize, later: usize, cont: Plan) -> Plan {
+    let dt = plan.dt_s();
+    let shift = (later - sample) as f64 * dt;
+    let t0 = plan.samples[sample].time_s;
+    let mut samples: Vec<Sample> = plan.samples[sample..later]
+        .iter()
+        .map(|s| Sample { time_s: s.time_s - t0, ..s.clone() })
+        .collect();
+    samples.extend(cont.samples.into_iter().map(|s| Sample { time_s: s.time_s + shift, ..s }));
+    let mut axes = plan.axes[sample..later].to_vec();
+    axes.extend(cont.axes);
+    Plan { samples, axes, timeline_offset: plan.timeline_offset + sample, ..cont }
+}
 
 /// Sample counts of the phases.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -333,7 +317,7 @@ impl GaitPlanner {
     /// (joint positions and velocities, ZMP in the support polygon).
     pub fn plan(&self, motion: &Motion, start: &StartState, hold: &JointVector) -> Result<Plan, PlanError> {
         let plan = self.plan_unchecked(motion, start, hold)?;
-        check_plan(&plan, &self.limits, &self.geometry)?;
+        check_samples(&plan.samples, &plan.params, &self.limits, &self.geometry)?;
         Ok(plan)
     }
 
@@ -386,8 +370,28 @@ impl GaitPlanner {
         };
         let cont =
             planner.generate(&plan.start, steps, plan.requested_steps, &plan.hold, k, state, timeline, start_zmp)?;
-        check_plan(&cont, &planner.limits, &planner.geometry)?;
+        check_samples(&cont.samples, &cont.params, &planner.limits, &planner.geometry)?;
         Ok(cont)
+    }
+
+    /// [`GaitPlanner::cancel`] from `sample`, or, when no checked continuation leaves from there, from the first
+    /// later sample (up to `max_later_s` later, tried every [`CANCEL_SEARCH_STRIDE`] samples) from which one does:
+    /// the plan's own samples fill the time in between, so the result still starts at `plan.samples[sample]`.
+    /// (Before the first step, a cancel while the CoM shifts fastest cannot settle it back between the feet
+    /// without throwing the ZMP off them; a few tenths of a second later it can.) The error is the one of
+    /// `sample` when none is found.
+    pub fn cancel_nearest(&self, plan: &Plan, sample: usize, max_later_s: f64) -> Result<Plan, PlanError> {
+        let first = match self.cancel(plan, sample) {
+            Ok(cont) => return Ok(cont),
+            Err(e) => e,
+        };
+        let last = (sample + (max_later_s / plan.dt_s()).round() as usize).min(plan.samples.len().saturating_sub(1));
+        for later in (sample + 1..=last).step_by(CANCEL_SEARCH_STRIDE) {
+            if let Ok(cont) = self.cancel(plan, later) {
+                return Ok(prefixed(plan, sample, later, cont));
+            }
+        }
+        Err(first)
     }
 
     fn com_of_pelvis(&self, pelvis: &FlatPose) -> [f64; 2] {
@@ -436,8 +440,13 @@ impl GaitPlanner {
                             lerp2(com0, target, min_jerk((frac - START_HOLD_FRACTION) / (1.0 - START_HOLD_FRACTION)))
                         }
                         StartZmp::From { point, sample } => {
+                            // The same hold first, at the capture point: the CoM, still moving, comes
+                            // to rest over it before the reference leads it back. A reference that
+                            // turns back at once threw the ZMP off the feet when the cancel came
+                            // while the CoM shifted fastest.
                             let span = timeline.start.saturating_sub(sample).max(1) as f64;
-                            lerp2(point, target, min_jerk((k as f64 - sample as f64) / span))
+                            let f = (k as f64 - sample as f64) / span;
+                            lerp2(point, target, min_jerk((f - START_HOLD_FRACTION) / (1.0 - START_HOLD_FRACTION)))
                         }
                     }
                 }

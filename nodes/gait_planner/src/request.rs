@@ -6,7 +6,8 @@
 use crate::geometry::{wrap_angle, Pose2};
 use crate::goto::{check_primitive, plan_goto, GotoError, GotoTarget, Primitive};
 use crate::knowledge::{KnownObject, Knowledge, Source};
-use crate::node_params::GaitNodeParams;
+use crate::params::GaitParams;
+use crate::goto::NavParams;
 
 /// What an action goal asks for.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,8 +80,20 @@ pub struct Route {
     pub target: Option<Target>,
 }
 
+/// What checking and routing a request need of the node's parameters.
+#[derive(Debug, Clone, Copy)]
+pub struct RouteParams<'a> {
+    pub gait: &'a GaitParams,
+    pub nav: &'a NavParams,
+    /// GOTO stops this much nearer an object than the approach range, so that small pose errors still end
+    /// inside it.
+    pub approach_margin_m: f64,
+    /// GOTO walks are split into legs of at most this many steps (re-planned between legs).
+    pub goto_leg_steps: u32,
+}
+
 /// Checks `request` from the body pose `body` (odom frame) and returns its primitives.
-pub fn prepare(request: &Request, body: &Pose2, knowledge: &Knowledge, p: &GaitNodeParams) -> Result<Route, RequestError> {
+pub fn prepare(request: &Request, body: &Pose2, knowledge: &Knowledge, p: &RouteParams<'_>) -> Result<Route, RequestError> {
     let here = [body.x_m, body.y_m];
     let corridor = knowledge.corridor();
     match request {
@@ -96,7 +109,7 @@ pub fn prepare(request: &Request, body: &Pose2, knowledge: &Knowledge, p: &GaitN
             let walk = Primitive::Walk { steps: n, step_length_m: length };
             let obstacles = knowledge.obstacles(None, here, p.nav.clearance_m);
             let what = format!("walk of {steps} steps");
-            let final_body = check_primitive(body, &walk, corridor, &obstacles, &p.nav)
+            let final_body = check_primitive(body, &walk, corridor, &obstacles, p.nav)
                 .map_err(|source| RequestError::Corridor { what, source })?;
             Ok(Route { primitives: vec![walk], final_body, target: None })
         }
@@ -111,7 +124,7 @@ pub fn prepare(request: &Request, body: &Pose2, knowledge: &Knowledge, p: &GaitN
             let turn = Primitive::Turn { angle_rad: angle_deg.to_radians() };
             let obstacles = knowledge.obstacles(None, here, p.nav.clearance_m);
             let what = format!("turn of {angle_deg} deg");
-            let final_body = check_primitive(body, &turn, corridor, &obstacles, &p.nav)
+            let final_body = check_primitive(body, &turn, corridor, &obstacles, p.nav)
                 .map_err(|source| RequestError::Corridor { what, source })?;
             Ok(Route { primitives: vec![turn], final_body, target: None })
         }
@@ -131,7 +144,7 @@ pub fn prepare(request: &Request, body: &Pose2, knowledge: &Knowledge, p: &GaitN
 
 /// The GOTO route from `body` to `target` with what is known now (used again when the target
 /// has been seen elsewhere on the way).
-pub fn route_to(target: Target, body: &Pose2, knowledge: &Knowledge, p: &GaitNodeParams) -> Result<Route, RequestError> {
+pub fn route_to(target: Target, body: &Pose2, knowledge: &Knowledge, p: &RouteParams<'_>) -> Result<Route, RequestError> {
     let here = [body.x_m, body.y_m];
     let (goal, obstacles) = match &target.object {
         Some(o) => (
@@ -141,10 +154,10 @@ pub fn route_to(target: Target, body: &Pose2, knowledge: &Knowledge, p: &GaitNod
         None => (GotoTarget::Point { x_m: target.x_m, y_m: target.y_m }, knowledge.obstacles(None, here, p.nav.clearance_m)),
     };
     let mut nav = p.nav.clone();
-    nav.approach_range_m = (nav.approach_range_m - p.stream.approach_margin_m).max(0.0);
-    let plan = plan_goto(body, &goal, knowledge.corridor(), &obstacles, &nav, &p.gait)
+    nav.approach_range_m = (nav.approach_range_m - p.approach_margin_m).max(0.0);
+    let plan = plan_goto(body, &goal, knowledge.corridor(), &obstacles, &nav, p.gait)
         .map_err(|source| RequestError::Route { what: target.describe(), source })?;
-    let primitives = split_walks(&plan.primitives, p.stream.goto_leg_steps);
+    let primitives = split_walks(&plan.primitives, p.goto_leg_steps);
     Ok(Route { primitives, final_body: plan.final_pose, target: Some(target) })
 }
 
@@ -180,6 +193,7 @@ pub fn range_and_bearing(body: &Pose2, target: &Target) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::node_params::GaitNodeParams;
     use rcp_common::Scenario;
 
     fn knowledge() -> Knowledge {
@@ -199,7 +213,8 @@ mod tests {
 
     #[test]
     fn walks_are_checked_for_count_and_corridor() {
-        let p = GaitNodeParams::default();
+        let node_params = GaitNodeParams::default();
+        let p = node_params.route();
         let k = knowledge();
         let start = Pose2::default();
         assert_eq!(prepare(&Request::Walk { steps: 0 }, &start, &k, &p), Err(RequestError::ZeroSteps));
@@ -221,7 +236,8 @@ mod tests {
 
     #[test]
     fn turns_are_checked_for_angle() {
-        let p = GaitNodeParams::default();
+        let node_params = GaitNodeParams::default();
+        let p = node_params.route();
         let k = knowledge();
         assert!(matches!(prepare(&Request::Turn { angle_deg: 0.0 }, &Pose2::default(), &k, &p), Err(RequestError::ZeroTurn { .. })));
         assert!(matches!(
@@ -234,25 +250,27 @@ mod tests {
 
     #[test]
     fn goto_object_stops_inside_the_range_facing_it_in_legs() {
-        let p = GaitNodeParams::default();
+        let node_params = GaitNodeParams::default();
+        let p = node_params.route();
         let k = knowledge();
         let r = prepare(&Request::GoToObject { id: "antenna".into() }, &Pose2::default(), &k, &p).expect("route");
         let target = r.target.clone().expect("target");
         assert_eq!(target.source(), Some(Source::Map));
         let (range, bearing) = range_and_bearing(&r.final_body, &target);
-        assert!(range <= p.nav.approach_range_m - p.stream.approach_margin_m + 1e-9, "{range}");
+        assert!(range <= p.nav.approach_range_m - p.approach_margin_m + 1e-9, "{range}");
         assert!(bearing.abs() <= p.nav.heading_tolerance_rad, "{bearing}");
         assert!(r.primitives.iter().all(|q| match q {
-            Primitive::Walk { steps, .. } => *steps <= p.stream.goto_leg_steps,
+            Primitive::Walk { steps, .. } => *steps <= p.goto_leg_steps,
             Primitive::Turn { .. } => true,
         }));
-        let travel = 2.2f64.hypot(0.1) - (p.nav.approach_range_m - p.stream.approach_margin_m);
+        let travel = 2.2f64.hypot(0.1) - (p.nav.approach_range_m - p.approach_margin_m);
         assert_eq!(steps_of(&r), (travel / p.gait.step_length_m).ceil() as u32);
     }
 
     #[test]
     fn goto_refusals_name_the_reason() {
-        let p = GaitNodeParams::default();
+        let node_params = GaitNodeParams::default();
+        let p = node_params.route();
         let k = knowledge();
         let e = prepare(&Request::GoToObject { id: "rover".into() }, &Pose2::default(), &k, &p).expect_err("unknown");
         assert_eq!(e, RequestError::UnknownObject { id: "rover".into() });

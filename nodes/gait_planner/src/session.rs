@@ -20,6 +20,10 @@ pub fn pelvis_from_body(params: &GaitParams, body: &Pose2) -> Pose2 {
     body.compose(&Pose2::new(-params.com_offset_x_m, -params.com_offset_y_m, 0.0))
 }
 
+/// How much later than asked a cancel may leave the plan when it cannot leave it at once
+/// ([`GaitPlanner::cancel_nearest`]).
+pub const CANCEL_SEARCH_S: f64 = 0.5;
+
 /// What the caller should do after [`Session::tick`].
 #[derive(Debug, Clone)]
 pub enum Tick {
@@ -135,14 +139,19 @@ impl Session {
     /// `now_s`; the rest of the request is dropped. [`Session::tick`] then reports `Finished`
     /// with `cancelled` once it has run.
     pub fn cancel(&mut self, planner: &GaitPlanner, now_s: f64) -> Result<Plan, PlanError> {
-        let plan = &self.plans[self.current];
-        let index = plan.sample_index_at(now_s - self.started_at_s);
-        let cont = planner.cancel(plan, index)?;
+        let index = self.plans[self.current].sample_index_at(now_s - self.started_at_s);
+        self.cancel_from(planner, index, now_s)
+    }
+
+    /// Stop at the nearest stable posture from sample `sample` of the current plan (where the robot
+    /// was found to be): the returned plan starts at `starts_at_s`; otherwise as [`Session::cancel`].
+    pub fn cancel_from(&mut self, planner: &GaitPlanner, sample: usize, starts_at_s: f64) -> Result<Plan, PlanError> {
+        let cont = planner.cancel_nearest(&self.plans[self.current], sample, CANCEL_SEARCH_S)?;
         // The continuation keeps its parent's start, so its displacement and step count are
         // measured from the same origin as the plan it replaces: pose_at_current stays.
         self.plans.truncate(self.current);
         self.plans.push(cont.clone());
-        self.started_at_s = now_s;
+        self.started_at_s = starts_at_s;
         self.cancelled = true;
         Ok(cont)
     }

@@ -303,3 +303,21 @@ fn plans_chain_where_the_previous_one_stopped() {
     assert_eq!(first.sample_index_at(0.5), (0.5 / first.dt_s()).round() as usize);
     assert_eq!(first.sample_index_at(1e6), first.samples.len() - 1);
 }
+
+#[test]
+fn a_cancel_from_any_sample_ends_in_double_support_soon() {
+    // Before the first step, while the CoM shifts fastest, no continuation settles it back between the feet
+    // from that very sample: the cancel leaves the plan a little later, the plan's own samples in between.
+    let planner = planner();
+    let full = plan(Motion::forward(4, planner.params()));
+    for k in (0..full.samples.len()).step_by(3) {
+        let cont = planner.cancel_nearest(&full, k, 0.5).unwrap_or_else(|e| panic!("no cancel from sample {k}: {e}"));
+        assert_eq!(cont.samples[0].positions_rad, full.samples[k].positions_rad, "sample {k}");
+        assert_eq!(cont.samples.last().map(|s| s.support), Some(Support::Double), "sample {k}");
+        assert_sound(&cont);
+        // The prefix is the plan itself, on the same clock.
+        for (a, b) in cont.samples.iter().zip(&full.samples[k..]).take_while(|(a, b)| a.positions_rad == b.positions_rad) {
+            assert!((a.time_s - (b.time_s - full.samples[k].time_s)).abs() < 1e-9);
+        }
+    }
+}

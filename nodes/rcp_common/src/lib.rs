@@ -18,6 +18,7 @@ pub mod node;
 pub mod params;
 pub mod process;
 pub mod qos;
+pub mod read;
 pub mod raw;
 pub mod scenario;
 pub mod shutdown;
