@@ -1,4 +1,5 @@
 //! Unit tests of the sans-IO gateway core: time is an argument, the robot's answers are fed in by hand.
+//! One file over 500 lines because every test drives the whole core through the one harness below.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -6,8 +7,8 @@ use std::time::{Duration, Instant};
 use rcp_protocol::{decode_server_line, CommandId, FrameEvent, KoCode, ReplyBody, ServerLine};
 
 use super::*;
-use crate::config::{GatewayConfig, StrategyPolicy};
-use crate::robot::{ParamValue, PoseEstimate, RobotError, RobotView};
+use crate::config::{FailurePolicy, GatewayConfig, StrategyPolicy};
+use crate::robot::{MotionFeedback, MotionGoal, ParamValue, PoseEstimate, RobotError, RobotView};
 
 struct View {
     pose: Option<PoseEstimate>,

@@ -1,0 +1,302 @@
+//! The gateway's sans-IO state machine: sessions, the control lock, the robot-side queue, STOP / DIRECT / COMBINE,
+//! the strategy dialogue, parameters, queries and notifications. Lines, robot replies and "now" go in; lines to
+//! send, sessions to close and robot requests come out. The socket, the robot and the clock are the server's.
+//!
+//! [`GatewayCore`] reads each line and hands the command to the part that owns it:
+//! - [`contract`]: the values exchanged with the shell ([`Action`], [`RobotRequest`], [`RobotReply`]);
+//! - `sessions`: CONNECT and profiles, the control lock, subscriptions, idle expiry, and the delivery of every line;
+//! - `scheduler`: the queue, DIRECT, COMBINE and STOP, and GRAB's strategy dialogue (`scheduler::strategy`);
+//! - `params`: QUERY PARAM and SET through the name map;
+//! - `queries`: QUERY SENSOR, QUERY POSITION and POSITION.
+
+mod contract;
+mod params;
+mod queries;
+mod scheduler;
+mod sessions;
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rcp_protocol::encode::{Notification, Reply, ReplyBody};
+use rcp_protocol::{parse_line, Command, CommandId, FrameEvent, KoCode};
+
+pub use contract::{Action, CloseReason, RobotReply, RobotRequest, SessionId};
+
+use crate::config::GatewayConfig;
+use crate::robot::{ParamKind, ParamValue, PoseEstimate, RobotError, RobotEvent, RobotView};
+use scheduler::Scheduler;
+use sessions::Sessions;
+
+/// Why a command is answered `KO` at once, before anything else happens: the code and the text after it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Refusal {
+    code: KoCode,
+    text: String,
+}
+
+impl Refusal {
+    fn new(code: KoCode, text: impl Into<String>) -> Self {
+        Refusal { code, text: text.into() }
+    }
+}
+
+/// A one-shot robot request whose answer is still to come, and what its reply needs then.
+#[derive(Debug)]
+enum PendingOp {
+    GetParam { session: SessionId, name: String, kind: ParamKind },
+    SetParam { session: SessionId, name: String, value: ParamValue },
+    SetPose { session: SessionId },
+}
+
+/// The gateway's state. Every method appends what must happen to `out`, in order.
+#[derive(Debug)]
+pub struct GatewayCore {
+    config: Arc<GatewayConfig>,
+    next_command: u64,
+    sessions: Sessions,
+    scheduler: Scheduler,
+    ops: HashMap<CommandId, PendingOp>,
+    shutting_down: bool,
+}
+
+impl GatewayCore {
+    /// A core with no session.
+    pub fn new(config: Arc<GatewayConfig>) -> Self {
+        GatewayCore {
+            sessions: Sessions::new(config.clone()),
+            scheduler: Scheduler::new(config.clone()),
+            config,
+            next_command: 1,
+            ops: HashMap::new(),
+            shutting_down: false,
+        }
+    }
+
+    /// Sessions open now.
+    pub fn session_count(&self) -> usize {
+        self.sessions.len()
+    }
+
+    /// The session holding the control lock.
+    pub fn controller(&self) -> Option<SessionId> {
+        self.sessions.controller()
+    }
+
+    /// Motions waiting in the queue.
+    pub fn queued(&self) -> usize {
+        self.scheduler.queued()
+    }
+
+    /// A new connection: gives it an id and sends the greeting.
+    pub fn open_session(&mut self, now: Instant, out: &mut Vec<Action>) -> SessionId {
+        self.sessions.open(now, out)
+    }
+
+    /// One framed line (or overlong report) from a session.
+    pub fn on_line(&mut self, session: SessionId, event: FrameEvent, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
+        if !self.sessions.contains(session) {
+            return;
+        }
+        let id = CommandId(self.next_command);
+        self.next_command += 1;
+        self.sessions.received(session, id, now);
+        let bytes = match event {
+            FrameEvent::Overlong { len } => {
+                out.push(Action::Received { session, command: id, text: format!("<line of {len}+ bytes discarded>") });
+                let text = format!("line over {} bytes, discarded up to its newline", self.config.max_line_bytes);
+                self.sessions.reply(out, session, Reply::ko(id, KoCode::LineTooLong, text));
+                return;
+            }
+            FrameEvent::Line(bytes) => bytes,
+        };
+        let parsed = if bytes.len() > self.config.max_line_bytes {
+            Err(rcp_protocol::ParseError::TooLong { len: bytes.len(), max: self.config.max_line_bytes })
+        } else {
+            parse_line(&bytes)
+        };
+        let text = match &parsed {
+            // A secret must not reach the transcript (and through it, bags).
+            Ok(Command::Connect { profile, secret: Some(_) }) => format!("CONNECT {profile} ***"),
+            _ => String::from_utf8_lossy(&bytes).into_owned(),
+        };
+        out.push(Action::Received { session, command: id, text });
+        if self.shutting_down {
+            self.sessions.reply(out, session, Reply::ko(id, KoCode::ShuttingDown, "the gateway is shutting down"));
+            return;
+        }
+        match parsed {
+            Err(e) => self.sessions.reply(out, session, Reply::ko(id, e.code(), e.to_string())),
+            Ok(command) => {
+                if let Err(Refusal { code, text }) = self.execute(session, id, command, now, view, out) {
+                    self.sessions.reply(out, session, Reply::ko(id, code, text));
+                }
+            }
+        }
+    }
+
+    /// The connection of a session ended, or the server dropped it.
+    pub fn close_session(&mut self, session: SessionId, reason: CloseReason, out: &mut Vec<Action>) {
+        self.sessions.close(session, reason, out);
+    }
+
+    /// An answer from the robot.
+    pub fn on_robot(&mut self, reply: RobotReply, now: Instant, out: &mut Vec<Action>) {
+        let (scheduler, sessions) = (&mut self.scheduler, &mut self.sessions);
+        match reply {
+            RobotReply::MotionAccepted { id } => scheduler.on_accepted(id, sessions, out),
+            RobotReply::MotionFeedback { id, feedback } => scheduler.on_feedback(id, feedback, now, sessions, out),
+            RobotReply::MotionFinished { id, outcome } => scheduler.on_finished(id, outcome, sessions, out),
+            RobotReply::Strategies { id, result } => scheduler.on_strategies(id, result, now, sessions, out),
+            RobotReply::RobotStopped { id, result } => scheduler.on_robot_stopped(id, result, sessions, out),
+            RobotReply::Param { id, result } => self.on_param(id, result, out),
+            RobotReply::ParamSet { id, result } => self.on_param_set(id, result, out),
+            RobotReply::PoseSet { id, result } => self.on_pose_set(id, result, out),
+        }
+    }
+
+    /// An unsolicited robot event: becomes a notification for the sessions that chose its kind.
+    pub fn on_event(&mut self, event: RobotEvent, out: &mut Vec<Action>) {
+        let notification = match event {
+            RobotEvent::ObjectDetected { object, x_m, y_m } => Notification::ObjectDetected { object, x_m, y_m },
+            RobotEvent::ObjectLost { object } => Notification::ObjectLost { object },
+            RobotEvent::Link { status, text } => Notification::Link { status, text },
+            RobotEvent::Fault { source, text } => Notification::Fault { source, text },
+        };
+        self.sessions.notify(out, None, None, &notification);
+    }
+
+    /// Handles what is due at `now`: idle sessions, strategy dialogues that timed out.
+    pub fn tick(&mut self, now: Instant, out: &mut Vec<Action>) {
+        self.sessions.close_idle(now, out);
+        self.scheduler.expire_choices(now, &mut self.sessions, out);
+        self.scheduler.pump(out);
+    }
+
+    /// The earliest time [`tick`](Self::tick) has something to do.
+    pub fn next_deadline(&self) -> Option<Instant> {
+        match (self.scheduler.next_choice_deadline(), self.sessions.idle_check()) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// Stops everything for shutdown: queued motions are refused, running ones cancelled, sessions told and closed.
+    pub fn shutdown(&mut self, out: &mut Vec<Action>) {
+        self.shutting_down = true;
+        self.scheduler.shutdown(&mut self.sessions, out);
+        self.sessions.close_all(CloseReason::Shutdown, out);
+    }
+
+    /// One parsed command, to the part that owns it, after the checks of who may send it.
+    fn execute(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        command: Command,
+        now: Instant,
+        view: &dyn RobotView,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let sessions = &mut self.sessions;
+        match command {
+            Command::Connect { profile, secret } => sessions.connect(session, id, &profile, secret.as_deref(), out),
+            Command::Disconnect => {
+                sessions.reply(out, session, Reply::completed(id, None));
+                sessions.close(session, CloseReason::Disconnect, out);
+                Ok(())
+            }
+            _ if !sessions.is_connected(session) => Err(Refusal::new(KoCode::NotConnected, "CONNECT <profile> [<secret>] first")),
+            Command::ControlBegin => sessions.control_begin(session, id, out),
+            Command::ControlEnd => sessions.control_end(session, id, out),
+            Command::Motion(motion) => {
+                sessions.in_control(session)?;
+                self.scheduler.enqueue(session, id, motion, sessions, out)
+            }
+            Command::Stop => {
+                sessions.may_control(session)?;
+                self.scheduler.stop(session, id, sessions, out);
+                Ok(())
+            }
+            Command::Combine(inner) => {
+                let Command::Motion(motion) = *inner else {
+                    return Err(Refusal::new(KoCode::NotCombinable, "COMBINE wraps a motion"));
+                };
+                sessions.in_control(session)?;
+                self.scheduler.combine(session, id, motion, out)
+            }
+            Command::Direct(inner) => self.direct(session, id, *inner, now, view, out),
+            Command::QueryParam { name: None } => {
+                self.list_params(session, id, out);
+                Ok(())
+            }
+            Command::QueryParam { name: Some(name) } => self.query_param(session, id, name, out),
+            Command::Set { name, value } => {
+                sessions.in_control(session)?;
+                self.set_param(session, id, name, &value, out)
+            }
+            Command::QuerySensor { labels } => self.query_sensors(session, id, &labels, view, out),
+            Command::QueryPosition => self.query_position(session, id, view, out),
+            Command::Position { x_m, y_m, confidence } => {
+                sessions.in_control(session)?;
+                self.fix_position(session, id, PoseEstimate { x_m, y_m, confidence }, out);
+                Ok(())
+            }
+            Command::UseStrategy { command, strategy } => {
+                sessions.in_control(session)?;
+                self.scheduler.use_strategy(session, id, command, &strategy, sessions, out)
+            }
+            Command::Subscribe { kinds } | Command::Unsubscribe { kinds } if kinds.is_empty() => {
+                sessions.change_subscriptions(session, id, |current| current, out);
+                Ok(())
+            }
+            Command::Subscribe { kinds } => {
+                sessions.change_subscriptions(session, id, |s| s.union(kinds), out);
+                Ok(())
+            }
+            Command::Unsubscribe { kinds } => {
+                sessions.change_subscriptions(session, id, |s| s.difference(kinds), out);
+                Ok(())
+            }
+        }
+    }
+
+    /// DIRECT: a motion preempts what needs its body parts; any other plain command is the command itself, since
+    /// only motions wait in the queue.
+    fn direct(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        inner: Command,
+        now: Instant,
+        view: &dyn RobotView,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        match inner {
+            Command::Motion(motion) => {
+                self.sessions.in_control(session)?;
+                self.scheduler.direct(session, id, motion, &mut self.sessions, out);
+                Ok(())
+            }
+            Command::Direct(_) | Command::Combine(_) => Err(Refusal::new(KoCode::NotCombinable, "DIRECT wraps one plain command")),
+            other => self.execute(session, id, other, now, view, out),
+        }
+    }
+}
+
+/// The KO a robot error is answered with: its code by kind, its text as the robot side worded it.
+fn ko_body(error: &RobotError) -> ReplyBody {
+    let code = match error {
+        RobotError::Rejected { .. } => KoCode::Rejected,
+        RobotError::Failed { .. } | RobotError::Cancelled => KoCode::Failed,
+        RobotError::Unavailable { .. } | RobotError::Silent { .. } | RobotError::Lost { .. } | RobotError::NotStill { .. } => {
+            KoCode::Unavailable
+        }
+        RobotError::ParamRefused { .. } | RobotError::ParamType { .. } => KoCode::BadValue,
+    };
+    ReplyBody::Ko { code, text: error.to_string() }
+}
+
+#[cfg(test)]
+mod tests;

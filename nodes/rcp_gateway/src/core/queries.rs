@@ -1,0 +1,68 @@
+//! Sensors and position: `QUERY SENSOR` and `QUERY POSITION` answer at once from the robot's caches, `POSITION`
+//! (the operator's fix) is a round trip.
+
+use rcp_protocol::encode::{self, Reply};
+use rcp_protocol::{CommandId, KoCode};
+
+use super::{ko_body, Action, GatewayCore, PendingOp, Refusal, RobotRequest, SessionId};
+use crate::robot::{PoseEstimate, RobotError, RobotView};
+
+impl GatewayCore {
+    /// QUERY SENSOR: the labels, or the latest reading of each label asked for (case aside).
+    pub(super) fn query_sensors(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        labels: &[String],
+        view: &dyn RobotView,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let known = view.sensor_labels();
+        if labels.is_empty() {
+            let result = encode::sensor_list_result(known.iter().map(String::as_str));
+            self.sessions.reply(out, session, Reply::completed(id, Some(result)));
+            return Ok(());
+        }
+        let mut readings = Vec::with_capacity(labels.len());
+        for label in labels {
+            let Some(name) = known.iter().find(|k| k.eq_ignore_ascii_case(label)) else {
+                return Err(Refusal::new(KoCode::UnknownSensor, format!("no sensor {label:?}; QUERY SENSOR lists them")));
+            };
+            let value = view.sensor_value(name).ok_or_else(|| Refusal::new(KoCode::NoData, format!("no sample of {name} yet")))?;
+            readings.push((name.clone(), value));
+        }
+        let result = encode::sensor_values_result(readings.iter().map(|(l, v)| (l.as_str(), v.as_str())));
+        self.sessions.reply(out, session, Reply::completed(id, Some(result)));
+        Ok(())
+    }
+
+    /// QUERY POSITION: the robot's estimate.
+    pub(super) fn query_position(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        view: &dyn RobotView,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let pose = view.pose_estimate().ok_or_else(|| Refusal::new(KoCode::NoData, "no position estimate yet"))?;
+        let result = encode::position_result(pose.x_m, pose.y_m, pose.confidence);
+        self.sessions.reply(out, session, Reply::completed(id, Some(result)));
+        Ok(())
+    }
+
+    /// POSITION: the operator's fix goes to the robot.
+    pub(super) fn fix_position(&mut self, session: SessionId, id: CommandId, fix: PoseEstimate, out: &mut Vec<Action>) {
+        self.ops.insert(id, PendingOp::SetPose { session });
+        out.push(Action::Robot(RobotRequest::SetPose { id, fix }));
+    }
+
+    /// The robot's answer to a POSITION.
+    pub(super) fn on_pose_set(&mut self, id: CommandId, result: Result<(), RobotError>, out: &mut Vec<Action>) {
+        let Some(PendingOp::SetPose { session }) = self.ops.remove(&id) else { return };
+        let reply = match result {
+            Ok(()) => Reply::completed(id, None),
+            Err(e) => Reply { id, body: ko_body(&e) },
+        };
+        self.sessions.reply(out, session, reply);
+    }
+}

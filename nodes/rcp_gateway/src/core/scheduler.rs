@@ -1,0 +1,377 @@
+//! The motion scheduler: the robot-side queue, DIRECT and COMBINE, STOP, and what a motion's end sets going.
+//!
+//! Its rules:
+//! 1. A queued motion starts once no queued or DIRECT motion runs, no DIRECT motion waits, and its body parts
+//!    are free; queued motions thus run one at a time, in order.
+//! 2. COMBINE starts at once beside whatever runs, and is refused when a body part it needs is busy.
+//! 3. DIRECT interrupts the running and waiting DIRECT motions that share a body part with it, and starts once
+//!    those have ended; the queue waits behind it.
+//! 4. STOP (and DIRECT STOP) interrupts everything: the queue and the waiting DIRECT motions end at once, running
+//!    motions are cancelled and answered when they end, and the robot is told to stop whatever it executes. The
+//!    STOP is answered once all of them have ended and the robot confirmed it stands still.
+//! 5. A queued motion that failed without being interrupted halts the queue behind it under `on_failure: halt`.
+//!
+//! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`].
+
+mod strategy;
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use rcp_protocol::encode::{Notification, Reply, ReplyBody};
+use rcp_protocol::{BodyPart, CommandId, KoCode, Motion};
+
+use super::sessions::Sessions;
+use super::{ko_body, Action, Refusal, RobotRequest, SessionId};
+use crate::config::{FailurePolicy, GatewayConfig};
+use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, RobotError};
+
+/// Which command started a motion, which decides what it waits for and what its failure ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Origin {
+    Queue,
+    Direct,
+    Combine,
+}
+
+/// A motion not started yet.
+#[derive(Debug)]
+struct Pending {
+    id: CommandId,
+    session: SessionId,
+    motion: Motion,
+}
+
+#[derive(Debug)]
+enum Phase {
+    /// GRAB: waiting for the strategy list.
+    ListingStrategies,
+    /// GRAB: SELECT STRATEGY sent, waiting for USE STRATEGY.
+    Choosing { strategies: Vec<String>, deadline: Instant },
+    /// Goal sent, not yet accepted.
+    Starting,
+    /// Accepted and running.
+    Active,
+}
+
+/// A motion started and not ended yet.
+#[derive(Debug)]
+struct Running {
+    id: CommandId,
+    session: SessionId,
+    motion: Motion,
+    origin: Origin,
+    phase: Phase,
+    interrupted_by: Option<CommandId>,
+    cancel_sent: bool,
+    last_progress: Option<Instant>,
+}
+
+/// A STOP that is answered once every motion it ended has ended and the robot has confirmed it is still.
+#[derive(Debug)]
+struct PendingStop {
+    id: CommandId,
+    session: SessionId,
+    waiting: Vec<CommandId>,
+    /// The robot's answer to [`RobotRequest::StopRobot`], once it came.
+    robot: Option<Result<(), RobotError>>,
+}
+
+/// Every motion the gateway knows of, from MOVE (or DIRECT, COMBINE) to its end.
+#[derive(Debug)]
+pub(super) struct Scheduler {
+    config: Arc<GatewayConfig>,
+    queue: VecDeque<Pending>,
+    direct: Vec<Pending>,
+    running: Vec<Running>,
+    stops: Vec<PendingStop>,
+}
+
+impl Scheduler {
+    pub(super) fn new(config: Arc<GatewayConfig>) -> Self {
+        Scheduler { config, queue: VecDeque::new(), direct: Vec::new(), running: Vec::new(), stops: Vec::new() }
+    }
+
+    /// Motions waiting in the queue.
+    pub(super) fn queued(&self) -> usize {
+        self.queue.len()
+    }
+
+    /// A plain motion: into the queue, while it has room.
+    pub(super) fn enqueue(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        motion: Motion,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        if self.queue.len() >= self.config.queue_capacity {
+            let text = format!("the queue holds its maximum of {} motions", self.config.queue_capacity);
+            return Err(Refusal::new(KoCode::QueueFull, text));
+        }
+        self.queue.push_back(Pending { id, session, motion });
+        sessions.reply(out, session, Reply { id, body: ReplyBody::Queued });
+        self.pump(out);
+        Ok(())
+    }
+
+    /// COMBINE: starts beside what runs (rule 2).
+    pub(super) fn combine(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        motion: Motion,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let busy = self.running.iter().map(|r| (r.id, &r.motion)).chain(self.direct.iter().map(|p| (p.id, &p.motion)));
+        for (other, other_motion) in busy {
+            if let Some(part) = shared_part(&motion, other_motion) {
+                let text = format!("{} needs the {part}, used by {} (command {other})", motion.name(), other_motion.name());
+                return Err(Refusal::new(KoCode::BodyBusy, text));
+            }
+        }
+        self.begin(Pending { id, session, motion }, Origin::Combine, out);
+        Ok(())
+    }
+
+    /// DIRECT of a motion: ends what needs its body parts, then starts (rule 3).
+    pub(super) fn direct(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        motion: Motion,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) {
+        self.preempt(id, &motion, sessions, out);
+        self.direct.push(Pending { id, session, motion });
+        self.pump(out);
+    }
+
+    /// STOP / DIRECT STOP (rule 4): everything queued ends now, everything running is cancelled and answered when
+    /// it ends, and the robot is told to stop whatever it executes, including motions this gateway never started
+    /// (a predecessor's, or a planner's own). The STOP completes once nothing it ended is still running and the
+    /// robot has confirmed that it stands still; when it cannot confirm that, the STOP is answered with the KO.
+    pub(super) fn stop(&mut self, session: SessionId, stop: CommandId, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        for pending in std::mem::take(&mut self.queue).into_iter().chain(std::mem::take(&mut self.direct)) {
+            sessions.reply(out, pending.session, Reply { id: pending.id, body: ReplyBody::InterruptedBy(stop) });
+        }
+        let ids: Vec<CommandId> = self.running.iter().map(|r| r.id).collect();
+        let waiting = self.interrupt(&ids, stop, sessions, out);
+        out.push(Action::Robot(RobotRequest::StopRobot { id: stop }));
+        self.stops.push(PendingStop { id: stop, session, waiting, robot: None });
+        self.pump(out);
+    }
+
+    /// The planner accepted the goal: the motion has started.
+    pub(super) fn on_accepted(&mut self, id: CommandId, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        if let Some(r) = self.running.iter_mut().find(|r| r.id == id) {
+            r.phase = Phase::Active;
+            sessions.reply(out, r.session, Reply { id, body: ReplyBody::Started });
+        }
+    }
+
+    /// Progress, passed on at most once per `progress_interval_s` per motion.
+    pub(super) fn on_feedback(
+        &mut self,
+        id: CommandId,
+        feedback: MotionFeedback,
+        now: Instant,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) {
+        let interval = Duration::from_secs_f64(self.config.progress_interval_s.max(0.0));
+        let Some(r) = self.running.iter_mut().find(|r| r.id == id) else { return };
+        if r.last_progress.is_some_and(|last| now.duration_since(last) < interval) {
+            return;
+        }
+        r.last_progress = Some(now);
+        let notification = Notification::Progress { command: id, fraction: feedback.fraction, text: feedback.text };
+        sessions.notify(out, None, Some(id), &notification);
+    }
+
+    /// The motion ended: answered, a failure may halt the queue (rule 5), STOPs may complete, and whatever waited
+    /// for its body parts may start.
+    pub(super) fn on_finished(
+        &mut self,
+        id: CommandId,
+        outcome: MotionOutcome,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) {
+        let Some(index) = self.running.iter().position(|r| r.id == id) else { return };
+        let r = self.running.remove(index);
+        let failed = outcome.is_err() && r.interrupted_by.is_none();
+        let body = match (outcome, r.interrupted_by) {
+            (Ok(result), _) => ReplyBody::Completed(result),
+            (Err(_), Some(by)) => ReplyBody::InterruptedBy(by),
+            (Err(e), None) => ko_body(&e),
+        };
+        sessions.reply(out, r.session, Reply { id, body });
+        if failed {
+            self.failed(&r, sessions, out);
+        }
+        self.ended(id, sessions, out);
+        self.pump(out);
+    }
+
+    /// The robot's answer to a STOP's request to stop everything.
+    pub(super) fn on_robot_stopped(
+        &mut self,
+        id: CommandId,
+        result: Result<(), RobotError>,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) {
+        if let Some(stop) = self.stops.iter_mut().find(|s| s.id == id) {
+            stop.robot = Some(result);
+        }
+        self.answer_stops(sessions, out);
+    }
+
+    /// For shutdown: what waits is refused, what runs is cancelled (its end goes nowhere).
+    pub(super) fn shutdown(&mut self, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        for pending in std::mem::take(&mut self.queue).into_iter().chain(std::mem::take(&mut self.direct)) {
+            sessions.reply(out, pending.session, Reply::ko(pending.id, KoCode::ShuttingDown, "the gateway is shutting down"));
+        }
+        for r in &mut self.running {
+            if !r.cancel_sent && matches!(r.phase, Phase::Starting | Phase::Active) {
+                r.cancel_sent = true;
+                out.push(Action::Robot(RobotRequest::CancelMotion { id: r.id }));
+            }
+        }
+    }
+
+    /// Starts whatever may start (rules 1 and 3): pending DIRECT motions whose body parts are free, then the
+    /// queue's head once no queued or direct motion runs and its body parts are free.
+    pub(super) fn pump(&mut self, out: &mut Vec<Action>) {
+        let mut index = 0;
+        while index < self.direct.len() {
+            if self.running.iter().any(|r| shared_part(&self.direct[index].motion, &r.motion).is_some()) {
+                index += 1;
+            } else {
+                let pending = self.direct.remove(index);
+                self.begin(pending, Origin::Direct, out);
+            }
+        }
+        if !self.direct.is_empty() || self.running.iter().any(|r| r.origin != Origin::Combine) {
+            return;
+        }
+        let Some(head) = self.queue.front() else { return };
+        if self.running.iter().any(|r| shared_part(&head.motion, &r.motion).is_some()) {
+            return;
+        }
+        if let Some(pending) = self.queue.pop_front() {
+            self.begin(pending, Origin::Queue, out);
+        }
+    }
+
+    /// A GRAB first asks for its strategies; every other motion sends its goal.
+    fn begin(&mut self, pending: Pending, origin: Origin, out: &mut Vec<Action>) {
+        let Pending { id, session, motion } = pending;
+        let phase = if let Motion::Grab { object } = &motion {
+            out.push(Action::Robot(RobotRequest::ListStrategies { id, object: object.clone() }));
+            Phase::ListingStrategies
+        } else {
+            out.push(Action::Robot(RobotRequest::StartMotion(MotionGoal { id, motion: motion.clone(), strategy: None })));
+            Phase::Starting
+        };
+        self.running.push(Running {
+            id,
+            session,
+            motion,
+            origin,
+            phase,
+            interrupted_by: None,
+            cancel_sent: false,
+            last_progress: None,
+        });
+    }
+
+    /// A motion that was not stopped failed: with `on_failure: halt` the queue behind it is refused, so nothing
+    /// that depended on it runs (a GRAB after its GOTO). Only a queued motion halts the queue: DIRECT and COMBINE
+    /// motions were never part of its order.
+    fn failed(&mut self, motion: &Running, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        if motion.origin != Origin::Queue || self.config.on_failure != FailurePolicy::Halt {
+            return;
+        }
+        let failed = motion.id;
+        for pending in std::mem::take(&mut self.queue) {
+            sessions.reply(out, pending.session, Reply::ko(pending.id, KoCode::Aborted, format!("after {failed} failed")));
+        }
+    }
+
+    /// A DIRECT motion ends the running and pending-direct motions that need its body parts.
+    fn preempt(&mut self, by: CommandId, motion: &Motion, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        let mut index = 0;
+        while index < self.direct.len() {
+            if shared_part(motion, &self.direct[index].motion).is_some() {
+                let pending = self.direct.remove(index);
+                sessions.reply(out, pending.session, Reply { id: pending.id, body: ReplyBody::InterruptedBy(by) });
+            } else {
+                index += 1;
+            }
+        }
+        let ids: Vec<CommandId> =
+            self.running.iter().filter(|r| shared_part(motion, &r.motion).is_some()).map(|r| r.id).collect();
+        self.interrupt(&ids, by, sessions, out);
+    }
+
+    /// Marks running motions as interrupted and cancels them; returns those whose end is still to come.
+    fn interrupt(&mut self, ids: &[CommandId], by: CommandId, sessions: &mut Sessions, out: &mut Vec<Action>) -> Vec<CommandId> {
+        let mut waiting = Vec::new();
+        let mut ended_now = Vec::new();
+        for r in self.running.iter_mut().filter(|r| ids.contains(&r.id)) {
+            r.interrupted_by.get_or_insert(by);
+            match r.phase {
+                Phase::Choosing { .. } => ended_now.push(r.id),
+                Phase::ListingStrategies => waiting.push(r.id),
+                Phase::Starting | Phase::Active => {
+                    if !r.cancel_sent {
+                        r.cancel_sent = true;
+                        out.push(Action::Robot(RobotRequest::CancelMotion { id: r.id }));
+                    }
+                    waiting.push(r.id);
+                }
+            }
+        }
+        for id in ended_now {
+            if let Some(index) = self.running.iter().position(|r| r.id == id) {
+                let r = self.running.remove(index);
+                let by = r.interrupted_by.unwrap_or(by);
+                sessions.reply(out, r.session, Reply { id, body: ReplyBody::InterruptedBy(by) });
+                self.ended(id, sessions, out);
+            }
+        }
+        waiting
+    }
+
+    /// A motion has ended: STOPs waiting only for it may be answered.
+    fn ended(&mut self, id: CommandId, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        for stop in &mut self.stops {
+            stop.waiting.retain(|w| *w != id);
+        }
+        self.answer_stops(sessions, out);
+    }
+
+    /// Answers the STOPs whose motions have all ended and whose robot stop has been confirmed (or refused).
+    fn answer_stops(&mut self, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        let (done, pending): (Vec<PendingStop>, Vec<PendingStop>) =
+            std::mem::take(&mut self.stops).into_iter().partition(|s| s.waiting.is_empty() && s.robot.is_some());
+        self.stops = pending;
+        for stop in done {
+            let body = match stop.robot {
+                Some(Err(e)) => ko_body(&e),
+                _ => ReplyBody::Completed(None),
+            };
+            sessions.reply(out, stop.session, Reply { id: stop.id, body });
+        }
+    }
+}
+
+/// The first body part both motions need, if any.
+fn shared_part(a: &Motion, b: &Motion) -> Option<BodyPart> {
+    a.body_parts().iter().copied().find(|part| b.body_parts().contains(part))
+}

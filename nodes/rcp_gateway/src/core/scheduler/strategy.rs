@@ -1,0 +1,137 @@
+//! GRAB's strategy dialogue: the robot lists the feasible grasps; one is taken at once, several are offered to
+//! the operator (`SELECT STRATEGY`), who answers `USE STRATEGY` within `strategy.timeout_s`, after which the
+//! config's policy takes the best or fails the GRAB.
+
+use std::time::{Duration, Instant};
+
+use rcp_protocol::encode::{Reply, ReplyBody, SelectStrategy};
+use rcp_protocol::{CommandId, KoCode, Motion};
+
+use super::{Phase, Scheduler};
+use crate::config::StrategyPolicy;
+use crate::core::sessions::Sessions;
+use crate::core::{ko_body, Action, Refusal, RobotRequest, SessionId};
+use crate::robot::{MotionGoal, RobotError};
+
+impl Scheduler {
+    /// The robot's list of strategies for a GRAB that asked for it.
+    pub(in crate::core) fn on_strategies(
+        &mut self,
+        id: CommandId,
+        result: Result<Vec<String>, RobotError>,
+        now: Instant,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) {
+        let Some(index) = self.running.iter().position(|r| r.id == id && matches!(r.phase, Phase::ListingStrategies)) else {
+            return;
+        };
+        let r = &mut self.running[index];
+        let failure = match (r.interrupted_by, result) {
+            (Some(by), _) => Some(ReplyBody::InterruptedBy(by)),
+            (None, Err(e)) => Some(ko_body(&e)),
+            (None, Ok(list)) if list.is_empty() => Some(ReplyBody::Ko {
+                code: KoCode::NoStrategy,
+                text: format!("no feasible grasp of {}", object_of(&r.motion)),
+            }),
+            (None, Ok(mut list)) if list.len() == 1 => {
+                r.phase = Phase::Starting;
+                let goal = MotionGoal { id, motion: r.motion.clone(), strategy: list.pop() };
+                out.push(Action::Robot(RobotRequest::StartMotion(goal)));
+                None
+            }
+            (None, Ok(list)) => {
+                let deadline = now + Duration::from_secs_f64(self.config.strategy.timeout_s.max(0.0));
+                let select = SelectStrategy { command: id, strategies: list.clone() };
+                r.phase = Phase::Choosing { strategies: list, deadline };
+                let session = r.session;
+                sessions.send(out, session, Some(id), select.to_string());
+                None
+            }
+        };
+        if let Some(body) = failure {
+            let r = self.running.remove(index);
+            let failed = !matches!(body, ReplyBody::InterruptedBy(_));
+            sessions.reply(out, r.session, Reply { id, body });
+            if failed {
+                self.failed(&r, sessions, out);
+            }
+            self.ended(id, sessions, out);
+            self.pump(out);
+        }
+    }
+
+    /// USE STRATEGY FOR `command`: one of those offered, case aside.
+    pub(in crate::core) fn use_strategy(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        command: CommandId,
+        strategy: &str,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let Some(r) = self.running.iter_mut().find(|r| r.id == command && matches!(r.phase, Phase::Choosing { .. })) else {
+            return Err(Refusal::new(KoCode::NotWaiting, format!("command {command} is not waiting for a strategy")));
+        };
+        let Phase::Choosing { strategies, .. } = &r.phase else { return Ok(()) };
+        let Some(chosen) = strategies.iter().find(|s| s.eq_ignore_ascii_case(strategy)).cloned() else {
+            let text = format!("{strategy:?} was not offered; offered [{}]", strategies.join(", "));
+            return Err(Refusal::new(KoCode::UnknownStrategy, text));
+        };
+        r.phase = Phase::Starting;
+        let goal = MotionGoal { id: command, motion: r.motion.clone(), strategy: Some(chosen) };
+        sessions.reply(out, session, Reply::completed(id, None));
+        out.push(Action::Robot(RobotRequest::StartMotion(goal)));
+        Ok(())
+    }
+
+    /// The dialogues whose time ran out by `now` end as the policy says.
+    pub(in crate::core) fn expire_choices(&mut self, now: Instant, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        let timed_out: Vec<CommandId> = self
+            .running
+            .iter()
+            .filter(|r| matches!(r.phase, Phase::Choosing { deadline, .. } if deadline <= now))
+            .map(|r| r.id)
+            .collect();
+        for id in timed_out {
+            let Some(index) = self.running.iter().position(|r| r.id == id) else { continue };
+            match self.config.strategy.on_timeout {
+                StrategyPolicy::TakeBest => {
+                    let r = &mut self.running[index];
+                    let Phase::Choosing { strategies, .. } = &r.phase else { continue };
+                    let best = strategies.first().cloned();
+                    r.phase = Phase::Starting;
+                    let goal = MotionGoal { id, motion: r.motion.clone(), strategy: best };
+                    out.push(Action::Robot(RobotRequest::StartMotion(goal)));
+                }
+                StrategyPolicy::Fail => {
+                    let r = self.running.remove(index);
+                    let text = format!("no USE STRATEGY FOR {id} within {} s", self.config.strategy.timeout_s);
+                    sessions.reply(out, r.session, Reply::ko(id, KoCode::StrategyTimeout, text));
+                    self.failed(&r, sessions, out);
+                    self.ended(id, sessions, out);
+                }
+            }
+        }
+    }
+
+    /// When the earliest dialogue runs out of time.
+    pub(in crate::core) fn next_choice_deadline(&self) -> Option<Instant> {
+        self.running
+            .iter()
+            .filter_map(|r| match r.phase {
+                Phase::Choosing { deadline, .. } => Some(deadline),
+                _ => None,
+            })
+            .min()
+    }
+}
+
+/// How the NO_STRATEGY text names what a GRAB was for.
+fn object_of(motion: &Motion) -> String {
+    match motion {
+        Motion::Grab { object } | Motion::Drop { object } | Motion::GotoObject { object } => object.to_string(),
+        other => other.name().to_owned(),
+    }
+}

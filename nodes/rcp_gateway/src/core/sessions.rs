@@ -1,0 +1,273 @@
+//! Sessions and who may do what: greeting, CONNECT with profile and secret, the control lock, subscriptions, idle
+//! expiry, and the delivery of every line to a session in the order its replies are due.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rcp_protocol::encode::{Greeting, Notification, Reply};
+use rcp_protocol::{CommandId, KoCode, NotificationSet};
+
+use super::{Action, CloseReason, Refusal, SessionId};
+use crate::config::GatewayConfig;
+use crate::reply_order::ReplyOrder;
+
+#[derive(Debug)]
+struct Session {
+    profile: Option<String>,
+    may_control: bool,
+    subscriptions: NotificationSet,
+    last_input: Instant,
+    /// First answers go out in the order of the lines (a client tells ids apart by it).
+    order: ReplyOrder,
+}
+
+/// Every open session, the control lock, and the only way lines reach a session.
+#[derive(Debug)]
+pub(super) struct Sessions {
+    config: Arc<GatewayConfig>,
+    next_session: u64,
+    open: BTreeMap<SessionId, Session>,
+    lock: Option<SessionId>,
+    /// No session goes idle before this (a lower bound, refreshed by [`close_idle`](Self::close_idle)), so the
+    /// core's next deadline stays O(1).
+    idle_check: Option<Instant>,
+}
+
+impl Sessions {
+    pub(super) fn new(config: Arc<GatewayConfig>) -> Self {
+        Sessions { config, next_session: 1, open: BTreeMap::new(), lock: None, idle_check: None }
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.open.len()
+    }
+
+    pub(super) fn controller(&self) -> Option<SessionId> {
+        self.lock
+    }
+
+    pub(super) fn contains(&self, session: SessionId) -> bool {
+        self.open.contains_key(&session)
+    }
+
+    /// When the next session may go idle.
+    pub(super) fn idle_check(&self) -> Option<Instant> {
+        self.idle_check
+    }
+
+    /// A new connection: gives it an id and sends the greeting.
+    pub(super) fn open(&mut self, now: Instant, out: &mut Vec<Action>) -> SessionId {
+        let session = SessionId(self.next_session);
+        self.next_session += 1;
+        let subscriptions = self.config.default_subscription_set();
+        self.open.insert(session, Session { profile: None, may_control: false, subscriptions, last_input: now, order: Default::default() });
+        let deadline = now + self.config.idle_timeout();
+        self.idle_check = Some(self.idle_check.map_or(deadline, |d| d.min(deadline)));
+        let profiles: Vec<&str> = self.config.profiles.keys().map(String::as_str).collect();
+        let greeting = Greeting {
+            version: rcp_protocol::PROTOCOL_VERSION.into(),
+            text: format!("rcp_gateway ready, session {}; CONNECT <profile> [<secret>], profiles {}", session.0, profiles.join(", ")),
+        };
+        self.send(out, session, None, greeting.to_string());
+        session
+    }
+
+    /// A line arrived from `session` and was given `id`: the session is not idle, and `id`'s first answer is due
+    /// after those of the lines before it.
+    pub(super) fn received(&mut self, session: SessionId, id: CommandId, now: Instant) {
+        if let Some(state) = self.open.get_mut(&session) {
+            state.last_input = now;
+            state.order.received(id);
+        }
+    }
+
+    /// Ends a session: tells it why when the gateway ends it, releases the lock it held, and asks the server to
+    /// close it.
+    pub(super) fn close(&mut self, session: SessionId, reason: CloseReason, out: &mut Vec<Action>) {
+        if reason == CloseReason::IdleTimeout || reason == CloseReason::Shutdown {
+            let reason = if reason == CloseReason::Shutdown { "gateway shutting down" } else { "idle timeout" };
+            self.send(out, session, None, Notification::SessionClosing { reason: reason.into() }.to_string());
+        }
+        if self.open.remove(&session).is_none() {
+            return;
+        }
+        if self.lock == Some(session) {
+            self.release(session, reason.word(), out);
+        }
+        out.push(Action::Close { session });
+    }
+
+    /// Closes every session, for shutdown.
+    pub(super) fn close_all(&mut self, reason: CloseReason, out: &mut Vec<Action>) {
+        let sessions: Vec<SessionId> = self.open.keys().copied().collect();
+        for session in sessions {
+            self.close(session, reason, out);
+        }
+    }
+
+    /// Closes the sessions that sent nothing for the idle timeout, once the earliest of them may be due.
+    pub(super) fn close_idle(&mut self, now: Instant, out: &mut Vec<Action>) {
+        if self.idle_check.is_none_or(|at| at > now) {
+            return;
+        }
+        let idle = self.config.idle_timeout();
+        let expired: Vec<SessionId> =
+            self.open.iter().filter(|(_, s)| now.duration_since(s.last_input) >= idle).map(|(id, _)| *id).collect();
+        for session in expired {
+            self.close(session, CloseReason::IdleTimeout, out);
+        }
+        self.idle_check = self.open.values().map(|s| s.last_input + idle).min();
+    }
+
+    pub(super) fn is_connected(&self, session: SessionId) -> bool {
+        self.open.get(&session).is_some_and(|s| s.profile.is_some())
+    }
+
+    /// CONNECT: a known profile, with its secret when it has one, once per session.
+    pub(super) fn connect(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        profile: &str,
+        secret: Option<&str>,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let Some(state) = self.open.get(&session) else { return Ok(()) };
+        if let Some(current) = &state.profile {
+            return Err(Refusal::new(KoCode::AlreadyConnected, format!("already connected as {current}; DISCONNECT first")));
+        }
+        let Some(config) = self.config.profiles.get(profile) else {
+            let names: Vec<&str> = self.config.profiles.keys().map(String::as_str).collect();
+            return Err(Refusal::new(KoCode::UnknownProfile, format!("no profile {profile:?}; profiles: {}", names.join(", "))));
+        };
+        if let Some(expected) = &config.secret {
+            if !secret.is_some_and(|given| same_secret(given, expected)) {
+                let text = format!("profile {profile} needs its secret: CONNECT {profile} <secret>");
+                return Err(Refusal::new(KoCode::BadSecret, text));
+            }
+        }
+        let may_control = config.may_control;
+        if let Some(state) = self.open.get_mut(&session) {
+            state.profile = Some(profile.to_owned());
+            state.may_control = may_control;
+        }
+        let role = if may_control { "CONTROL" } else { "QUERY" };
+        self.reply(out, session, Reply::completed(id, Some(format!("SESSION {} PROFILE {profile} {role}", session.0))));
+        Ok(())
+    }
+
+    /// CONTROL BEGIN: takes the lock when nobody holds it, and tells the others.
+    pub(super) fn control_begin(&mut self, session: SessionId, id: CommandId, out: &mut Vec<Action>) -> Result<(), Refusal> {
+        self.may_control(session)?;
+        match self.lock {
+            Some(holder) if holder != session => {
+                return Err(Refusal::new(KoCode::Locked, format!("session {} holds control", holder.0)));
+            }
+            Some(_) => self.reply(out, session, Reply::completed(id, Some("already in control".into()))),
+            None => {
+                self.lock = Some(session);
+                self.reply(out, session, Reply::completed(id, None));
+                let profile = self.open.get(&session).and_then(|s| s.profile.clone()).unwrap_or_default();
+                let taken = Notification::ControlTaken { session: session.0, profile };
+                self.notify(out, Some(session), None, &taken);
+            }
+        }
+        Ok(())
+    }
+
+    /// CONTROL END: gives the lock back.
+    pub(super) fn control_end(&mut self, session: SessionId, id: CommandId, out: &mut Vec<Action>) -> Result<(), Refusal> {
+        if self.lock != Some(session) {
+            return Err(Refusal::new(KoCode::NotInControl, "this session does not hold control"));
+        }
+        self.release(session, "CONTROL_END", out);
+        self.reply(out, session, Reply::completed(id, None));
+        Ok(())
+    }
+
+    fn release(&mut self, session: SessionId, reason: &str, out: &mut Vec<Action>) {
+        self.lock = None;
+        let released = Notification::ControlReleased { session: session.0, reason: reason.into() };
+        self.notify(out, Some(session), None, &released);
+    }
+
+    /// The session's profile may control (STOP needs no more than this).
+    pub(super) fn may_control(&self, session: SessionId) -> Result<(), Refusal> {
+        match self.open.get(&session) {
+            Some(s) if s.may_control => Ok(()),
+            Some(s) => Err(Refusal::new(
+                KoCode::Forbidden,
+                format!("profile {} may only query", s.profile.as_deref().unwrap_or("-")),
+            )),
+            None => Err(Refusal::new(KoCode::NotConnected, "session closed")),
+        }
+    }
+
+    /// The session may control and holds the lock (every command that moves or changes the robot).
+    pub(super) fn in_control(&self, session: SessionId) -> Result<(), Refusal> {
+        self.may_control(session)?;
+        match self.lock {
+            Some(holder) if holder == session => Ok(()),
+            Some(holder) => Err(Refusal::new(KoCode::Locked, format!("session {} holds control", holder.0))),
+            None => Err(Refusal::new(KoCode::NotInControl, "CONTROL BEGIN first")),
+        }
+    }
+
+    /// SUBSCRIBE / UNSUBSCRIBE: changes the kinds of notification the session receives and says which it has.
+    pub(super) fn change_subscriptions(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        change: impl FnOnce(NotificationSet) -> NotificationSet,
+        out: &mut Vec<Action>,
+    ) {
+        let Some(state) = self.open.get_mut(&session) else { return };
+        state.subscriptions = change(state.subscriptions);
+        let current = state.subscriptions;
+        self.reply(out, session, Reply::completed(id, Some(format!("SUBSCRIBED {current}"))));
+    }
+
+    /// Sends `notification` to every connected session that chose its kind, except `except`.
+    pub(super) fn notify(
+        &mut self,
+        out: &mut Vec<Action>,
+        except: Option<SessionId>,
+        command: Option<CommandId>,
+        notification: &Notification,
+    ) {
+        let kind = notification.kind();
+        let text = notification.to_string();
+        for (session, state) in &mut self.open {
+            let wanted = state.profile.is_some() && kind.is_none_or(|k| state.subscriptions.contains(k));
+            if wanted && Some(*session) != except {
+                for (command, text) in state.order.deliver(command, text.clone()) {
+                    out.push(Action::Send { session: *session, command, text });
+                }
+            }
+        }
+    }
+
+    pub(super) fn reply(&mut self, out: &mut Vec<Action>, session: SessionId, reply: Reply) {
+        self.send(out, session, Some(reply.id), reply.to_string());
+    }
+
+    pub(super) fn send(&mut self, out: &mut Vec<Action>, session: SessionId, command: Option<CommandId>, text: String) {
+        // Replies to a closed session go nowhere: its motions still run and end (supervisory control).
+        if let Some(state) = self.open.get_mut(&session) {
+            for (command, text) in state.order.deliver(command, text) {
+                out.push(Action::Send { session, command, text });
+            }
+        }
+    }
+}
+
+/// Compares without stopping at the first difference, so timing does not reveal how much of a guess was right.
+fn same_secret(given: &str, expected: &str) -> bool {
+    let (a, b) = (given.as_bytes(), expected.as_bytes());
+    let mut diff = u8::from(a.len() != b.len());
+    for (x, y) in a.iter().zip(b) {
+        diff |= x ^ y;
+    }
+    diff == 0
+}
