@@ -162,14 +162,14 @@ impl ParamSpec {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// YAML that does not match the struct.
-    #[error("config does not parse: {source}")]
+    #[error("config does not parse")]
     Parse {
         /// Why.
         #[from]
         source: serde_yaml::Error,
     },
     /// The file could not be read.
-    #[error("cannot read config {path}: {source}")]
+    #[error("cannot read config {path}")]
     Read {
         /// Which file.
         path: String,

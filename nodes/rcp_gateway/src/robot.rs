@@ -3,6 +3,7 @@
 
 use std::fmt;
 use std::future::Future;
+use std::sync::Arc;
 
 use rcp_protocol::encode::LinkStatus;
 use rcp_protocol::{CommandId, Motion, ObjectId};
@@ -29,6 +30,17 @@ pub enum RobotError {
         planner: String,
         /// The planner's words.
         reason: String,
+    },
+    /// The middleware did not carry a request or its answer (ROS: a DDS write or read failed).
+    #[error("{endpoint} failed: {step}{source:?}")]
+    Middleware {
+        /// The action, service or topic.
+        endpoint: String,
+        /// What was being done, as the start of the text (`sending the goal: `), or nothing.
+        step: &'static str,
+        /// The middleware's error; the text shows its debug form, which names the DDS cause.
+        #[source]
+        source: MiddlewareError,
     },
     /// The planner accepted and then failed (ROS: aborted).
     #[error("{planner} failed: {reason}")]
@@ -95,6 +107,42 @@ pub enum RobotError {
         /// What arrived.
         found: ParamKind,
     },
+}
+
+/// An error of the middleware under the port, kept whole as the source of [`RobotError::Middleware`]. Shared, so
+/// that a [`RobotError`] can still be cloned into replies; equal only to itself.
+#[derive(Clone)]
+pub struct MiddlewareError(Arc<dyn std::error::Error + Send + Sync>);
+
+impl MiddlewareError {
+    /// Wraps the middleware's error.
+    pub fn new(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        MiddlewareError(Arc::new(error))
+    }
+}
+
+impl fmt::Debug for MiddlewareError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(&*self.0, f)
+    }
+}
+
+impl fmt::Display for MiddlewareError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&*self.0, f)
+    }
+}
+
+impl std::error::Error for MiddlewareError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+impl PartialEq for MiddlewareError {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 /// What a running motion reports besides its end.
@@ -322,9 +370,20 @@ pub trait RobotView: Send + Sync + 'static {
 
 /// What the gateway asks of the robot with a round trip (ROS: actions and services).
 ///
-/// The gateway bounds every call by its own `robot_timeout_s` and answers `KO ... UNAVAILABLE` when a call does not
-/// resolve in time, so a planner that is not running never hangs a command; implementations should still give up
-/// by themselves (e.g. `wait_for_action_server` with a timeout) rather than leak a pending request.
+/// # Every call resolves within its limit
+///
+/// The implementation bounds each call by the gateway's limits (its `robot_timeout_s` and `cancel_timeout_s`,
+/// which it is configured with) and the gateway keeps no timer of its own over them:
+/// - [`start_motion`](Self::start_motion), [`grab_strategies`](Self::grab_strategies),
+///   [`get_param`](Self::get_param), [`set_param`](Self::set_param) and [`set_pose`](Self::set_pose) resolve
+///   within `robot_timeout_s`;
+/// - [`stop_all`](Self::stop_all) resolves within `cancel_timeout_s`;
+/// - after [`MotionHandle::cancel`], the handle's [`MotionEvent::Finished`] comes within `cancel_timeout_s`.
+///
+/// A call nobody answers in time resolves to [`RobotError::Unavailable`] naming what did not answer (the
+/// action, service or topic, e.g. `/gait_planner/walk`), which the operator reads as `KO ... UNAVAILABLE`: a
+/// planner that is not running never hangs a command. Only the implementation can name the endpoint, which is
+/// why the bound is kept there, once; a second timer of the same length in the gateway would race it.
 pub trait RobotPort: RobotView {
     /// Sends a motion goal. Resolves when the planner has accepted it (`Ok`, the motion is running) or rejected it.
     fn start_motion(&self, goal: MotionGoal) -> impl Future<Output = Result<MotionHandle, RobotError>> + Send;
@@ -342,15 +401,4 @@ pub trait RobotPort: RobotView {
     fn set_pose(&self, fix: PoseEstimate) -> impl Future<Output = Result<(), RobotError>> + Send;
     /// Unsolicited events. Called once when the gateway starts; a lagging gateway loses the oldest events.
     fn events(&self) -> broadcast::Receiver<RobotEvent>;
-}
-
-/// The node whose actions carry a motion (DESIGN: walking, turning and GOTO on the gait planner; GRAB, DROP and
-/// MOVE HEAD on the arm planner).
-pub fn planner_of(motion: &Motion) -> &'static str {
-    match motion {
-        Motion::Walk { .. } | Motion::Turn { .. } | Motion::GotoObject { .. } | Motion::GotoPoint { .. } => {
-            "/gait_planner"
-        }
-        Motion::Head { .. } | Motion::Grab { .. } | Motion::Drop { .. } => "/arm_planner",
-    }
 }

@@ -1,9 +1,12 @@
 //! The gateway's IO shell: the TCP listener, one reader and one writer task per session, the state task that owns
-//! the [`GatewayCore`], and the tasks that carry robot requests to the [`RobotPort`].
+//! the [`GatewayCore`], and the tasks that carry robot requests to the [`RobotPort`]. It keeps no time for the
+//! robot: the port's calls resolve within their limits by its contract. Somewhat over 500 lines: the session
+//! tasks, the state task and the robot tasks are one pipeline whose channel types are private to it.
 
 use std::collections::HashMap;
 use std::future::Future;
 use std::net::SocketAddr;
+use std::pin::Pin;
 use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
@@ -13,14 +16,14 @@ use tokio::io::AsyncWriteExt;
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{broadcast, mpsc, oneshot, Semaphore};
-use tokio::time::{sleep_until, timeout, Instant};
+use tokio::time::{sleep_until, timeout, Instant, Sleep};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use tracing::{debug, info, info_span, warn, Instrument};
 
 use crate::config::GatewayConfig;
 use crate::core::{Action, CloseReason, GatewayCore, RobotReply, RobotRequest, SessionId};
-use crate::robot::{planner_of, MotionEvent, RobotError, RobotPort};
+use crate::robot::{MotionEvent, MotionGoal, RobotPort};
 use crate::transcript::{Direction, TranscriptEntry, TranscriptSink};
 
 /// Lines from all readers waiting for the state task. Bounded: a flood from clients slows their reading, not
@@ -42,11 +45,12 @@ pub enum GatewayError {
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
     /// The listen address could not be bound.
-    #[error("cannot listen on {addr}: {source}")]
+    #[error("cannot listen on {addr}")]
     Bind {
         /// Where.
         addr: SocketAddr,
         /// Why.
+        #[source]
         source: std::io::Error,
     },
 }
@@ -288,23 +292,15 @@ async fn state_task<R: RobotPort>(
         cancels: HashMap::new(),
         robot: robot.clone(),
         transcript,
-        config: config.clone(),
         replies: reply_tx,
         robot_tasks: TaskTracker::new(),
         out: Vec::new(),
     };
     let mut events = robot.events();
     let mut events_open = true;
-    let far_future = Instant::now() + Duration::from_secs(86_400 * 365);
-    let timer = tokio::time::sleep_until(far_future);
-    tokio::pin!(timer);
-    let mut armed: Option<Instant> = None;
+    let mut alarm = Alarm::default();
     loop {
-        let wanted = shell.core.next_deadline().map(Instant::from_std);
-        if wanted != armed {
-            timer.as_mut().reset(wanted.unwrap_or(far_future));
-            armed = wanted;
-        }
+        alarm.set(shell.core.next_deadline().map(Instant::from_std));
         tokio::select! {
             biased;
             () = stop.cancelled() => break,
@@ -318,16 +314,14 @@ async fn state_task<R: RobotPort>(
                 Err(broadcast::error::RecvError::Lagged(n)) => warn!(lost = n, "robot events lagged"),
                 Err(broadcast::error::RecvError::Closed) => events_open = false,
             },
-            () = &mut timer, if armed.is_some() => {
-                armed = None;
-                shell.core.tick(Instant::now().into_std(), &mut shell.out);
-            }
+            () = alarm.rung() => shell.core.tick(Instant::now().into_std(), &mut shell.out),
         }
         shell.execute();
     }
     shell.core.shutdown(&mut shell.out);
     shell.execute();
-    // Cancelled motions report their end (or time out) within the cancel timeout; nobody is left to answer.
+    // By the port's contract a motion's start resolves within the robot timeout and a cancelled motion ends
+    // within the cancel timeout; nobody is left to answer them.
     shell.robot_tasks.close();
     let wait = async {
         loop {
@@ -346,7 +340,6 @@ struct Shell<R> {
     cancels: HashMap<CommandId, oneshot::Sender<()>>,
     robot: Arc<R>,
     transcript: Arc<dyn TranscriptSink>,
-    config: Arc<GatewayConfig>,
     replies: mpsc::Sender<RobotReply>,
     robot_tasks: TaskTracker,
     out: Vec<Action>,
@@ -421,17 +414,16 @@ impl<R: RobotPort> Shell<R> {
         });
     }
 
+    /// Hands a request to the robot in a task of its own. No timer here: every call of the port resolves within
+    /// its limit (the [`RobotPort`] contract), and the port is the one that can name what did not answer.
     fn robot_request(&mut self, request: RobotRequest) {
         let robot = self.robot.clone();
         let replies = self.replies.clone();
-        let limit = self.config.robot_timeout();
-        let limit_s = self.config.robot_timeout_s;
         match request {
             RobotRequest::StartMotion(goal) => {
-                let (cancel_tx, cancel_rx) = oneshot::channel();
+                let (cancel_tx, cancel) = oneshot::channel();
                 self.cancels.insert(goal.id, cancel_tx);
-                let cancel_limit = self.config.cancel_timeout();
-                self.robot_tasks.spawn(drive_motion(robot, goal, replies, cancel_rx, limit, limit_s, cancel_limit));
+                self.robot_tasks.spawn(MotionTask { robot, goal, replies, cancel }.run());
             }
             RobotRequest::CancelMotion { id } => {
                 if let Some(cancel) = self.cancels.remove(&id) {
@@ -440,35 +432,31 @@ impl<R: RobotPort> Shell<R> {
             }
             RobotRequest::ListStrategies { id, object } => {
                 self.robot_tasks.spawn(async move {
-                    let result = bounded(limit, limit_s, "/arm_planner/list_grab_strategies", robot.grab_strategies(object)).await;
+                    let result = robot.grab_strategies(object).await;
                     let _ = replies.send(RobotReply::Strategies { id, result }).await;
                 });
             }
             RobotRequest::GetParam { id, target } => {
                 self.robot_tasks.spawn(async move {
-                    let service = format!("{}/get_parameters", target.node);
-                    let result = bounded(limit, limit_s, &service, robot.get_param(target)).await;
+                    let result = robot.get_param(target).await;
                     let _ = replies.send(RobotReply::Param { id, result }).await;
                 });
             }
             RobotRequest::SetParam { id, target, value } => {
                 self.robot_tasks.spawn(async move {
-                    let service = format!("{}/set_parameters", target.node);
-                    let result = bounded(limit, limit_s, &service, robot.set_param(target, value)).await;
+                    let result = robot.set_param(target, value).await;
                     let _ = replies.send(RobotReply::ParamSet { id, result }).await;
                 });
             }
             RobotRequest::StopRobot { id } => {
-                // The port bounds the stop by the cancel timeout itself; this is the backstop.
-                let cancel_limit = self.config.cancel_timeout();
                 self.robot_tasks.spawn(async move {
-                    let result = bounded(cancel_limit, cancel_limit.as_secs_f64(), "robot stop", robot.stop_all()).await;
+                    let result = robot.stop_all().await;
                     let _ = replies.send(RobotReply::RobotStopped { id, result }).await;
                 });
             }
             RobotRequest::SetPose { id, fix } => {
                 self.robot_tasks.spawn(async move {
-                    let result = bounded(limit, limit_s, "/initialpose", robot.set_pose(fix)).await;
+                    let result = robot.set_pose(fix).await;
                     let _ = replies.send(RobotReply::PoseSet { id, result }).await;
                 });
             }
@@ -476,76 +464,82 @@ impl<R: RobotPort> Shell<R> {
     }
 }
 
-/// How much later than the robot timeout [`bounded`] gives up on a call.
-const BACKSTOP_GRACE: Duration = Duration::from_millis(250);
+/// One motion from goal to end, reported to the state task.
+struct MotionTask<R> {
+    robot: Arc<R>,
+    goal: MotionGoal,
+    replies: mpsc::Sender<RobotReply>,
+    /// Fires when the core cancels the motion; dropped by the state task once the motion has finished.
+    cancel: oneshot::Receiver<()>,
+}
 
-/// `call`, given up on after `limit` and a little. The robot port bounds its own calls by the same limit and
-/// names the endpoint that did not answer (`/gait_planner/walk`); this is the backstop for a port that hangs,
-/// and comes [`BACKSTOP_GRACE`] later so that the port's own, more precise answer is the one the operator gets
-/// (two timers of the same length raced, and either name came back).
-async fn bounded<T>(
-    limit: Duration,
-    limit_s: f64,
-    service: &str,
-    call: impl Future<Output = Result<T, RobotError>>,
-) -> Result<T, RobotError> {
-    match timeout(limit + BACKSTOP_GRACE, call).await {
-        Ok(result) => result,
-        Err(_) => Err(RobotError::Unavailable { service: service.to_owned(), timeout_s: limit_s }),
+impl<R: RobotPort> MotionTask<R> {
+    /// A cancel that arrives before the goal is accepted is applied right after: the goal request is never
+    /// abandoned half-way, so no goal keeps running unseen. A cancelled motion ends within the cancel timeout by
+    /// the port's contract, so the loop only waits for that end.
+    async fn run(self) {
+        let MotionTask { robot, goal, replies, mut cancel } = self;
+        let id = goal.id;
+        let mut handle = match robot.start_motion(goal).await {
+            Ok(handle) => handle,
+            Err(e) => {
+                let _ = replies.send(RobotReply::MotionFinished { id, outcome: Err(e) }).await;
+                return;
+            }
+        };
+        let _ = replies.send(RobotReply::MotionAccepted { id }).await;
+        let mut cancel_open = true;
+        let outcome = loop {
+            tokio::select! {
+                event = handle.next() => match event {
+                    MotionEvent::Feedback(feedback) => {
+                        // Progress is advisory: a full queue drops it rather than delaying the motion's end.
+                        let _ = replies.try_send(RobotReply::MotionFeedback { id, feedback });
+                    }
+                    MotionEvent::Finished(outcome) => break outcome,
+                },
+                asked = &mut cancel, if cancel_open => {
+                    cancel_open = false;
+                    // Err means the state task dropped the sender: the motion finished or the gateway is gone.
+                    if asked.is_ok() {
+                        handle.cancel();
+                    }
+                }
+            }
+        };
+        let _ = replies.send(RobotReply::MotionFinished { id, outcome }).await;
     }
 }
 
-/// One motion from goal to end. A cancel that arrives before the goal is accepted is applied right after: the
-/// goal request is never abandoned half-way, so no goal keeps running unseen.
-async fn drive_motion<R: RobotPort>(
-    robot: Arc<R>,
-    goal: crate::robot::MotionGoal,
-    replies: mpsc::Sender<RobotReply>,
-    mut cancel: oneshot::Receiver<()>,
-    limit: Duration,
-    limit_s: f64,
-    cancel_limit: Duration,
-) {
-    let id = goal.id;
-    let planner = planner_of(&goal.motion);
-    let started = bounded(limit, limit_s, planner, robot.start_motion(goal)).await;
-    let mut handle = match started {
-        Ok(handle) => handle,
-        Err(e) => {
-            let _ = replies.send(RobotReply::MotionFinished { id, outcome: Err(e) }).await;
+/// The core's next deadline as one timer, reset only when the deadline moves; unset, it never fires.
+#[derive(Debug, Default)]
+struct Alarm {
+    sleep: Option<Pin<Box<Sleep>>>,
+    at: Option<Instant>,
+}
+
+impl Alarm {
+    fn set(&mut self, at: Option<Instant>) {
+        if at == self.at {
             return;
         }
-    };
-    let _ = replies.send(RobotReply::MotionAccepted { id }).await;
-    let mut cancel_deadline: Option<Instant> = None;
-    let outcome = loop {
-        let stall = async {
-            match cancel_deadline {
-                Some(at) => sleep_until(at).await,
-                None => std::future::pending().await,
-            }
-        };
-        tokio::select! {
-            event = handle.next() => match event {
-                MotionEvent::Feedback(feedback) => {
-                    // Progress is advisory: a full queue drops it rather than delaying the motion's end.
-                    let _ = replies.try_send(RobotReply::MotionFeedback { id, feedback });
-                }
-                MotionEvent::Finished(outcome) => break outcome,
-            },
-            result = &mut cancel, if cancel_deadline.is_none() => {
-                // Err means the state task dropped the sender: the motion finished or the gateway is gone.
-                if result.is_ok() {
-                    handle.cancel();
-                    cancel_deadline = Some(Instant::now() + cancel_limit);
-                } else {
-                    cancel_deadline = Some(Instant::now() + Duration::from_secs(86_400 * 365));
-                }
-            }
-            () = stall => {
-                break Err(RobotError::Unavailable { service: format!("{planner} (cancel)"), timeout_s: cancel_limit.as_secs_f64() });
+        self.at = at;
+        if let Some(at) = at {
+            match &mut self.sleep {
+                Some(sleep) => sleep.as_mut().reset(at),
+                None => self.sleep = Some(Box::pin(sleep_until(at))),
             }
         }
-    };
-    let _ = replies.send(RobotReply::MotionFinished { id, outcome }).await;
+    }
+
+    /// Resolves at the deadline set, and unsets it.
+    async fn rung(&mut self) {
+        match (&mut self.sleep, self.at) {
+            (Some(sleep), Some(_)) => {
+                sleep.as_mut().await;
+                self.at = None;
+            }
+            _ => std::future::pending().await,
+        }
+    }
 }

@@ -289,7 +289,7 @@ impl GatewayCore {
 fn ko_body(error: &RobotError) -> ReplyBody {
     let code = match error {
         RobotError::Rejected { .. } => KoCode::Rejected,
-        RobotError::Failed { .. } | RobotError::Cancelled => KoCode::Failed,
+        RobotError::Failed { .. } | RobotError::Middleware { .. } | RobotError::Cancelled => KoCode::Failed,
         RobotError::Unavailable { .. } | RobotError::Silent { .. } | RobotError::Lost { .. } | RobotError::NotStill { .. } => {
             KoCode::Unavailable
         }

@@ -2,8 +2,9 @@
 //! strategies a service call, parameters the nodes' own parameter services; the topic caches answer queries from
 //! memory; topic changes become [`RobotEvent`]s.
 //!
-//! Every round trip is bounded by `robot_timeout`: an action server or node that is not running answers
-//! [`RobotError::Unavailable`] in that time. ros2-client's service clients match a response to its request by
+//! This is where the [`RobotPort`] contract's limits are kept, and the only place: every round trip is bounded by
+//! `robot_timeout` (a STOP by `cancel_timeout`, a cancelled goal's end too), and an action server or node that is
+//! not running answers [`RobotError::Unavailable`], naming it, in that time. ros2-client's service clients match a response to its request by
 //! dropping the others, so two calls on one client at once would lose one answer: each client is used by one
 //! call at a time (a lock per client, per action).
 
@@ -45,8 +46,8 @@ use super::params;
 use super::sensors::{fix_covariance, OdomSample, SensorState};
 use super::stillness::{Stillness, Verdict};
 use crate::robot::{
-    motion_channel, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError, RobotEvent, RobotPort,
-    RobotView,
+    motion_channel, MiddlewareError, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError,
+    RobotEvent, RobotPort, RobotView,
 };
 
 /// Events waiting for the gateway; a gateway that lags loses the oldest.
@@ -85,7 +86,7 @@ pub struct RosRobotConfig {
 pub enum RosRobotError {
     #[error(transparent)]
     Common(#[from] CommonError),
-    #[error("cannot create {what}: {source}")]
+    #[error("cannot create {what}")]
     Create {
         what: String,
         #[source]
@@ -517,7 +518,7 @@ fn on_liveness(shared: &Shared, watched: &[String], change: Liveness) {
         }
     };
     if let Some(text) = fault {
-        if watched.iter().any(|w| *w == node) {
+        if watched.contains(&node) {
             shared.emit(RobotEvent::Fault { source: node, text });
         }
     }
@@ -538,14 +539,23 @@ where
     match cancel_all(p, inner.config.cancel_timeout).await {
         Ok(0) => debug!(action = p.name, "no goal left from before"),
         Ok(n) => warn!(action = p.name, goals = n, "cancelled goals left running from before this gateway"),
-        Err(reason) => warn!(action = p.name, %reason, "the start-up cancel of left goals was not answered"),
+        Err(error) => warn!(action = p.name, error = ?error, "the start-up cancel of left goals was not answered"),
     }
     p.swept.send_replace(true);
 }
 
+/// Why a cancel of every goal of an action server was not answered.
+#[derive(Debug, thiserror::Error)]
+enum CancelAllError {
+    #[error("the cancel request failed")]
+    Failed(#[source] ros2_client::service::CallServiceError<()>),
+    #[error("no answer within {limit_s} s")]
+    Unanswered { limit_s: f64 },
+}
+
 /// Cancels every goal of the action server (zero goal id, zero stamp) within `limit`; the number of goals it
 /// started cancelling.
-async fn cancel_all<A: MotionAction>(p: &ActionPort<A>, limit: Duration) -> Result<usize, String>
+async fn cancel_all<A: MotionAction>(p: &ActionPort<A>, limit: Duration) -> Result<usize, CancelAllError>
 where
     A::Goal: Clone,
     A::Result: Clone,
@@ -556,8 +566,8 @@ where
     };
     match timeout(limit, cancel).await {
         Ok(Ok(response)) => Ok(response.goals_canceling.len()),
-        Ok(Err(e)) => Err(format!("{e:?}")),
-        Err(_) => Err(format!("no answer within {} s", limit.as_secs_f64())),
+        Ok(Err(e)) => Err(CancelAllError::Failed(e)),
+        Err(_) => Err(CancelAllError::Unanswered { limit_s: limit.as_secs_f64() }),
     }
 }
 
@@ -726,14 +736,16 @@ async fn run_goal<A: MotionAction>(
     let (request, goal_id) = match p.client.send_goal(goal) {
         Ok(ids) => ids,
         Err(e) => {
-            let _ = accepted.send(Err(RobotError::Failed { planner: p.name.into(), reason: format!("sending the goal: {e:?}") }));
+            let error = RobotError::Middleware { endpoint: p.name.into(), step: "sending the goal: ", source: MiddlewareError::new(e) };
+            let _ = accepted.send(Err(error));
             return;
         }
     };
     let response = match timeout_at(deadline, p.client.goal_client().async_receive_response(request)).await {
         Ok(Ok(response)) => response,
         Ok(Err(e)) => {
-            let _ = accepted.send(Err(RobotError::Failed { planner: p.name.into(), reason: format!("goal response: {e:?}") }));
+            let error = RobotError::Middleware { endpoint: p.name.into(), step: "goal response: ", source: MiddlewareError::new(e) };
+            let _ = accepted.send(Err(error));
             return;
         }
         Err(_) => {
@@ -766,7 +778,7 @@ async fn run_goal<A: MotionAction>(
     debug!(action = p.name, goal = ?goal_id, "goal accepted");
     let (handle, mut driver) = motion_channel(FEEDBACK_CAPACITY);
     if accepted.send(Ok(handle)).is_err() {
-        // The gateway gave up waiting: stop the goal it will never follow.
+        // The gateway is gone: stop the goal nobody will follow.
         cancel_one(p, goal_id, inner.config.robot_timeout).await;
         return;
     }
@@ -814,11 +826,13 @@ async fn run_goal<A: MotionAction>(
             }
             () = driver.cancelled(), if give_up.is_none() => {
                 give_up = Some(Instant::now() + inner.config.cancel_timeout);
-                cancel_one(p, goal_id, inner.config.robot_timeout).await;
+                // Bounded by the cancel timeout too, so that an unanswered cancel still ends the goal within it.
+                cancel_one(p, goal_id, inner.config.cancel_timeout).await;
             }
             () = stall => {
+                // Named by its node (`/gait_planner (cancel)`), as operators have read it.
                 break Err(RobotError::Unavailable {
-                    service: format!("{} (cancel)", p.name),
+                    service: format!("{} (cancel)", p.node),
                     timeout_s: inner.config.cancel_timeout.as_secs_f64(),
                 });
             }
@@ -828,6 +842,8 @@ async fn run_goal<A: MotionAction>(
     driver.finish(outcome);
 }
 
+/// What a STOP that did not end within the cancel timeout names as not answering.
+const STOP_NAME: &str = "robot stop";
 /// How often a STOP looks whether the robot is still yet.
 const STILL_POLL: Duration = Duration::from_millis(10);
 /// How long a STOP waits for an action server's cancel service to be matched: a planner that is not running has
@@ -849,8 +865,8 @@ where
     }
     match cancel_all(p, STOP_CANCEL_WAIT).await {
         Ok(n) => n,
-        Err(reason) => {
-            warn!(action = p.name, %reason, "stop: the cancel of all goals was not answered");
+        Err(error) => {
+            warn!(action = p.name, error = ?error, "stop: the cancel of all goals was not answered");
             0
         }
     }
@@ -860,7 +876,11 @@ fn outcome_of<A: MotionAction>(
     planner: &str,
     ended: Result<(GoalStatusEnum, A::Result), ros2_client::service::CallServiceError<()>>,
 ) -> Result<Option<String>, RobotError> {
-    let (status, result) = ended.map_err(|e| RobotError::Failed { planner: planner.into(), reason: format!("result request: {e:?}") })?;
+    let (status, result) = ended.map_err(|e| RobotError::Middleware {
+        endpoint: planner.into(),
+        step: "result request: ",
+        source: MiddlewareError::new(e),
+    })?;
     let summary = A::summary(&result);
     match status {
         GoalStatusEnum::Succeeded if summary.success => Ok(summary.completed),
@@ -886,22 +906,23 @@ impl RobotView for RosRobot {
     }
 }
 
+/// One service call, given up on at `deadline`.
 async fn call<Req, Resp>(
     inner: &Inner,
     client: &tokio::sync::Mutex<Client<Req, Resp>>,
     service: &str,
     request: Req,
+    deadline: Instant,
 ) -> Result<Resp, RobotError>
 where
     Req: ros2_client::Message + 'static,
     Resp: ros2_client::Message + 'static,
 {
-    let deadline = Instant::now() + inner.config.robot_timeout;
     let client = timeout_at(deadline, client.lock()).await.map_err(|_| inner.unavailable(service))?;
     timeout_at(deadline, matching::wait_for_service(&*client, inner.node.node())).await.map_err(|_| inner.unavailable(service))?;
     match timeout_at(deadline, client.async_call_service(request)).await {
         Ok(Ok(response)) => Ok(response),
-        Ok(Err(e)) => Err(RobotError::Failed { planner: service.into(), reason: format!("{e:?}") }),
+        Ok(Err(e)) => Err(RobotError::Middleware { endpoint: service.into(), step: "", source: MiddlewareError::new(e) }),
         Err(_) => Err(inner.unavailable(service)),
     }
 }
@@ -931,7 +952,8 @@ impl RobotPort for RosRobot {
         let inner = self.inner.clone();
         async move {
             let request = ListGrabStrategiesRequest { object_id: object.as_str().to_owned() };
-            let response = call(&inner, &inner.strategies, names::LIST_GRAB_STRATEGIES, request).await?;
+            let deadline = Instant::now() + inner.config.robot_timeout;
+            let response = call(&inner, &inner.strategies, names::LIST_GRAB_STRATEGIES, request, deadline).await?;
             if response.success {
                 Ok(response.strategies)
             } else {
@@ -948,8 +970,10 @@ impl RobotPort for RosRobot {
                 parameter: target.parameter.clone(),
                 reason: "the gateway has no parameter client for this node".into(),
             })?;
+            let deadline = Instant::now() + inner.config.robot_timeout;
             let service = format!("{}/get_parameters", target.node);
-            let response = call(&inner, &clients.get, &service, GetParametersRequest { names: vec![target.parameter.clone()] }).await?;
+            let request = GetParametersRequest { names: vec![target.parameter.clone()] };
+            let response = call(&inner, &clients.get, &service, request, deadline).await?;
             params::get_response(&target, response.values)
         }
     }
@@ -962,16 +986,19 @@ impl RobotPort for RosRobot {
                 parameter: target.parameter.clone(),
                 reason: "the gateway has no parameter client for this node".into(),
             })?;
+            // One limit for the write and the read that may follow it.
+            let deadline = Instant::now() + inner.config.robot_timeout;
             let service = format!("{}/set_parameters", target.node);
             let request = SetParametersRequest { parameter: params::set_request(&target, &value) };
-            let response = call(&inner, &clients.set, &service, request).await?;
+            let response = call(&inner, &clients.set, &service, request, deadline).await?;
             if response.results.first().is_some_and(|r| r.successful) {
                 info!(node = %target.node, parameter = %target.parameter, %value, "parameter set");
                 return Ok(());
             }
             // Refused: read the current value to tell a type the name map has wrong from a value the node refuses.
             let service = format!("{}/get_parameters", target.node);
-            let current = call(&inner, &clients.get, &service, GetParametersRequest { names: vec![target.parameter.clone()] })
+            let request = GetParametersRequest { names: vec![target.parameter.clone()] };
+            let current = call(&inner, &clients.get, &service, request, deadline)
                 .await
                 .ok()
                 .and_then(|r| r.values.into_iter().next())
@@ -985,15 +1012,20 @@ impl RobotPort for RosRobot {
         async move {
             let asked = StdInstant::now();
             let deadline = Instant::now() + inner.config.cancel_timeout;
+            let unanswered =
+                || RobotError::Unavailable { service: STOP_NAME.into(), timeout_s: inner.config.cancel_timeout.as_secs_f64() };
             // Every action server at once: a STOP must not wait for one that is gone before telling the next.
-            let (walk, turn, goto, grab, drop, head) = tokio::join!(
-                stop_port(&inner, &inner.walk),
-                stop_port(&inner, &inner.turn),
-                stop_port(&inner, &inner.goto),
-                stop_port(&inner, &inner.grab),
-                stop_port(&inner, &inner.drop),
-                stop_port(&inner, &inner.head),
-            );
+            let cancels = async {
+                tokio::join!(
+                    stop_port(&inner, &inner.walk),
+                    stop_port(&inner, &inner.turn),
+                    stop_port(&inner, &inner.goto),
+                    stop_port(&inner, &inner.grab),
+                    stop_port(&inner, &inner.drop),
+                    stop_port(&inner, &inner.head),
+                )
+            };
+            let (walk, turn, goto, grab, drop, head) = timeout_at(deadline, cancels).await.map_err(|_| unanswered())?;
             let cancelling = walk + turn + goto + grab + drop + head;
             info!(goals = cancelling, "stop: every goal cancelled; waiting for the robot to be still");
             loop {
@@ -1017,6 +1049,8 @@ impl RobotPort for RosRobot {
                         );
                         return Err(RobotError::NotStill { reason });
                     }
+                    // No sample yet, and the heartbeat's loss time is longer than the stop may take.
+                    Verdict::NoData if Instant::now() >= deadline => return Err(unanswered()),
                     _ => tokio::time::sleep(STILL_POLL).await,
                 }
             }
@@ -1029,8 +1063,9 @@ impl RobotPort for RosRobot {
             let odom = inner.shared.sensors().odom();
             // The operator gives a position only: the fix keeps the estimated heading.
             let (yaw, yaw_sigma) = odom.map_or((0.0, 0.0), |o| (o.yaw_rad, o.yaw_sigma_rad));
+            let deadline = Instant::now() + inner.config.robot_timeout;
             let wait = matching::wait_for_subscription(&inner.initial_pose, inner.node.node());
-            timeout(inner.config.robot_timeout, wait)
+            timeout_at(deadline, wait)
                 .await
                 .map_err(|_| inner.unavailable(format!("{} (nobody subscribes)", names::INITIAL_POSE)))?;
             let msg = PoseWithCovarianceStamped {
@@ -1040,11 +1075,14 @@ impl RobotPort for RosRobot {
                     covariance: fix_covariance(fix.confidence, yaw_sigma),
                 },
             };
-            inner
-                .initial_pose
-                .async_publish(msg)
-                .await
-                .map_err(|e| RobotError::Failed { planner: names::INITIAL_POSE.into(), reason: format!("{e:?}") })?;
+            match timeout_at(deadline, inner.initial_pose.async_publish(msg)).await {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => {
+                    let source = MiddlewareError::new(e);
+                    return Err(RobotError::Middleware { endpoint: names::INITIAL_POSE.into(), step: "", source });
+                }
+                Err(_) => return Err(inner.unavailable(names::INITIAL_POSE)),
+            }
             info!(x = fix.x_m, y = fix.y_m, confidence = fix.confidence, "position fix published");
             Ok(())
         }

@@ -24,6 +24,8 @@ pub const WAIT: Duration = Duration::from_secs(10);
 /// A robot double: motions run until the test finishes them or the gateway cancels them (then they end
 /// `Cancelled`, as a planner does after reaching a stable posture).
 pub struct TestRobot {
+    /// The gateway's `robot_timeout_s`: the double keeps the port's contract that every call resolves within it.
+    robot_timeout: Duration,
     state: Mutex<State>,
     goals: mpsc::Sender<MotionGoal>,
     goal_rx: tokio::sync::Mutex<mpsc::Receiver<MotionGoal>>,
@@ -32,7 +34,7 @@ pub struct TestRobot {
 
 struct State {
     finishers: HashMap<CommandId, oneshot::Sender<Result<Option<String>, RobotError>>>,
-    /// A planner that is not running: goals are never answered.
+    /// A planner that is not running: goals are never answered, and the port gives up after the robot timeout.
     silent_planner: bool,
     strategies: Vec<String>,
     pose: Option<PoseEstimate>,
@@ -43,10 +45,11 @@ struct State {
 }
 
 impl TestRobot {
-    pub fn new() -> Arc<Self> {
+    pub fn new(robot_timeout: Duration) -> Arc<Self> {
         let (goals, goal_rx) = mpsc::channel(256);
         let (events, _) = broadcast::channel(64);
         Arc::new(TestRobot {
+            robot_timeout,
             state: Mutex::new(State {
                 finishers: HashMap::new(),
                 silent_planner: false,
@@ -115,7 +118,9 @@ impl RobotView for TestRobot {
 impl RobotPort for TestRobot {
     async fn start_motion(&self, goal: MotionGoal) -> Result<MotionHandle, RobotError> {
         if self.with(|s| s.silent_planner) {
-            std::future::pending::<()>().await;
+            tokio::time::sleep(self.robot_timeout).await;
+            let service = format!("the {} planner", goal.motion.name());
+            return Err(RobotError::Unavailable { service, timeout_s: self.robot_timeout.as_secs_f64() });
         }
         let id = goal.id;
         let (handle, mut driver) = motion_channel(8);
@@ -179,7 +184,7 @@ pub fn test_config() -> GatewayConfig {
 }
 
 pub async fn start(config: GatewayConfig, transcript: Arc<dyn TranscriptSink>) -> Running {
-    let robot = TestRobot::new();
+    let robot = TestRobot::new(config.robot_timeout());
     let gateway = Gateway::bind(config, robot.clone(), transcript).await.expect("gateway binds port 0");
     let addr = gateway.local_addr();
     let (stop, stopped) = oneshot::channel::<()>();
