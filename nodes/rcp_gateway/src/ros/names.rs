@@ -56,18 +56,6 @@ pub fn transcript_qos() -> QosProfile {
     qos::reliable(TRANSCRIPT_DEPTH)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn an_action_belongs_to_the_node_before_its_last_name() {
-        assert_eq!(node_of(WALK), "/gait_planner");
-        assert_eq!(node_of(MOVE_HEAD), "/arm_planner");
-        assert_eq!(node_of("/lone"), "/lone");
-    }
-}
-
 /// QoS of the action clients: the ROS defaults (reliable services, reliable feedback, latched status).
 pub fn action_client_qos() -> ActionClientQosPolicies {
     ActionClientQosPolicies {
@@ -87,4 +75,16 @@ pub fn service_qos() -> QosProfile {
 /// `/link_state` is latched by the relay: subscribe the same way to get the current state at once.
 pub fn link_state_qos() -> QosProfile {
     qos::latched()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_action_belongs_to_the_node_before_its_last_name() {
+        assert_eq!(node_of(WALK), "/gait_planner");
+        assert_eq!(node_of(MOVE_HEAD), "/arm_planner");
+        assert_eq!(node_of("/lone"), "/lone");
+    }
 }
