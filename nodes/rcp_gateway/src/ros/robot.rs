@@ -741,9 +741,33 @@ async fn run_goal<A: MotionAction>(
             return;
         }
     };
-    let response = match timeout_at(deadline, p.client.goal_client().async_receive_response(request)).await {
-        Ok(Ok(response)) => response,
-        Ok(Err(e)) => {
+    // The answer, or the planner (or simulator) lost while it is awaited: a frozen planner is named within the
+    // heartbeat's loss time, not after the whole robot timeout.
+    let answer = async {
+        let response = p.client.goal_client().async_receive_response(request);
+        futures::pin_mut!(response);
+        loop {
+            tokio::select! {
+                r = &mut response => return Ok(r),
+                changed = peers.changed() => {
+                    let lost = lost_dependency(&started_with, &peers.borrow_and_update(), StdInstant::now());
+                    if let Some(lost) = lost.filter(|_| changed.is_ok()) {
+                        return Err(lost);
+                    }
+                }
+            }
+        }
+    };
+    let response = match timeout_at(deadline, answer).await {
+        Ok(Err(lost)) => {
+            warn!(action = p.name, error = %lost, "a node the goal depends on was lost before it answered");
+            let _ = accepted.send(Err(lost));
+            // As for an unanswered goal: should the node still accept it, cancel it.
+            cancel_one(p, goal_id, Duration::from_secs(1)).await;
+            return;
+        }
+        Ok(Ok(Ok(response))) => response,
+        Ok(Ok(Err(e))) => {
             let error = RobotError::Middleware { endpoint: p.name.into(), step: "goal response: ", source: MiddlewareError::new(e) };
             let _ = accepted.send(Err(error));
             return;
