@@ -11,6 +11,12 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 "$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/interop/requirements.txt
 
+# The terminal client's interactive test runs it in a real terminal: tmux (Debian's, if missing).
+if ! command -v tmux >/dev/null; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq tmux >/dev/null
+fi
+
 # One release build serves the cargo tests and the binaries the interop tests start.
 cargo build --release --workspace --bins --examples
 cargo test --release --workspace

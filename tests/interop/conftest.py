@@ -244,6 +244,14 @@ class RclpyPeer:
         self.thread.join(timeout=5)
 
 
+def spin_for(node, seconds: float):
+    """Spins the node's executor for `seconds`: an observation window (or a pause between retries), not a wait
+    for a condition."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        node.executor_for_test.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
+
+
 def spin_until(node, cond, timeout: float, what: str):
     """Spins the node's executor until `cond()` is truthy; fails naming `what` otherwise."""
     deadline = time.monotonic() + timeout

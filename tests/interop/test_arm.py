@@ -12,7 +12,7 @@ import pytest
 
 from conftest import BIN_DIR, CONFIG
 
-pin = pytest.importorskip("pinocchio")
+import pinocchio as pin  # noqa: E402  (a broken install fails the run, it does not skip the cross-checks)
 
 URDF = CONFIG / "hoap3.urdf"
 POSTURES = 400

@@ -155,7 +155,7 @@ def test_a_turn_of_90_degrees_turns_the_true_heading_by_90_degrees(robot):
 
 def sole_heights(robot: Robot):
     """World height and tilt of both soles: Pinocchio's FK of the measured joints on the true base pose."""
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
     import numpy as np
     model = pin.buildModelFromUrdf(str(CONFIG / "hoap3.urdf"))
     data = model.createData()

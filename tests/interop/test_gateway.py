@@ -126,7 +126,8 @@ def test_greeting_connect_and_query_position_from_odom(gateway, rclpy_node):
     spin_until(rclpy_node, lambda: latest.odom is not None, 20, "/odom")
     answer = wait_answer(c, "QUERY POSITION", lambda a: " COMPLETED POSITION " in a, 20, "a position estimate")
     x, y, conf = position_of(answer)
-    spin_until(rclpy_node, lambda: True, 0.2, "spin")
+    seen = latest.odom
+    spin_until(rclpy_node, lambda: latest.odom is not seen, 5, "an /odom newer than the answer")
     pose = latest.odom.pose
     assert abs(x - pose.pose.position.x) < 2e-3 and abs(y - pose.pose.position.y) < 2e-3, (answer, pose.pose.position)
     assert abs(conf - confidence_of(pose.covariance)) < 2e-3, (answer, list(pose.covariance[:8]))
@@ -276,7 +277,8 @@ def test_walking_goes_through_the_gait_planner(gateway, rclpy_node):
     assert replies[1] == f"OK COMMAND {cid} STARTED", (replies, gateway.procs.log_of(gait))
     assert replies[-1].startswith(f"OK COMMAND {cid} COMPLETED"), (replies, gateway.procs.log_of(gait))
     assert any(l.startswith(f"NOTIFY PROGRESS {cid} ") for l in c.all_lines()), c.all_lines()[-20:]
-    spin_until(rclpy_node, lambda: True, 0.5, "spin")
+    seen = truth["now"]
+    spin_until(rclpy_node, lambda: truth["now"] is not seen, 5, "ground truth after the walk")
     assert 0.07 < truth["now"].position.x - x0 < 0.13, (x0, truth["now"].position.x)
 
 

@@ -36,7 +36,7 @@ STEP_LENGTH_M = 0.05             # config/params.yaml gait_planner.step_length_m
 OUTAGE_AT_S = 30.0               # seconds after the relay starts (the relay's outage windows count from there)
 OUTAGE_S = 10.0
 
-# Every line the gateway sends, by the grammar of docs/rcp-protocol.md (DESIGN.md, "RCP").
+# Every line the gateway sends, by the grammar of docs/rcp-protocol.md.
 NUM = r"[+-]?\d+(?:\.\d+)?"
 OBJ = r"OBJECT\([A-Za-z0-9_\-]+\)"
 GRAMMAR = [re.compile(p) for p in (
@@ -441,20 +441,22 @@ def replay_observer_session(m, bag: Path, session: dict):
 
     domain = free_domain()
     # The player first, rclpy after it (conftest.rclpy_node says why); the player waits for it before playing.
-    player = m["procs"].start("rcp_bag", "play", str(bag), "--session", str(session["index"]),
+    # At a quarter speed: the recorded /joint_states come at about 800 Hz (200 Hz of simulated time, at 4x), more
+    # than a best-effort Python subscriber takes in without losing some to its socket buffer.
+    player = m["procs"].start("rcp_bag", "play", str(bag), "--session", str(session["index"]), "--rate", "0.25",
                               "--topics", "/joint_states", "--domain", str(domain), "--wait-for-subscribers-s", "5")
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node("replay_probe", context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    got = []
-    node.create_subscription(JointState, "/joint_states",
-                             lambda msg: got.append(((msg.header.stamp.sec, msg.header.stamp.nanosec),
-                                                     list(msg.position))),
-                             QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT))
+    # The serialized messages, decoded once the play is over: decoding each in the callback made the Python
+    # subscriber too slow for the bag's rate, and its socket buffer, not the player, lost the rest.
+    raw = []
+    node.create_subscription(JointState, "/joint_states", raw.append,
+                             QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 180
         while player.poll() is None and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         end = time.monotonic() + 2
@@ -464,6 +466,9 @@ def replay_observer_session(m, bag: Path, session: dict):
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+    from rclpy.serialization import deserialize_message
+    got = [((m.header.stamp.sec, m.header.stamp.nanosec), list(m.position))
+           for m in (deserialize_message(r, JointState) for r in raw)]
     assert got, "nothing replayed"
     assert all(recorded.get(stamp) == pos for stamp, pos in got), "a replayed /joint_states differs from the bag"
     stamps = [s for s, _ in got]
@@ -483,3 +488,28 @@ def write_walkthrough(clients, t0, sessions, elapsed):
     lines += ["## The bag", "", "`rcp_bag sessions --json` on the bag of the run (times in ns):", "", "```",
               json.dumps(sessions, indent=1), "```", ""]
     (REPO / "docs" / "walkthrough.md").write_text("\n".join(lines))
+
+
+def test_the_committed_walkthrough_has_the_shape_the_mission_writes():
+    """docs/walkthrough.md is written by the mission test, never by hand: what is committed must still be what
+    it writes: its header, a transcript per client whose every server line follows today's grammar and whose
+    secrets are masked, and the bag's sessions."""
+    text = (REPO / "docs" / "walkthrough.md").read_text()
+    assert text.startswith("# A session of the lunar mission, as the operators saw it\n"), text[:200]
+    assert "Written by `tests/interop/test_mission.py` (`RCP_WRITE_WALKTHROUGH=1`) from a real run" in text
+    sections = re.split(r"^## ", text, flags=re.M)[1:]
+    names = [s.split("\n", 1)[0] for s in sections]
+    assert names == ["operator", "operator2", "observer", "The bag"], names
+    line = re.compile(r"^ *-?\d+\.\d ([CS]): (.*)$")
+    for section in sections[:-1]:
+        body = section.split("```")[1].strip("\n").splitlines()
+        assert len(body) > 5, section[:200]
+        for l in body:
+            m = line.match(l)
+            assert m, f"not a transcript line: {l!r}"
+            if m.group(1) == "S":
+                assert follows_grammar(m.group(2)), f"off today's grammar: {l!r}"
+            elif m.group(2).upper().startswith("CONNECT "):
+                assert m.group(2).endswith(" ***") or len(m.group(2).split()) == 2, f"secret not masked: {l!r}"
+    sessions = json.loads(sections[-1].split("```")[1])
+    assert sorted(s["profile"] for s in sessions) == ["observer", "operator", "operator"], sessions

@@ -4,7 +4,7 @@ import time
 import xml.etree.ElementTree as ET
 
 import pytest
-from conftest import REPO, spin_until, wait_for
+from conftest import REPO, spin_for, spin_until, wait_for
 
 URDF_JOINTS = [j.get("name") for j in ET.parse(REPO / "config" / "hoap3.urdf").getroot().iter("joint")
                if j.get("type") == "revolute"]
@@ -70,10 +70,9 @@ def test_a_late_joiner_gets_the_latched_robot_description_and_pinocchio_loads_it
     from std_msgs.msg import String
     import pinocchio
 
-    # Join late: after the simulator has published its description.
-    spin_until(rclpy_node, lambda: ("joint_state_sim", "/") in rclpy_node.get_node_names_and_namespaces(), 20,
-               "/joint_state_sim in the graph")
-    time.sleep(1.0)
+    # Join late: after the simulator has published its description, which it does before its first joint state.
+    box = latest_joint_states(rclpy_node)
+    spin_until(rclpy_node, lambda: box["msgs"], 20, "/joint_states (the description went out before them)")
     got = []
     qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
     rclpy_node.create_subscription(String, "/robot_description", lambda m: got.append(m.data), qos)
@@ -112,7 +111,7 @@ def test_a_published_trajectory_moves_the_joints(sim, rclpy_node):
     while not moved():
         assert time.monotonic() < deadline, "joints never reached the trajectory's end"
         pub.publish(msg)
-        spin_until(rclpy_node, lambda: True, 1, "spin")
+        spin_for(rclpy_node, 1.0)
         t = time.monotonic()
         spin_until(rclpy_node, lambda: moved() or time.monotonic() - t > 1.0, 5, "motion")
     # Other joints held still.

@@ -250,10 +250,8 @@ impl Drop for TmuxSession {
 
 #[test]
 fn interactive_console_keeps_the_typed_line_when_a_notification_arrives() {
-    if Command::new("tmux").arg("-V").output().is_err() {
-        eprintln!("tmux not installed: interactive test skipped");
-        return;
-    }
+    // Not a skip: tests/run_all.sh installs tmux, so a missing one is a broken set-up, not a pass.
+    assert!(Command::new("tmux").arg("-V").output().is_ok(), "tmux is needed for the interactive test (tests/run_all.sh installs it)");
     // The gateway sends a notification on a signal from the test, while the operator is typing.
     let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
     let addr = listener.local_addr().expect("addr").to_string();
