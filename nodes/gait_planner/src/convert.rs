@@ -66,9 +66,7 @@ pub fn duration_from_s(s: f64) -> Duration {
 }
 
 /// The id the simulator gives a trajectory in `/joint_trajectory_status`: its header stamp.
-pub fn trajectory_id(stamp: &Time) -> String {
-    format!("{}.{:09}", stamp.sec, stamp.nanosec)
-}
+pub use rcp_common::clock::stamp_id as trajectory_id;
 
 /// Which samples of a plan one trajectory message carries.
 #[derive(Debug, Clone, Copy, PartialEq)]

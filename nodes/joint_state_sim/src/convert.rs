@@ -40,7 +40,7 @@ pub fn yaw(q: &Quaternion) -> f64 {
 
 /// The stamp a trajectory is known by in `/joint_trajectory_status`.
 pub fn trajectory_id(t: &JointTrajectory) -> String {
-    format!("{}.{:09}", t.header.stamp.sec, t.header.stamp.nanosec)
+    rcp_common::clock::stamp_id(&t.header.stamp)
 }
 
 pub fn trajectory_request(t: &JointTrajectory) -> TrajectoryRequest {

@@ -1,6 +1,6 @@
 //! rosbag2-compatible MCAP bags: writer, reader, metadata.yaml, recovery of unfinished files.
 //!
-//! Layout written (see DESIGN.md "Bags"): `bags/<UTC start>/metadata.yaml` and `<dir name>_<N>.mcap`,
+//! Layout written (what `ros2 bag info` and the PyPI readers expect): `bags/<UTC start>/metadata.yaml` and `<dir name>_<N>.mcap`,
 //! profile `ros2`, `ros2msg` schemas, `cdr` channels with `offered_qos_profiles` and
 //! `topic_type_hash` metadata, zstd chunks, summary with statistics, a `rosbag2` metadata record, and
 //! RCP session markers (see [`session`]).

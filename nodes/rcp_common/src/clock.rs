@@ -118,6 +118,12 @@ pub fn system_now_ns() -> i64 {
         .unwrap_or(0)
 }
 
+/// The id a trajectory is known by on `/joint_trajectory_status`: its header stamp as `sec.nanosec` (nine digits),
+/// the same in the simulator that gives it and in the planners that wait for it.
+pub fn stamp_id(stamp: &rcp_msgs::builtin_interfaces::Time) -> String {
+    format!("{}.{:09}", stamp.sec, stamp.nanosec)
+}
+
 pub fn time_from_ns(ns: i64) -> rcp_msgs::builtin_interfaces::Time {
     rcp_msgs::builtin_interfaces::Time {
         sec: ns.div_euclid(1_000_000_000) as i32,

@@ -301,7 +301,8 @@ async fn graceful_shutdown_tells_everyone_and_returns() {
 }
 
 mod rosbridge_failures {
-    //! One test per rosbridge failure (shared/reference/teleoperation.md).
+    //! One test per failure users of rosbridge_suite reported (its GitHub issue numbers are in each test's
+    //! doc): the gateway must not repeat them.
 
     use super::*;
 

@@ -10,10 +10,8 @@ use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
-use futures::StreamExt;
-use rcp_common::{qos, RosNode, Shutdown};
+use rcp_common::{qos, read, RosNode, Shutdown};
 use rcp_protocol::{FrameEvent, LineFramer};
-use serde::de::DeserializeOwned;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::tcp::OwnedWriteHalf;
 use tokio::net::TcpStream;
@@ -253,38 +251,24 @@ pub(crate) fn spawn_telemetry(node: &mut RosNode, state: Arc<AppState>) -> Resul
     let joints = node.subscription::<JointState>(topics::JOINT_STATES, &q)?;
     let link = node.subscription::<LinkState>(topics::LINK_STATE, &q)?;
     let s = state.clone();
-    tokio::spawn(read_topic(camera, state.shutdown.clone(), move |m: CompressedImage| {
-        let received = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
+    tokio::spawn(read::until_shutdown(camera, topics::CAMERA, state.shutdown.clone(), move |m: CompressedImage| {
+        let received = rcp_common::clock::system_now_ns();
         let frame = protocol::encode_frame(telemetry::stamp_ns(&m.header.stamp), received, &m.data);
         s.hub.publish("camera", Telemetry::Frame(Arc::from(frame)));
     }));
     let s = state.clone();
-    tokio::spawn(read_topic(detections, state.shutdown.clone(), move |m: ObjectDetections| s.hub.publish_json("detections", &telemetry::detections_json(&m))));
+    tokio::spawn(read::until_shutdown(detections, topics::DETECTIONS, state.shutdown.clone(), move |m: ObjectDetections| s.hub.publish_json("detections", &telemetry::detections_json(&m))));
     let s = state.clone();
-    tokio::spawn(read_topic(odom, state.shutdown.clone(), move |m: Odometry| s.hub.publish_json("odom", &telemetry::odom_json(&m))));
+    tokio::spawn(read::until_shutdown(odom, topics::ODOM, state.shutdown.clone(), move |m: Odometry| s.hub.publish_json("odom", &telemetry::odom_json(&m))));
     let s = state.clone();
     let mut throttle = Throttle::new(telemetry::JOINTS_PERIOD);
-    tokio::spawn(read_topic(joints, state.shutdown.clone(), move |m: JointState| {
+    tokio::spawn(read::until_shutdown(joints, topics::JOINT_STATES, state.shutdown.clone(), move |m: JointState| {
         if throttle.admit(std::time::Instant::now()) {
             s.hub.publish_json("joints", &telemetry::joints_json(&m));
         }
     }));
     let s = state.clone();
-    tokio::spawn(read_topic(link, state.shutdown.clone(), move |m: LinkState| s.hub.publish_json("link_state", &telemetry::link_state_json(&m))));
+    tokio::spawn(read::until_shutdown(link, topics::LINK_STATE, state.shutdown.clone(), move |m: LinkState| s.hub.publish_json("link_state", &telemetry::link_state_json(&m))));
     Ok(())
 }
 
-async fn read_topic<T: DeserializeOwned + 'static>(sub: ros2_client::Subscription<T>, shutdown: Shutdown, mut on: impl FnMut(T) + Send) {
-    let stream = sub.async_stream();
-    futures::pin_mut!(stream);
-    loop {
-        tokio::select! {
-            () = shutdown.wait() => return,
-            item = stream.next() => match item {
-                Some(Ok((msg, _))) => on(msg),
-                Some(Err(e)) => tracing::debug!(error = ?e, "undecodable sample"),
-                None => return,
-            },
-        }
-    }
-}

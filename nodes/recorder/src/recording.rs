@@ -10,7 +10,8 @@ use rcp_bagfile::{BagError, BagMetadata, BagWriter, SessionTracker, TopicId, Top
 use rcp_msgs::rcp::RcpLine;
 use tracing::{info, warn};
 
-/// The topic whose lines mark RCP sessions (DESIGN.md, ROS graph).
+/// The topic whose lines mark RCP sessions: the gateway publishes every RCP line on it (README, "Looking at it
+/// from ROS 2").
 pub const TRANSCRIPT_TOPIC: &str = "/rcp/transcript";
 
 /// Index of a topic in the order the DDS side registered it.

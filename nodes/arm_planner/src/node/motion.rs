@@ -1,7 +1,7 @@
 //! Planned motions as `trajectory_msgs/JointTrajectory` messages, and the pure checks the executor makes while
 //! one runs: which phase it is in, how far along, whether the joints have arrived.
 use rcp_common::clock::time_from_ns;
-use rcp_msgs::builtin_interfaces::{Duration, Time};
+use rcp_msgs::builtin_interfaces::Duration;
 use rcp_msgs::std_msgs::Header;
 use rcp_msgs::trajectory_msgs::{JointTrajectory as RosTrajectory, JointTrajectoryPoint};
 
@@ -10,10 +10,7 @@ use crate::node::requests::{JointPositions, RequestError};
 use crate::trajectory::JointTrajectory;
 
 /// The id `/joint_trajectory_status` gives a trajectory: its header stamp, as the simulator formats it.
-#[must_use]
-pub fn trajectory_id(stamp: &Time) -> String {
-    format!("{}.{:09}", stamp.sec, stamp.nanosec)
-}
+pub use rcp_common::clock::stamp_id as trajectory_id;
 
 fn duration(s: f64) -> Duration {
     let ns = (s.max(0.0) * 1e9).round() as i64;

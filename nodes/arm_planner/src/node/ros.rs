@@ -5,7 +5,6 @@ use std::future::Future;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use futures::StreamExt;
 use hoap3_kinematics::Robot;
 use nalgebra::Point3;
 use rcp_common::clock::Clock;
@@ -252,27 +251,13 @@ fn subscribe<T: rcp_msgs::RosMessage + 'static + Send>(
     topic: &'static str,
     qos: QosProfile,
     shutdown: &Shutdown,
-    mut on_message: impl FnMut(T) + Send + 'static,
+    on_message: impl FnMut(T) + Send + 'static,
 ) -> Result<tokio::task::JoinHandle<()>, NodeError>
 where
     Subscription<T>: Send,
 {
     let sub = node.subscription::<T>(topic, &qos)?;
-    let stop = shutdown.clone();
-    Ok(tokio::spawn(async move {
-        let stream = sub.async_stream();
-        futures::pin_mut!(stream);
-        loop {
-            tokio::select! {
-                () = stop.wait() => break,
-                item = stream.next() => match item {
-                    Some(Ok((msg, _))) => on_message(msg),
-                    Some(Err(e)) => tracing::debug!(topic, error = ?e, "bad sample"),
-                    None => break,
-                },
-            }
-        }
-    }))
+    Ok(tokio::spawn(rcp_common::read::until_shutdown(sub, topic, shutdown.clone(), on_message)))
 }
 
 type Server<A> = AsyncActionServer<<A as RosAction>::Goal, <A as RosAction>::Result, <A as RosAction>::Feedback>;

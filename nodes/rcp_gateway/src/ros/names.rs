@@ -1,5 +1,6 @@
 //! The gateway's ROS names and QoS, in one place: the topics it reads and writes, the planners' actions and
-//! services (fixed by DESIGN and the lead's name list), and the node name.
+//! services (fixed: operators' scripts and ROS tools outside the project use them; README, "Looking at it
+//! from ROS 2"), and the node name.
 
 use rcp_common::qos;
 use ros2_client::action::ActionClientQosPolicies;

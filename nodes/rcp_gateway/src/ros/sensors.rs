@@ -21,7 +21,7 @@ use rcp_msgs::sensor_msgs::JointState;
 
 use crate::robot::PoseEstimate;
 
-/// The HOAP-3 joints in their canonical order (fixed by the lead's name list), so the labels exist and keep
+/// The HOAP-3 joints in their canonical order (those of config/hoap3.urdf, fixed: bags and tools outside the project use them), so the labels exist and keep
 /// their order before the first `/joint_states` arrives.
 pub const HOAP3_JOINTS: [&str; 28] = [
     "l_hip_yaw", "l_hip_roll", "l_hip_pitch", "l_knee", "l_ankle_pitch", "l_ankle_roll",
