@@ -295,16 +295,18 @@ impl Streamer {
 pub fn locate(plan: &Plan, q: &JointVector, expected_s: f64, window_s: f64) -> f64 {
     let lo = plan.sample_index_at(expected_s - window_s);
     let hi = plan.sample_index_at(expected_s + window_s);
-    let distance = |i: usize| -> f64 {
-        plan.samples[i].positions_rad.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()
-    };
-    let Some(best) = (lo..=hi).map(distance).min_by(f64::total_cmp) else {
+    let distances: Vec<(usize, f64)> = (lo..=hi)
+        .map(|i| (i, plan.samples[i].positions_rad.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()))
+        .collect();
+    let Some(best) = distances.iter().map(|&(_, d)| d).min_by(f64::total_cmp) else {
         return expected_s;
     };
     let expected = plan.sample_index_at(expected_s);
-    let chosen = (lo..=hi)
-        .filter(|&i| distance(i) <= best + LOCATE_TIE_RAD)
-        .min_by_key(|&i| i.abs_diff(expected))
+    let chosen = distances
+        .iter()
+        .filter(|&&(_, d)| d <= best + LOCATE_TIE_RAD)
+        .map(|&(i, _)| i)
+        .min_by_key(|i| i.abs_diff(expected))
         .unwrap_or(expected);
     chosen as f64 * plan.dt_s()
 }

@@ -94,16 +94,13 @@ fn a_stop_is_accepted_wherever_the_robot_is_and_however_late_it_arrives() {
 fn without_the_measured_joints_the_stop_joins_the_node_s_estimate() {
     let planner = common::planner();
     let (mut session, first) = walk(&planner, 4);
+    let expected = first.sample_index_at(2.0 + 0.05);
     let mut streamer = anchored(first);
     let stop = streamer.stop(&mut session, &planner, 2 * S, None).expect("continuation");
-    assert_eq!(stop.join.sample, streamer_sample(2.0 + 0.05, &planner));
-    assert!(streamer.stopping() || stop.window.from_s == 0.0);
+    assert_eq!(stop.join.sample, expected);
+    assert_eq!(stop.window.from_s, 0.0);
     assert_eq!(stop.window.plan_time_at_stamp_s, -stop.join.first_point_s);
     assert!(stop.join.first_point_s >= 0.05);
-}
-
-fn streamer_sample(t_s: f64, planner: &GaitPlanner) -> usize {
-    walk(planner, 4).1.sample_index_at(t_s)
 }
 
 #[test]

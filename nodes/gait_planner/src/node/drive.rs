@@ -85,12 +85,18 @@ impl<'a> Drive<'a> {
     /// Publishes `window` of the current plan now; returns the trajectory's id and stamp.
     fn send(&mut self, window: &Window) -> (String, i64) {
         let stamp_ns = self.shared.clock.now_ns();
+        let id = self.publish_window(window, stamp_ns);
+        self.streamer.record(id.clone(), stamp_ns, window);
+        (id, stamp_ns)
+    }
+
+    /// Publishes `window` of the current plan stamped `stamp_ns`; returns the trajectory's id.
+    fn publish_window(&self, window: &Window, stamp_ns: i64) -> String {
         let msg = convert::trajectory(self.streamer.plan(), window, time_from_ns(stamp_ns));
         let id = convert::trajectory_id(&msg.header.stamp);
         tracing::debug!(trajectory = %id, points = msg.points.len(), from_s = window.from_s, "trajectory sent");
-        self.streamer.record(id.clone(), stamp_ns, window);
         self.shared.publish(msg);
-        (id, stamp_ns)
+        id
     }
 
     /// Sends the current plan from its start, the robot standing at its first sample, and anchors the plan's
@@ -146,10 +152,8 @@ impl<'a> Drive<'a> {
         let measured = (*self.shared.joints.borrow()).map(|m| m.joints);
         match self.streamer.stop(&mut self.session, self.planner, now_ns, measured.as_ref()) {
             Ok(stop) => {
-                let msg = convert::trajectory(self.streamer.plan(), &stop.window, time_from_ns(now_ns));
-                let id = convert::trajectory_id(&msg.header.stamp);
+                let id = self.publish_window(&stop.window, now_ns);
                 self.streamer.record_stop(id, now_ns, &stop.window);
-                self.shared.publish(msg);
                 tracing::info!(
                     duration_s = self.streamer.plan().duration_s(),
                     from_sample = stop.join.sample,
