@@ -57,7 +57,7 @@ pub struct TrajectoryStatus {
     pub trajectory_id: String,
     /// One of the state constants.
     pub state: u8,
-    /// Why it was rejected or preempted; empty otherwise.
+    /// Why it was rejected, preempted or aborted; empty otherwise.
     pub reason: String,
 }
 
@@ -67,6 +67,7 @@ impl TrajectoryStatus {
     pub const EXECUTING: u8 = 2;
     pub const SUCCEEDED: u8 = 3;
     pub const PREEMPTED: u8 = 4;
+    pub const ABORTED: u8 = 5;
 }
 
 /// An event for the operator (`/rcp/notifications`).

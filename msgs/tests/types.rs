@@ -162,6 +162,7 @@ fn rust_constants_equal_the_definitions() {
             ("EXECUTING", TrajectoryStatus::EXECUTING.into()),
             ("SUCCEEDED", TrajectoryStatus::SUCCEEDED.into()),
             ("PREEMPTED", TrajectoryStatus::PREEMPTED.into()),
+            ("ABORTED", TrajectoryStatus::ABORTED.into()),
         ])
     );
     assert_eq!(

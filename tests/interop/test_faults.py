@@ -200,11 +200,23 @@ def test_a_planner_killed_mid_walk_is_answered_within_two_seconds_and_its_succes
     # The turn queued behind the walk does not run after it failed.
     aborted = c.wait_reply(queued, lambda l: l.startswith("KO") or " COMPLETED" in l, 5, "the queued turn's end")
     assert aborted == f"KO COMMAND {queued['id']} ABORTED after {t['id']} failed", aborted
+    # Nobody streams the walk any more: the robot itself ends it (the simulator's dead-man on the planner's
+    # heartbeat) at the end of the step under way, instead of playing the rest of its 30 steps unattended.
+    wait_for(lambda: "trajectory orphaned: halting" in stack.procs.log_of(stack.sim), 5, "the simulator halting")
+    halted_at = time.monotonic() - killed
+    assert halted_at < 2.0, f"halted {halted_at:.2f} s after the kill"
+    assert "stable=true" in stack.procs.log_of(stack.sim), stack.procs.log_of(stack.sim)[-2000:]
+    wait_for(lambda: time.monotonic() - killed > 2.5, 5, "a step's time after the halt")
+    moved = still_over(truth, 2.0)
+    assert moved < 0.02, f"the robot moved {moved:.3f} m from 2.5 s to 4.5 s after the planner was killed"
+    assert truth.latest()[1] - x0 < 1.5, truth.latest()
     stack.gait.wait(timeout=10)
     stack.gait = stack.procs.start("gait_planner", domain=stack.domain)
     c.wait_line(lambda l: l.startswith("NOTIFY FAULT /gait_planner is back"), 20, "the planner back")
     last = first_walk(c, within=20)
     assert " COMPLETED" in last
+    # The halt left both soles on the floor: the successor plans from there.
+    assert "different heights" not in stack.procs.log_of(stack.gait) and "tilted" not in stack.procs.log_of(stack.gait)
 
 
 def test_the_simulator_killed_mid_walk_fails_the_walk_naming_it(stack, truth):

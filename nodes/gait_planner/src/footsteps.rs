@@ -1,5 +1,6 @@
 //! Footstep planning: N steps forward or backward, or a turn split into steps within the hip-yaw
-//! limits, always ending with a step that brings the feet together in double support.
+//! limits, always ending with a step that brings the feet together in double support, and beginning with one
+//! when they are apart.
 
 use crate::error::PlanError;
 use crate::geometry::{mean_angle, sole_corners, Pose2};
@@ -115,10 +116,15 @@ pub fn plan_footsteps(
     start: &Feet,
 ) -> Result<Vec<Footstep>, PlanError> {
     motion.validate(params)?;
-    let origin = start.centre();
     let w = params.foot_spacing_m;
     let (count, delta, first) = match *motion {
-        Motion::Walk { steps, step_length_m } => (steps as usize, Pose2::new(step_length_m, 0.0, 0.0), Side::Left),
+        Motion::Walk { steps, step_length_m } => {
+            // From feet apart, the foot ahead (in the walking direction) leads: the squaring step below brings
+            // the other beside it, and the walk goes on from there.
+            let right_ahead = start.left.relative(&start.right).x_m * step_length_m.signum();
+            let first = if right_ahead > SQUARE_TOLERANCE_M { Side::Right } else { Side::Left };
+            (steps as usize, Pose2::new(step_length_m, 0.0, 0.0), first)
+        }
         Motion::Turn { angle_rad } => {
             let n = (angle_rad.abs() / params.max_turn_per_step_rad - 1e-9).ceil().max(1.0) as usize;
             // Lead with the foot on the side of the turn, so each step opens the feet rather
@@ -127,8 +133,17 @@ pub fn plan_footsteps(
             (n, Pose2::new(0.0, 0.0, angle_rad / n as f64), first)
         }
     };
-    let mut steps = Vec::with_capacity(count + 1);
-    let mut frame = origin;
+    let mut steps = Vec::with_capacity(count + 2);
+    // Feet apart (a walk ended by the robot itself, mid-way): the foot that does not lead is first put beside
+    // the one that does, and the motion starts from feet together, as it would after a planned stop.
+    let mut feet = *start;
+    let square = closing_step(&Footstep { side: first, pose: start.get(first) }, w);
+    let moved = start.get(square.side).relative(&square.pose);
+    if moved.x_m.hypot(moved.y_m) > SQUARE_TOLERANCE_M || moved.yaw_rad.abs() > SQUARE_TOLERANCE_RAD {
+        feet.set(square.side, square.pose);
+        steps.push(square);
+    }
+    let mut frame = feet.centre();
     let mut side = first;
     for _ in 0..count {
         frame = frame.compose(&delta);
@@ -141,6 +156,11 @@ pub fn plan_footsteps(
     check_footsteps(geometry, start, &steps)?;
     Ok(steps)
 }
+
+/// Feet this near to side by side (each sole within this of where it would be beside the other) count as
+/// together: a motion from there needs no squaring step.
+const SQUARE_TOLERANCE_M: f64 = 0.005;
+const SQUARE_TOLERANCE_RAD: f64 = 0.02;
 
 /// Smallest lateral clearance between the soles, so that a swing foot never brushes the stance foot.
 const MIN_SOLE_GAP_M: f64 = 0.005;

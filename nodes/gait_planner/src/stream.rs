@@ -28,6 +28,9 @@ use crate::session::Session;
 const JOIN_SPEED_FRACTION: f64 = 0.5;
 /// How far (plan time) around the expected time the measured joints are looked for on the plan.
 const LOCATE_WINDOW_S: f64 = 0.5;
+/// Measured joints farther than this (norm over the joints) from every sample of the plan are not on it: the
+/// robot is not executing the motion (it was restarted, or halted it and something else moved it since).
+pub const OFF_PLAN_RAD: f64 = 0.2;
 /// Samples whose distance to the measured joints is within this of the best are ties; the one nearest the
 /// expected time wins (a robot standing still matches many samples).
 const LOCATE_TIE_RAD: f64 = 1e-3;
@@ -55,6 +58,8 @@ pub enum RobotAnswer {
     Rejected { reason: String },
     /// Replaced by the trajectory the reason names (`replaced by <id>`), or by someone else's.
     Preempted { reason: String },
+    /// Ended by the robot itself, which stands where the reason says.
+    Aborted { reason: String },
     /// Anything else (executing, done): nothing to do.
     Other,
 }
@@ -72,6 +77,8 @@ pub enum Verdict {
     Rejected { reason: String },
     /// Another controller's trajectory replaced this motion's.
     Preempted { reason: String },
+    /// The robot ended the motion itself.
+    Aborted { reason: String },
 }
 
 /// Where a stop joins the running plan.
@@ -228,6 +235,14 @@ impl Streamer {
         self.sent_until_s = 0.0;
     }
 
+    /// How far the measured joints are from the plan, when they are on none of its samples (farther than
+    /// [`OFF_PLAN_RAD`] from each): there is then nothing of this motion to stop. The whole plan is searched,
+    /// not the window around the node's estimate, so a robot lagging behind that estimate is on the plan still.
+    pub fn off_plan(&self, measured: &MeasuredJoints) -> Option<f64> {
+        let nearest = self.plan.samples.iter().map(|s| distance(&s.positions_rad, &measured.q)).min_by(f64::total_cmp)?;
+        (nearest > OFF_PLAN_RAD).then_some(nearest)
+    }
+
     /// Stops at the nearest stable posture from where the robot is: plans the continuation from the sample the
     /// measured joints say the robot is at (or the node's own estimate without a measurement), and makes it the
     /// current plan. The caller sends [`StopSend::window`] of [`Streamer::plan`] stamped `now_ns`, then calls
@@ -285,6 +300,7 @@ impl Streamer {
                     Verdict::Preempted { reason }
                 }
             }
+            RobotAnswer::Aborted { reason } => Verdict::Aborted { reason },
             RobotAnswer::Other => Verdict::Fine,
         }
     }
@@ -295,9 +311,7 @@ impl Streamer {
 pub fn locate(plan: &Plan, q: &JointVector, expected_s: f64, window_s: f64) -> f64 {
     let lo = plan.sample_index_at(expected_s - window_s);
     let hi = plan.sample_index_at(expected_s + window_s);
-    let distances: Vec<(usize, f64)> = (lo..=hi)
-        .map(|i| (i, plan.samples[i].positions_rad.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()))
-        .collect();
+    let distances: Vec<(usize, f64)> = (lo..=hi).map(|i| (i, distance(&plan.samples[i].positions_rad, q))).collect();
     let Some(best) = distances.iter().map(|&(_, d)| d).min_by(f64::total_cmp) else {
         return expected_s;
     };
@@ -309,6 +323,11 @@ pub fn locate(plan: &Plan, q: &JointVector, expected_s: f64, window_s: f64) -> f
         .min_by_key(|i| i.abs_diff(expected))
         .unwrap_or(expected);
     chosen as f64 * plan.dt_s()
+}
+
+/// Euclidean distance between two postures.
+fn distance(a: &JointVector, b: &JointVector) -> f64 {
+    a.iter().zip(b).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()
 }
 
 /// Where a stop continuation joins `plan` when the robot is at plan time `robot_s` now: `lead_s` ahead, with a

@@ -321,3 +321,27 @@ fn a_cancel_from_any_sample_ends_in_double_support_soon() {
         }
     }
 }
+
+#[test]
+fn a_walk_halted_in_any_double_support_can_be_planned_on_from_there() {
+    // The robot's dead-man ends a walk whose planner died in the middle of the first double support it reaches
+    // (the simulator's `SimWorld::halt`): feet apart, the pelvis between them. The next planner starts from
+    // those joints.
+    let planner = planner();
+    let full = plan(Motion::forward(6, planner.params()));
+    let g = LegGeometry::hoap3();
+    let double: Vec<usize> = (0..full.samples.len()).filter(|&k| full.samples[k].support == Support::Double).collect();
+    let phases = double.chunk_by(|a, b| b - a == 1);
+    let middles: Vec<usize> = phases.map(|run| run[run.len() / 2]).collect();
+    assert!(middles.len() >= 7, "{middles:?}");
+    let mut failures = vec![];
+    for (k, s) in middles.into_iter().map(|k| (k, &full.samples[k])) {
+        let start = StartState::from_joints(&g, &s.positions_rad).expect("a standing posture");
+        for motion in [Motion::turn_degrees(5.0), Motion::forward(1, planner.params())] {
+            if let Err(e) = planner.plan(&motion, &start, &hold()) {
+                failures.push(format!("sample {k} (steps done {}): {motion:?}: {e}", s.steps_done));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+}

@@ -213,3 +213,19 @@ fn answers_are_classified_by_whose_trajectory_they_concern() {
     );
     assert_eq!(streamer.answer("1.000000000", RobotAnswer::Other), Verdict::Fine);
 }
+
+#[test]
+fn a_robot_anywhere_on_the_plan_is_on_it_and_a_restarted_one_is_not() {
+    let planner = common::planner();
+    let (_, plan) = walk(&planner, 6);
+    let streamer = anchored(plan.clone());
+    // On the plan wherever it is, however far from the node's estimate of where it should be.
+    for t in [0.0, 0.7, 1.9, 3.3, plan.duration_s()] {
+        let measured = MeasuredJoints { q: on_plan(&plan, t), stamp_ns: 0 };
+        assert_eq!(streamer.off_plan(&measured), None, "at {t} s");
+    }
+    // A simulator restarted mid-walk stands in its zero posture: nothing of the walk to stop.
+    let restarted = MeasuredJoints { q: [0.0; JOINT_NAMES.len()], stamp_ns: 0 };
+    let d = streamer.off_plan(&restarted).expect("off the plan");
+    assert!(d > gait_planner::stream::OFF_PLAN_RAD, "{d}");
+}

@@ -5,6 +5,7 @@
 
 pub mod camera;
 pub mod convert;
+pub mod deadman;
 mod node;
 pub mod params;
 pub mod topics;

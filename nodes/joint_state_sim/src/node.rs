@@ -10,11 +10,12 @@ use std::time::{Duration, Instant};
 use hoap3_kinematics::Robot;
 use rcp_common::clock::{system_now_ns, time_from_ns};
 use rcp_common::estimate::covariance_from_sigma;
+use rcp_common::heartbeat;
 use rcp_common::telemetry::TelemetryPublisher;
 use rcp_common::{qos, ParamHandle, RosNode, Scenario, Shutdown};
 use rcp_msgs::geometry_msgs::{PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, TwistWithCovariance};
 use rcp_msgs::nav_msgs::Odometry;
-use rcp_msgs::rcp::{ObjectDetection, ObjectDetections, TrajectoryStatus};
+use rcp_msgs::rcp::{Heartbeat, ObjectDetection, ObjectDetections, TrajectoryStatus};
 use rcp_msgs::rosgraph_msgs::Clock;
 use rcp_msgs::sensor_msgs::{CompressedImage, JointState};
 use rcp_msgs::std_msgs::String as StringMsg;
@@ -24,10 +25,14 @@ use ros2_client::{Publisher, Subscription};
 
 use crate::camera::{self, CameraRenderer};
 use crate::convert;
+use crate::deadman::SourceWatch;
 use crate::params::SimParams;
 use crate::topics::*;
 use crate::world::{SimEvent, SimWorld};
 use crate::SimError;
+
+/// How far along an orphaned trajectory the robot looks for a stance to halt in: longer than a step.
+const HALT_SEARCH_S: f64 = 2.0;
 
 struct Endpoints {
     // Periodic telemetry: a writer stalled by a dead subscriber is replaced (rcp_common::telemetry).
@@ -40,6 +45,8 @@ struct Endpoints {
     object_poses: TelemetryPublisher<TFMessage>,
     status: Publisher<TrajectoryStatus>,
     trajectories: Subscription<JointTrajectory>,
+    /// Every node's beats: a running trajectory's sender that stops beating is lost ([`SourceWatch`]).
+    beats: Subscription<Heartbeat>,
     initial_pose: Subscription<PoseWithCovarianceStamped>,
     // Latched: kept alive so late joiners still get them.
     _tf_static: Publisher<TFMessage>,
@@ -62,6 +69,7 @@ fn endpoints(node: &mut RosNode, robot: &Robot, urdf: &str, world: &SimWorld, wi
         object_poses: TelemetryPublisher::new(node, OBJECT_POSES, 10)?,
         status: node.publisher(TRAJECTORY_STATUS, &qos::reliable(50))?,
         trajectories: node.subscription(JOINT_TRAJECTORY, &qos::reliable(20))?,
+        beats: node.subscription(heartbeat::TOPIC, &heartbeat::qos())?,
         initial_pose: node.subscription(INITIAL_POSE, &qos::reliable(10))?,
         _tf_static: tf_static,
         _description: description,
@@ -116,6 +124,7 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
     let wall_period = Duration::from_secs_f64(1.0 / (p.rate_hz * p.time_scale));
     let wall0 = Instant::now();
     let mut ids: BTreeMap<u64, String> = BTreeMap::new();
+    let mut senders = SourceWatch::new(heartbeat::LOST_AFTER);
     let mut last_base = world.base_truth();
     let mut last_odom_ns = t0_ns;
     tracing::info!(rate_hz = p.rate_hz, time_scale = p.time_scale, sim_time, joints = joint_names.len(), "simulation running");
@@ -140,17 +149,19 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
             camera.set_params(&np);
         }
 
-        while let Ok(Some((msg, _))) = ep.trajectories.take() {
+        while let Ok(Some((msg, info))) = ep.trajectories.take() {
             let tid = convert::trajectory_id(&msg);
             match world.command(&convert::trajectory_request(&msg)) {
                 Ok((id, preempted)) => {
                     for old in preempted {
+                        senders.ended(old);
                         let old_tid = ids.remove(&old).unwrap_or_default();
                         status(&ep, stamp, &old_tid, TrajectoryStatus::PREEMPTED, &format!("replaced by {tid}"));
                     }
                     match id {
                         Some(id) => {
                             ids.insert(id, tid.clone());
+                            senders.started(id, heartbeat::incarnation_of_writer(info.publisher_gid()));
                             tracing::info!(trajectory = %tid, joints = msg.joint_names.len(), points = msg.points.len(), "trajectory accepted");
                             status(&ep, stamp, &tid, TrajectoryStatus::ACCEPTED, "");
                         }
@@ -166,6 +177,20 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
                 }
             }
         }
+        let mut orphans = vec![];
+        while let Ok(Some((beat, _))) = ep.beats.take() {
+            orphans.extend(senders.on_beat(&beat, Instant::now()));
+        }
+        orphans.extend(senders.expire(Instant::now()));
+        for orphan in orphans {
+            let Some(halt) = world.halt(orphan.id, HALT_SEARCH_S) else { continue };
+            let tid = ids.remove(&orphan.id).unwrap_or_default();
+            let rest = if halt.stable { "at rest with both soles on the floor" } else { "held where it was: no stance in reach" };
+            let after_s = (halt.at_ns - world.now_ns()) as f64 * 1e-9;
+            let reason = format!("{}; the robot halted it {rest}, {after_s:.2} s later", orphan.why);
+            tracing::warn!(trajectory = %tid, node = %orphan.node, stable = halt.stable, after_s, "trajectory orphaned: halting");
+            status(&ep, stamp, &tid, TrajectoryStatus::ABORTED, &reason);
+        }
         while let Ok(Some((fix, _))) = ep.initial_pose.take() {
             let pose = &fix.pose.pose;
             let sigma = rcp_common::estimate::sigma_from_covariance(&fix.pose.covariance);
@@ -176,7 +201,8 @@ pub(crate) fn run_loop(mut node: RosNode, params: ParamHandle<SimParams>, scenar
         for ev in world.step(t_ns) {
             match ev {
                 SimEvent::TrajectoryDone { id } => {
-                    let tid = ids.remove(&id).unwrap_or_default();
+                    senders.ended(id);
+                    let Some(tid) = ids.remove(&id) else { continue };
                     status(&ep, stamp, &tid, TrajectoryStatus::SUCCEEDED, "");
                 }
                 SimEvent::Grasped { object, side } => tracing::info!(%object, hand = side.name(), "object grasped"),

@@ -163,6 +163,46 @@ impl ActiveTrajectory {
         Some(self)
     }
 
+    /// Ends the trajectory at `t_ns`: the joints come to rest where the trajectory has them then (the knots
+    /// before stay as they were). At or before the start, the trajectory holds its first knot.
+    pub fn end_at(&mut self, t_ns: i64) {
+        let t = ((t_ns - self.start_ns) as f64 * 1e-9).max(0.0);
+        if t >= self.duration_s() {
+            return;
+        }
+        let mut here = vec![0.0; self.joints.len()];
+        self.sample(t_ns.max(self.start_ns), &mut here);
+        let keep = self.times_s.iter().take_while(|&&k| k < t).count().max(1);
+        self.times_s.truncate(keep);
+        self.positions.truncate(keep);
+        if let Some(v) = &mut self.velocities {
+            v.truncate(keep);
+        }
+        if t > self.times_s[keep - 1] {
+            self.times_s.push(t);
+            self.positions.push(here);
+            if let Some(v) = &mut self.velocities {
+                v.push(vec![0.0; self.joints.len()]);
+            }
+        } else {
+            // At the start: hold the first knot.
+            self.positions[0] = here;
+            if let Some(v) = &mut self.velocities {
+                v[0].iter_mut().for_each(|x| *x = 0.0);
+            }
+        }
+    }
+
+    /// The knots at or after `t_ns`, each as its time (ns) and the positions of the driven joints.
+    pub fn knots_from(&self, t_ns: i64) -> impl Iterator<Item = (i64, &[f64])> + '_ {
+        let t = (t_ns - self.start_ns) as f64 * 1e-9;
+        self.times_s
+            .iter()
+            .zip(&self.positions)
+            .filter(move |(&k, _)| k >= t)
+            .map(|(&k, q)| (self.start_ns + (k * 1e9).round() as i64, q.as_slice()))
+    }
+
     /// Total duration in seconds.
     pub fn duration_s(&self) -> f64 {
         *self.times_s.last().unwrap_or(&0.0)
@@ -253,6 +293,27 @@ mod tests {
         // Symmetric bump: the midpoint of a 0 -> 0.5 segment with zero end velocities is 0.25.
         t.sample(500_000_000, &mut out);
         assert!((out[0] - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_ended_trajectory_rests_where_it_was_at_the_end_and_keeps_its_earlier_knots() {
+        let r = req(&["a"], &[(1.0, &[0.5]), (2.0, &[1.0]), (3.0, &[0.0])]);
+        let mut t = ActiveTrajectory::accept(&r, &specs(), &[0.0, 0.0], 0).expect("valid").expect("not empty");
+        t.end_at(1_500_000_000);
+        assert_eq!(t.duration_s(), 1.5);
+        let mut out = [0.0];
+        assert!(!t.sample(1_000_000_000, &mut out));
+        assert!((out[0] - 0.5).abs() < 1e-12, "the knot before stays");
+        assert!(t.sample(2_500_000_000, &mut out));
+        assert!((out[0] - 0.75).abs() < 1e-12, "held where it was at 1.5 s: {}", out[0]);
+        // At a knot's own time, and at the start.
+        let mut at_knot = ActiveTrajectory::accept(&r, &specs(), &[0.0, 0.0], 0).expect("valid").expect("not empty");
+        at_knot.end_at(2_000_000_000);
+        assert_eq!(at_knot.knots_from(0).map(|(t, q)| (t, q[0])).collect::<Vec<_>>(), vec![(0, 0.0), (1_000_000_000, 0.5), (2_000_000_000, 1.0)]);
+        let mut at_start = ActiveTrajectory::accept(&r, &specs(), &[0.2, 0.0], 0).expect("valid").expect("not empty");
+        at_start.end_at(-5);
+        assert!(at_start.sample(1, &mut out));
+        assert_eq!((at_start.duration_s(), out[0]), (0.0, 0.2));
     }
 
     #[test]

@@ -9,6 +9,7 @@
 //! would, and walking odometry is a consequence of the plan, not a copy of it.
 
 use hoap3_kinematics::nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+use hoap3_kinematics::names::{LEFT_LEG, RIGHT_LEG};
 use hoap3_kinematics::{FrameIndex, FramePoses, Robot};
 use rcp_common::scenario::{ObjectKind, Scenario, WorldObject};
 
@@ -20,6 +21,13 @@ pub const SUPPORT_SWITCH_M: f64 = 0.002;
 pub const GRIPPER_CLOSED_RAD: f64 = 0.15;
 /// A gripper above this angle is open.
 pub const GRIPPER_OPEN_RAD: f64 = 0.5;
+/// A halted robot stands with both soles within this height of each other: half the gait planner's own start
+/// tolerance, so the planner's next plan can start from there.
+pub const STABLE_LEVEL_M: f64 = 0.001;
+/// ... and with each sole's normal within about this angle of the pelvis's z axis.
+pub const STABLE_TILT_RAD: f64 = 0.001;
+/// A halted robot's centre of mass is at most this far from the middle of its feet, where a stance allows.
+pub const CENTRED_M: f64 = 0.01;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {
@@ -102,6 +110,15 @@ pub enum SimEvent {
     Released { object: String, side: Side, at: Point3<f64> },
 }
 
+/// Where the robot itself ended a trajectory ([`SimWorld::halt`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Halt {
+    /// When the joints come to rest.
+    pub at_ns: i64,
+    /// Whether they rest with both soles flat at one height (else: held where they were, none was in reach).
+    pub stable: bool,
+}
+
 /// The planar estimate `/odom` reports.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
@@ -122,6 +139,8 @@ pub struct SimWorld {
     sole: [FrameIndex; 2],
     grasp: [FrameIndex; 2],
     gripper: [usize; 2],
+    /// The leg joints' indices: a trajectory driving none of them cannot leave the robot off its feet.
+    legs: Vec<usize>,
     camera_frame: FrameIndex,
     base: Isometry3<f64>,
     support: Side,
@@ -177,6 +196,7 @@ impl SimWorld {
         let grasp = [robot.frame_index("l_grasp")?, robot.frame_index("r_grasp")?];
         let gripper = [robot.joint_index("l_gripper")?.get(), robot.joint_index("r_gripper")?.get()];
         let camera_frame = robot.frame_index("head_camera")?;
+        let legs = LEFT_LEG.iter().chain(&RIGHT_LEG).map(|n| robot.joint_index(n).map(|i| i.get())).collect::<Result<Vec<_>, _>>()?;
         let q = robot.zero_configuration();
         let poses = robot.forward_kinematics(&q)?;
         let start = scenario.world.start;
@@ -205,6 +225,7 @@ impl SimWorld {
             sole,
             grasp,
             gripper,
+            legs,
             camera_frame,
             base,
             support: Side::Left,
@@ -316,6 +337,70 @@ impl SimWorld {
                 Ok((Some(id), preempted))
             }
         }
+    }
+
+    /// Ends trajectory `id` in the first stance on it from now (both soles flat on the floor: the step under
+    /// way is finished, the next one not begun), looking at most `search_s` ahead; with none in reach, the
+    /// joints are held where they are now. `None` when `id` is not running.
+    pub fn halt(&mut self, id: u64, search_s: f64) -> Option<Halt> {
+        let k = self.trajectories.iter().position(|(i, _)| *i == id)?;
+        let now_ns = self.now_ns;
+        let horizon_ns = now_ns + (search_s * 1e9) as i64;
+        let traj = &self.trajectories[k].1;
+        if !traj.joints.iter().any(|j| self.legs.contains(j)) {
+            // An arm or the head: stopped where it is.
+            let halt = Halt { at_ns: now_ns, stable: self.is_stable(&self.poses) };
+            self.trajectories[k].1.end_at(now_ns);
+            return Some(halt);
+        }
+        // The stances ahead (runs of stable knots, now included). The robot stops where the centre of mass is
+        // over the middle of the feet, in the first stance that has such a knot: at touchdown it is still over
+        // the foot behind, at lift-off already over the one ahead, both on the edge of the support.
+        let mut q = self.q.clone();
+        let mut poses = self.poses.clone();
+        let mut stances: Vec<Vec<(i64, f64)>> = vec![];
+        let mut in_stance = false;
+        let now = self.is_stable(&self.poses).then(|| (now_ns, self.com_offset(&self.poses)));
+        let ahead = traj.knots_from(now_ns).take_while(|(t, _)| *t <= horizon_ns).map(|(t, knot)| {
+            for (&j, &v) in traj.joints.iter().zip(knot) {
+                q[j] = v;
+            }
+            let stable = self.robot.forward_kinematics_into(&q, &mut poses).is_ok() && self.is_stable(&poses);
+            stable.then(|| (t, self.com_offset(&poses)))
+        });
+        for knot in now.into_iter().map(Some).chain(ahead) {
+            match (knot, stances.last_mut()) {
+                (Some(k), Some(stance)) if in_stance => stance.push(k),
+                (Some(k), _) => stances.push(vec![k]),
+                (None, _) => {}
+            }
+            in_stance = knot.is_some();
+        }
+        let best = |stance: &Vec<(i64, f64)>| stance.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1));
+        let at = stances
+            .iter()
+            .filter_map(best)
+            .find(|(_, offset)| *offset <= CENTRED_M)
+            .or_else(|| stances.iter().filter_map(best).min_by(|a, b| a.1.total_cmp(&b.1)))
+            .map(|(t, _)| t);
+        let halt = Halt { at_ns: at.unwrap_or(now_ns), stable: at.is_some() };
+        self.trajectories[k].1.end_at(halt.at_ns);
+        Some(halt)
+    }
+
+    /// Horizontal distance (base frame) from the centre of mass to the middle of the soles.
+    fn com_offset(&self, poses: &FramePoses) -> f64 {
+        let com = self.robot.center_of_mass_from_poses(poses).unwrap_or_else(|_| Point3::origin());
+        let [l, r] = self.sole.map(|s| poses[s].translation.vector);
+        let mid = 0.5 * (l + r);
+        (com.x - mid.x).hypot(com.y - mid.y)
+    }
+
+    /// Whether `poses` (base frame) have both soles flat and level with each other.
+    fn is_stable(&self, poses: &FramePoses) -> bool {
+        let [l, r] = self.sole.map(|s| poses[s]);
+        let flat = |iso: &Isometry3<f64>| 1.0 - (iso.rotation * hoap3_kinematics::nalgebra::Vector3::z()).z <= STABLE_TILT_RAD * STABLE_TILT_RAD;
+        (l.translation.z - r.translation.z).abs() <= STABLE_LEVEL_M && flat(&l) && flat(&r)
     }
 
     /// Resets the estimate to an operator's fix.

@@ -199,3 +199,75 @@ fn a_head_trajectory_during_a_leg_motion_leaves_the_legs_moving() {
     assert!((q("head_pan") - 0.4).abs() < 1e-9 && (q("head_tilt") + 0.2).abs() < 1e-9);
 }
 
+
+/// Steps the left foot in place twice: up at 0.5 s, down from 1.0 s to 1.2 s (the centre of mass as far from
+/// the middle of the feet all along), up at 1.7 s, down at 2.2 s.
+fn step_in_place(w: &mut SimWorld) -> u64 {
+    let (up, down) = (vec![-0.4, 0.8, -0.4], vec![0.0, 0.0, 0.0]);
+    let points = [(0.5, &up), (1.0, &down), (1.1, &down), (1.2, &down), (1.7, &up), (2.2, &down)]
+        .into_iter()
+        .map(|(t, p)| PointRequest { time_from_start_s: t, positions: p.clone(), velocities: vec![] })
+        .collect();
+    let req = TrajectoryRequest {
+        joint_names: ["l_hip_pitch", "l_knee", "l_ankle_pitch"].map(String::from).to_vec(),
+        points,
+        start_ns: None,
+    };
+    w.command(&req).expect("accepted").0.expect("not empty")
+}
+
+#[test]
+fn a_halted_walk_finishes_the_step_under_way_and_stands_on_both_feet() {
+    let mut w = world_with(&Scenario::lunar().expect("scenario"));
+    run_to(&mut w, 10 * MS);
+    let start = w.now_ns();
+    let id = step_in_place(&mut w);
+    run_to(&mut w, start + 250 * MS);
+    assert!(sole_z(&w, "l_sole") > 0.003, "the foot is up when the halt comes: {}", sole_z(&w, "l_sole"));
+    let halt = w.halt(id, 2.0).expect("running");
+    assert!(halt.stable);
+    assert_eq!(halt.at_ns, start + 1_000 * MS, "in the stance after this step, not the next");
+    let events = run_to(&mut w, start + 3_000 * MS);
+    assert!(events.iter().any(|e| matches!(e, SimEvent::TrajectoryDone { id: done } if *done == id)));
+    assert!(!w.is_moving());
+    assert!(sole_z(&w, "l_sole").abs() < 1e-6 && sole_z(&w, "r_sole").abs() < 1e-6);
+    let knee = w.positions()[w.robot().joint_index("l_knee").expect("joint").get()];
+    assert!(knee.abs() < 1e-9, "the second step was not taken: knee at {knee}");
+}
+
+#[test]
+fn a_halt_with_no_stance_in_reach_holds_the_joints_where_they_are() {
+    let mut w = world_with(&Scenario::lunar().expect("scenario"));
+    run_to(&mut w, 10 * MS);
+    let start = w.now_ns();
+    let id = step_in_place(&mut w);
+    run_to(&mut w, start + 250 * MS);
+    let held = w.positions().to_vec();
+    let halt = w.halt(id, 0.2).expect("running");
+    assert_eq!(halt, joint_state_sim::world::Halt { at_ns: start + 250 * MS, stable: false });
+    run_to(&mut w, start + 1_000 * MS);
+    assert!(!w.is_moving());
+    assert!(w.positions().iter().zip(&held).all(|(a, b)| (a - b).abs() < 1e-9));
+}
+
+#[test]
+fn a_halt_while_standing_ends_an_arm_motion_at_once() {
+    let mut w = world_with(&Scenario::lunar().expect("scenario"));
+    run_to(&mut w, 10 * MS);
+    let req = TrajectoryRequest {
+        joint_names: vec!["r_shoulder_pitch".into()],
+        points: vec![PointRequest { time_from_start_s: 2.0, positions: vec![-1.0], velocities: vec![] }],
+        start_ns: None,
+    };
+    let (id, _) = w.command(&req).expect("accepted");
+    let now = w.now_ns() + 500 * MS;
+    run_to(&mut w, now);
+    let halt = w.halt(id.expect("not empty"), 2.0).expect("running");
+    assert_eq!(halt.at_ns, w.now_ns());
+    assert!(halt.stable);
+    let q = |w: &SimWorld| w.positions()[w.robot().joint_index("r_shoulder_pitch").expect("joint").get()];
+    let at_halt = q(&w);
+    run_to(&mut w, now + 2_000 * MS);
+    assert!((q(&w) - at_halt).abs() < 1e-9 && at_halt < -0.1, "{at_halt}");
+    assert_eq!(w.halt(id.expect("not empty"), 2.0), None, "an ended trajectory is not running");
+}

@@ -44,6 +44,12 @@ pub fn incarnation_of(context: &ros2_client::Context) -> String {
     format!("{:?}", context.domain_participant().guid().prefix)
 }
 
+/// The incarnation of the participant that wrote a sample (from its writer's GID in the sample's info), for
+/// matching a message to the beats of its sender.
+pub fn incarnation_of_writer(gid: ros2_client::Gid) -> String {
+    format!("{:?}", rustdds::GUID::from(gid).prefix)
+}
+
 /// Beats every [`PERIOD`] until the task is aborted. The beat is written from the node's own tokio runtime, so a
 /// node whose runtime hangs stops beating too.
 pub fn spawn(publisher: Publisher<Heartbeat>, node: String, incarnation: String) -> tokio::task::JoinHandle<()> {

@@ -41,6 +41,12 @@ pub enum MotionError {
         /// The simulator's reason.
         reason: String,
     },
+    /// The simulator ended the motion itself.
+    #[error("the robot ended the motion itself: {reason}")]
+    Halted {
+        /// The simulator's reason.
+        reason: String,
+    },
     /// The joints did not get there in time.
     #[error(
         "final posture not reached {timeout_s:.1} s after the planned end: {} at {:.3} rad, expected {:.3} rad",
@@ -115,6 +121,7 @@ where
                 Ok(s) if s.trajectory_id == id => match s.state {
                     TrajectoryStatus::REJECTED => return Err(MotionError::Rejected { reason: s.reason }),
                     TrajectoryStatus::PREEMPTED => return Err(MotionError::Preempted { reason: s.reason }),
+                    TrajectoryStatus::ABORTED => return Err(MotionError::Halted { reason: s.reason }),
                     _ => {}
                 },
                 Ok(_) | Err(broadcast::error::RecvError::Lagged(_)) => {}

@@ -100,17 +100,27 @@ impl<'a> Drive<'a> {
     }
 
     /// Sends the current plan from its start, the robot standing at its first sample, and anchors the plan's
-    /// timeline where the robot acknowledged it.
-    async fn send_fresh(&mut self) -> Result<(), GoalFailure> {
+    /// timeline where the robot acknowledged it. A cancel while the robot has not acknowledged it yet (a busy
+    /// or a dead simulator) holds the robot where it stands and ends the wait: `Ok(Some(note))`.
+    async fn send_fresh(&mut self, cancel: &mut watch::Receiver<bool>) -> Result<Option<String>, GoalFailure> {
         let window = self.streamer.fresh();
         let (id, stamp_ns) = self.send(&window);
         let timeout_s = self.params.stream.status_timeout_s;
         let status = &mut self.status;
         let ack = tokio::time::timeout(Duration::from_secs_f64(timeout_s), async {
             loop {
-                match status.recv().await {
+                let received = tokio::select! {
+                    st = status.recv() => st,
+                    changed = cancel.changed() => {
+                        if changed.is_err() || *cancel.borrow() {
+                            return Ok(None);
+                        }
+                        continue;
+                    }
+                };
+                match received {
                     Ok(st) if st.trajectory_id == id => match st.state {
-                        TrajectoryStatus::ACCEPTED => return Ok(ns_from_time(&st.header.stamp)),
+                        TrajectoryStatus::ACCEPTED => return Ok(Some(ns_from_time(&st.header.stamp))),
                         TrajectoryStatus::REJECTED => {
                             return Err(GoalFailure::TrajectoryRejected { id: id.clone(), reason: st.reason })
                         }
@@ -123,8 +133,12 @@ impl<'a> Drive<'a> {
         })
         .await
         .map_err(|_| GoalFailure::NoAcknowledgement { id: id.clone(), timeout_s })??;
+        let Some(ack) = ack else {
+            self.hold_where_measured();
+            return Ok(Some(format!("cancelled before the robot acknowledged trajectory {id}: held where it stood")));
+        };
         self.streamer.anchor(stamp_ns, ack);
-        Ok(())
+        Ok(None)
     }
 
     fn progress(&self, steps_done: usize, route: &Route) -> Progress {
@@ -146,10 +160,18 @@ impl<'a> Drive<'a> {
     }
 
     /// Stops at the nearest stable posture from where the joints are: the continuation replaces the running
-    /// trajectory.
-    fn stop(&mut self) {
+    /// trajectory. A robot that is not on the plan (restarted, or moved by someone else) has nothing of this
+    /// motion to stop: the note returned says so, the goal ends cancelled at once and the planner is free for
+    /// the next.
+    fn stop(&mut self) -> Option<String> {
         let now_ns = self.shared.clock.now_ns();
         let measured = (*self.shared.joints.borrow()).map(|m| m.joints);
+        if let Some(distance_rad) = measured.as_ref().and_then(|m| self.streamer.off_plan(m)) {
+            tracing::warn!(distance_rad, "cancel: the robot is not on the plan, nothing to stop");
+            return Some(format!(
+                "the robot is not executing the motion (its joints are {distance_rad:.2} rad from every posture of the plan): nothing to stop"
+            ));
+        }
         match self.streamer.stop(&mut self.session, self.planner, now_ns, measured.as_ref()) {
             Ok(stop) => {
                 let id = self.publish_window(&stop.window, now_ns);
@@ -166,6 +188,12 @@ impl<'a> Drive<'a> {
                 self.note = format!("cancel could not be planned ({e}); the motion ran to its end");
             }
         }
+        None
+    }
+
+    /// The goal ends cancelled now, `note` saying why nothing was left to stop.
+    fn cancelled_now(&self, note: String) -> SessionEnd {
+        SessionEnd::Finished { cancelled: true, note, steps_done: self.steps_before }
     }
 
     /// Waits until the measured joints are at the plan's last sample.
@@ -207,7 +235,9 @@ impl<'a> Drive<'a> {
         cancel: &mut watch::Receiver<bool>,
         progress: &mpsc::Sender<Progress>,
     ) -> Result<SessionEnd, GoalFailure> {
-        self.send_fresh().await?;
+        if let Some(note) = self.send_fresh(cancel).await? {
+            return Ok(self.cancelled_now(note));
+        }
         let mut last_steps = usize::MAX;
         let mut last_feedback_s = f64::NEG_INFINITY;
         let tick_s = TICK.as_secs_f64();
@@ -236,7 +266,9 @@ impl<'a> Drive<'a> {
                 }
                 changed = cancel.changed(), if !stopping => {
                     if changed.is_ok() && *cancel.borrow() {
-                        self.stop();
+                        if let Some(note) = self.stop() {
+                            return Ok(self.cancelled_now(note));
+                        }
                     }
                     continue;
                 }
@@ -263,7 +295,9 @@ impl<'a> Drive<'a> {
                         return Ok(SessionEnd::Replan { steps_done: self.steps_before + steps_done });
                     }
                     self.streamer.next_plan(*plan);
-                    self.send_fresh().await?;
+                    if let Some(note) = self.send_fresh(cancel).await? {
+                        return Ok(self.cancelled_now(note));
+                    }
                 }
                 Tick::Finished { steps_done, cancelled, .. } => {
                     self.settle().await?;
@@ -286,6 +320,7 @@ impl<'a> Drive<'a> {
             TrajectoryStatus::ACCEPTED => RobotAnswer::Accepted { at_ns: ns_from_time(&st.header.stamp) },
             TrajectoryStatus::REJECTED => RobotAnswer::Rejected { reason: st.reason },
             TrajectoryStatus::PREEMPTED => RobotAnswer::Preempted { reason: st.reason },
+            TrajectoryStatus::ABORTED => RobotAnswer::Aborted { reason: st.reason },
             _ => RobotAnswer::Other,
         };
         match self.streamer.answer(&id, answer) {
@@ -299,6 +334,7 @@ impl<'a> Drive<'a> {
             }
             Verdict::Rejected { reason } => Err(GoalFailure::TrajectoryRejected { id, reason }),
             Verdict::Preempted { reason } => Err(GoalFailure::Preempted { id, reason }),
+            Verdict::Aborted { reason } => Err(GoalFailure::Halted { id, reason }),
         }
     }
 

@@ -44,6 +44,8 @@ pub enum GoalFailure {
     StopRefused { id: String, reason: String },
     #[error("trajectory {id} was replaced by another controller's trajectory ({reason})")]
     Preempted { id: String, reason: String },
+    #[error("the robot ended trajectory {id} itself: {reason}")]
+    Halted { id: String, reason: String },
     #[error("the robot did not acknowledge trajectory {id} within {timeout_s} s on /joint_trajectory_status")]
     NoAcknowledgement { id: String, timeout_s: f64 },
     #[error("the robot did not settle at the planned posture: {joint} is {error_rad:.4} rad away after {timeout_s} s")]

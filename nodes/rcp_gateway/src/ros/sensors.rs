@@ -150,6 +150,7 @@ fn state_name(state: u8) -> &'static str {
         TrajectoryStatus::EXECUTING => "EXECUTING",
         TrajectoryStatus::SUCCEEDED => "SUCCEEDED",
         TrajectoryStatus::PREEMPTED => "PREEMPTED",
+        TrajectoryStatus::ABORTED => "ABORTED",
         _ => "UNKNOWN",
     }
 }
