@@ -76,6 +76,15 @@ pub enum RobotError {
         /// How long it had been silent.
         silent_s: f64,
     },
+    /// A node the motion depends on was replaced by a new process while the motion ran (restarted faster than
+    /// its silence could be noticed): the new one knows nothing of the motion.
+    #[error("{node} restarted (pid {pid}) while the motion ran; the motion was given up")]
+    Restarted {
+        /// Fully qualified node name.
+        node: String,
+        /// The new process.
+        pid: u32,
+    },
     /// STOP could not confirm that the robot stands still.
     #[error("cannot confirm the robot is still: {reason}")]
     NotStill {

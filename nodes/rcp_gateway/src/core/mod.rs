@@ -290,7 +290,11 @@ fn ko_body(error: &RobotError) -> ReplyBody {
     let code = match error {
         RobotError::Rejected { .. } => KoCode::Rejected,
         RobotError::Failed { .. } | RobotError::Middleware { .. } | RobotError::Cancelled => KoCode::Failed,
-        RobotError::Unavailable { .. } | RobotError::Silent { .. } | RobotError::Lost { .. } | RobotError::NotStill { .. } => {
+        RobotError::Unavailable { .. }
+        | RobotError::Silent { .. }
+        | RobotError::Lost { .. }
+        | RobotError::Restarted { .. }
+        | RobotError::NotStill { .. } => {
             KoCode::Unavailable
         }
         RobotError::ParamRefused { .. } | RobotError::ParamType { .. } => KoCode::BadValue,

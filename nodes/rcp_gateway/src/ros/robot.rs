@@ -126,6 +126,7 @@ struct ParamClients {
 struct Peer {
     alive: bool,
     incarnation: String,
+    pid: u32,
     /// Since when it is silent, when it is not alive.
     silent_since: Option<StdInstant>,
 }
@@ -251,7 +252,11 @@ fn lost_dependency(started_with: &[(String, String)], peers: &Peers, now: StdIns
     started_with.iter().find_map(|(node, incarnation)| {
         let peer = peers.get(node)?;
         let silent_s = peer.silent_since.map_or(0.0, |since| now.saturating_duration_since(since).as_secs_f64());
-        (!peer.alive || peer.incarnation != *incarnation).then(|| RobotError::Lost { node: node.clone(), silent_s })
+        if !peer.alive {
+            Some(RobotError::Lost { node: node.clone(), silent_s })
+        } else {
+            (peer.incarnation != *incarnation).then(|| RobotError::Restarted { node: node.clone(), pid: peer.pid })
+        }
     })
 }
 
@@ -497,7 +502,7 @@ fn on_liveness(shared: &Shared, watched: &[String], change: Liveness) {
         Liveness::Up { node, incarnation, pid, restarted } => {
             let was_lost = shared.peers.borrow().get(&node).is_some_and(|p| !p.alive);
             shared.peers.send_modify(|peers| {
-                peers.insert(node.clone(), Peer { alive: true, incarnation, silent_since: None });
+                peers.insert(node.clone(), Peer { alive: true, incarnation, pid, silent_since: None });
             });
             info!(%node, pid, restarted, "node beating");
             let fault = (restarted || was_lost).then(|| {
@@ -509,9 +514,9 @@ fn on_liveness(shared: &Shared, watched: &[String], change: Liveness) {
             });
             (node, fault)
         }
-        Liveness::Lost { node, incarnation, silent, .. } => {
+        Liveness::Lost { node, incarnation, pid, silent } => {
             shared.peers.send_modify(|peers| {
-                peers.insert(node.clone(), Peer { alive: false, incarnation, silent_since: Some(now - silent) });
+                peers.insert(node.clone(), Peer { alive: false, incarnation, pid, silent_since: Some(now - silent) });
             });
             warn!(%node, silent_s = silent.as_secs_f64(), "node stopped beating");
             (node, Some(format!("stopped: no heartbeat for {:.1} s (the node died or hangs)", silent.as_secs_f64())))
@@ -816,6 +821,9 @@ async fn run_goal<A: MotionAction>(
     // a goal runs, so silence for `robot_timeout` ends the goal with a reason instead of hanging the command.
     let silence_limit = inner.config.robot_timeout;
     let mut silent_after = Instant::now() + silence_limit;
+    // A goal given up on is still cancelled, after its answer: the operator learns of the fault at once, not
+    // after a cancel that a dead planner never answers.
+    let mut cancel_after = false;
     let outcome = loop {
         let stall = async {
             match give_up {
@@ -831,14 +839,14 @@ async fn run_goal<A: MotionAction>(
                     warn!(action = p.name, error = %lost, "a node the goal depends on was lost: giving it up");
                     // A planner that hangs rather than died, or one whose simulator died, must stop streaming:
                     // a restarted simulator would otherwise go on with the rest of the motion.
-                    cancel_one(p, goal_id, Duration::from_secs(1)).await;
+                    cancel_after = true;
                     break Err(lost);
                 }
             }
             () = tokio::time::sleep_until(silent_after), if give_up.is_none() => {
                 warn!(action = p.name, timeout_s = silence_limit.as_secs_f64(), "goal silent: giving it up");
                 // Best effort: a planner that hangs rather than died should stop the motion too.
-                cancel_one(p, goal_id, Duration::from_secs(1)).await;
+                cancel_after = true;
                 break Err(RobotError::Silent { planner: p.name.to_owned(), timeout_s: silence_limit.as_secs_f64() });
             }
             Some(fb) = feedback.next() => {
@@ -864,6 +872,9 @@ async fn run_goal<A: MotionAction>(
     };
     debug!(action = p.name, outcome = ?outcome, "goal ended");
     driver.finish(outcome);
+    if cancel_after {
+        cancel_one(p, goal_id, Duration::from_secs(1)).await;
+    }
 }
 
 /// What a STOP that did not end within the cancel timeout names as not answering.
@@ -1130,7 +1141,7 @@ mod tests {
     #[test]
     fn a_motion_depends_on_the_incarnations_it_started_with() {
         let t0 = StdInstant::now();
-        let peer = |alive, incarnation: &str, silent_since| Peer { alive, incarnation: incarnation.into(), silent_since };
+        let peer = |alive, incarnation: &str, silent_since| Peer { alive, incarnation: incarnation.into(), pid: 9, silent_since };
         let started = vec![("/gait_planner".to_owned(), "a".to_owned()), ("/joint_state_sim".to_owned(), "s".to_owned())];
         let mut peers = Peers::new();
         peers.insert("/gait_planner".into(), peer(true, "a", None));
@@ -1143,7 +1154,7 @@ mod tests {
         // A planner restarted so fast that it was never called lost: its new process knows nothing of the goal.
         peers.insert("/joint_state_sim".into(), peer(true, "s", None));
         peers.insert("/gait_planner".into(), peer(true, "b", None));
-        assert!(matches!(lost_dependency(&started, &peers, t0), Some(RobotError::Lost { node, .. }) if node == "/gait_planner"));
+        assert!(matches!(lost_dependency(&started, &peers, t0), Some(RobotError::Restarted { node, pid: 9 }) if node == "/gait_planner"));
         // A node the motion did not start with (it did not beat then) is not waited on.
         assert_eq!(lost_dependency(&[], &peers, t0), None);
     }
