@@ -137,9 +137,11 @@ pub fn plan_footsteps(
     // Feet apart (a walk ended by the robot itself, mid-way): the foot that does not lead is first put beside
     // the one that does, and the motion starts from feet together, as it would after a planned stop.
     let mut feet = *start;
-    let square = closing_step(&Footstep { side: first, pose: start.get(first) }, w);
-    let moved = start.get(square.side).relative(&square.pose);
-    if moved.x_m.hypot(moved.y_m) > SQUARE_TOLERANCE_M || moved.yaw_rad.abs() > SQUARE_TOLERANCE_RAD {
+    // Apart means one foot ahead of the other, or turned from it; a spacing off the nominal one is what every
+    // motion's first step corrects anyway.
+    let other = start.get(first).relative(&start.get(first.other()));
+    if other.x_m.abs() > SQUARE_TOLERANCE_M || other.yaw_rad.abs() > SQUARE_TOLERANCE_RAD {
+        let square = closing_step(&Footstep { side: first, pose: start.get(first) }, w);
         feet.set(square.side, square.pose);
         steps.push(square);
     }
@@ -157,7 +159,7 @@ pub fn plan_footsteps(
     Ok(steps)
 }
 
-/// Feet this near to side by side (each sole within this of where it would be beside the other) count as
+/// Feet this near to side by side (neither this far ahead of the other nor turned this much from it) count as
 /// together: a motion from there needs no squaring step.
 const SQUARE_TOLERANCE_M: f64 = 0.005;
 const SQUARE_TOLERANCE_RAD: f64 = 0.02;
@@ -208,6 +210,22 @@ mod tests {
         let b = steps[4].pose;
         assert!((a.x_m - 4.0 * p.step_length_m).abs() < 1e-12 && (b.x_m - a.x_m).abs() < 1e-12);
         assert!(((a.y_m - b.y_m).abs() - p.foot_spacing_m).abs() < 1e-12);
+    }
+
+    #[test]
+    fn feet_apart_are_squared_first_and_a_spacing_off_nominal_is_not() {
+        let p = GaitParams::default();
+        let g = LegGeometry::hoap3();
+        let w = p.foot_spacing_m;
+        // Halted mid-walk: the right foot a step ahead. It leads; the left comes beside it first.
+        let apart = Feet { left: Pose2::new(0.0, w / 2.0, 0.0), right: Pose2::new(p.step_length_m, -w / 2.0, 0.0) };
+        let steps = plan_footsteps(&p, &g, &Motion::forward(2, &p), &apart).expect("plan");
+        assert_eq!(steps.len(), 4);
+        assert_eq!((steps[0].side, steps[1].side), (Side::Left, Side::Right));
+        assert!((steps[0].pose.x_m - p.step_length_m).abs() < 1e-12 && (steps[0].pose.y_m - w / 2.0).abs() < 1e-12);
+        // Feet side by side but wider than nominal: no extra step.
+        let wide = feet(w + 0.01);
+        assert_eq!(plan_footsteps(&p, &g, &Motion::forward(2, &p), &wide).expect("plan").len(), 3);
     }
 
     #[test]
