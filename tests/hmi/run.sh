@@ -13,6 +13,8 @@ fi
 npm ci --no-audit --no-fund --silent
 
 export RCP_BIN_DIR=${RCP_BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/release}
-(cd "$ROOT" && cargo build --release --bin joint_state_sim --bin gait_planner --bin arm_planner --bin rcp_gateway \
-    --bin delay_relay --bin rcp_hmi)
+# The very build tests/run_all.sh makes, so that after it this is a no-op: a build of only the binaries the page
+# needs unifies the crates' features differently (no examples, no dev-dependencies) and rebuilt nine crates
+# (about 3 min in CI).
+(cd "$ROOT" && cargo build --release --workspace --bins --examples)
 node --test --test-concurrency=1 hmi.test.mjs
