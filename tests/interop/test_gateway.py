@@ -105,8 +105,10 @@ def test_the_node_its_dialogue_topics_and_its_action_clients_are_in_the_graph(ga
     assert pubs["/rcp/transcript"] == ["rcp_msgs/msg/RcpLine"]
     assert pubs["/rcp/notifications"] == ["rcp_msgs/msg/Notification"]
     assert pubs["/initialpose"] == ["geometry_msgs/msg/PoseWithCovarianceStamped"]
-    subs = dict(node.get_subscriber_names_and_types_by_node("rcp_gateway", "/"))
-    assert {"/odom", "/joint_states", "/detections", "/joint_trajectory_status", "/link_state"} <= subs.keys()
+    # Discovered one endpoint at a time, as the publishers: waited for, not read once.
+    subscribed = lambda: dict(node.get_subscriber_names_and_types_by_node("rcp_gateway", "/")).keys()
+    spin_until(node, lambda: {"/odom", "/joint_states", "/detections", "/joint_trajectory_status", "/link_state"}
+               <= subscribed(), 20, "the gateway's subscriptions")
     from rclpy.action import get_action_client_names_and_types_by_node
     wanted = {"/gait_planner/walk", "/gait_planner/turn", "/gait_planner/goto",
               "/arm_planner/grab", "/arm_planner/drop", "/arm_planner/move_head"}
