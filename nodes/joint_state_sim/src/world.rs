@@ -376,13 +376,13 @@ impl SimWorld {
             }
             in_stance = knot.is_some();
         }
-        let best = |stance: &Vec<(i64, f64)>| stance.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1));
-        let at = stances
+        // The best knot of each stance, in order.
+        let bests: Vec<(i64, f64)> = stances.iter().filter_map(|s| s.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1))).collect();
+        let at = bests
             .iter()
-            .filter_map(best)
             .find(|(_, offset)| *offset <= CENTRED_M)
-            .or_else(|| stances.iter().filter_map(best).min_by(|a, b| a.1.total_cmp(&b.1)))
-            .map(|(t, _)| t);
+            .or_else(|| bests.iter().min_by(|a, b| a.1.total_cmp(&b.1)))
+            .map(|&(t, _)| t);
         let halt = Halt { at_ns: at.unwrap_or(now_ns), stable: at.is_some() };
         self.trajectories[k].1.end_at(halt.at_ns);
         Some(halt)
