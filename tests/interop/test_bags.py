@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import BIN_DIR, binary, spin_until
+from conftest import BIN_DIR, binary, spin_for, spin_until
 
 UNKNOWN_TOPIC = "/unknown_thing"
 
@@ -217,3 +217,92 @@ def test_play_keeps_every_latched_sample_for_a_late_joiner(procs, rclpy_node, do
     rclpy_node.create_subscription(String, LATCHED_TOPIC, lambda m: got.append(m.data), latched_qos)
     spin_until(rclpy_node, lambda: len(got) >= len(latched), 30, f"{len(latched)} latched samples (got {got})")
     assert got == latched, "every latched sample, in the order played, none twice"
+
+
+ACTUATION = {
+    "/joint_trajectory": ("trajectory_msgs.msg", "JointTrajectory"),
+    "/initialpose": ("geometry_msgs.msg", "PoseWithCovarianceStamped"),
+    "/gait_planner/walk/_action/status": ("action_msgs.msg", "GoalStatusArray"),
+}
+
+
+def actuation_bag(path: Path, ticks: int, tick_period_ns: int) -> Path:
+    """One MCAP file: `ticks` messages on a harmless topic, and after each one a message on every actuation topic
+    (a trajectory, a pose fix, an action's status), so the player sends both kinds all along."""
+    import importlib
+
+    from mcap.writer import Writer
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    t0 = 1_760_000_000_000_000_000
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="interop test")
+        string_schema = w.register_schema(name="std_msgs/msg/String", encoding="ros2msg", data=STRING_SCHEMA)
+        qos = {"offered_qos_profiles": _qos_yaml("volatile", 1)}
+        tick_ch = w.register_channel(TICK_TOPIC, "cdr", string_schema, qos)
+        channels = {}
+        for topic, (module, name) in ACTUATION.items():
+            pkg = module.split(".")[0]
+            # Playing needs no schema text: rcp_bag publishes the recorded bytes as they are.
+            schema = w.register_schema(name=f"{pkg}/msg/{name}", encoding="ros2msg", data=b"")
+            channels[topic] = (w.register_channel(topic, "cdr", schema, qos),
+                               getattr(importlib.import_module(module), name))
+        seq = 0
+        for i in range(ticks):
+            t = t0 + i * tick_period_ns
+            w.add_message(tick_ch, log_time=t, publish_time=t, data=serialize_message(String(data=f"tick {i}")),
+                          sequence=seq)
+            for k, (ch, cls) in enumerate(channels.values()):
+                seq += 1
+                w.add_message(ch, log_time=t + k + 1, publish_time=t + k + 1, data=serialize_message(cls()),
+                              sequence=seq)
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize("include_actuation", [False, True], ids=["default", "include-actuation"])
+def test_play_publishes_actuation_topics_only_when_asked(procs, rclpy_node, domain_id, tmp_path, include_actuation):
+    """Replaying a bag into a live domain does not move the robot: without --include-actuation no actuation topic
+    gets a publisher or a message, while a harmless topic of the same bag is played and seen; with it they are."""
+    import importlib
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    ticks_in_bag, period_ns = 30, 100_000_000
+    bag = actuation_bag(tmp_path / "actuation.mcap", ticks_in_bag, period_ns)
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    ticks: list[str] = []
+    got: dict[str, int] = {t: 0 for t in ACTUATION}
+    rclpy_node.create_subscription(String, TICK_TOPIC, lambda m: ticks.append(m.data), qos)
+    for topic, (module, name) in ACTUATION.items():
+        rclpy_node.create_subscription(getattr(importlib.import_module(module), name), topic,
+                                       lambda _m, t=topic: got.__setitem__(t, got[t] + 1), qos)
+    flag = ["--include-actuation"] if include_actuation else []
+    player = procs.start("rcp_bag", "play", str(bag), "--domain", str(domain_id), "--wait-for-subscribers-s", "2",
+                         *flag)
+    spin_until(rclpy_node, lambda: ticks or player.poll() is not None, 30, "a tick from the player")
+    assert player.poll() is None, procs.log_of(player)
+    # While the player runs: the graph shows its writer of the harmless topic, and of the actuation ones only
+    # when asked for.
+    spin_until(rclpy_node, lambda: rclpy_node.get_publishers_info_by_topic(TICK_TOPIC), 10, "the tick publisher")
+    actuation_publishers = {t: len(rclpy_node.get_publishers_info_by_topic(t)) for t in ACTUATION}
+    spin_until(rclpy_node, lambda: player.poll() is not None, 30, "the player to finish the bag")
+    assert player.returncode == 0, procs.log_of(player)
+    log = procs.log_of(player)
+    note = [line for line in log.splitlines() if "leaving out actuation topics" in line]
+    if include_actuation:
+        spin_until(rclpy_node, lambda: all(n >= ticks_in_bag for n in got.values()), 10,
+                   f"{ticks_in_bag} messages on every actuation topic (got {got})")
+        assert all(actuation_publishers.values()), actuation_publishers
+        assert not note, log
+    else:
+        # An observation window for stragglers: the harmless topic's messages all came, none of the others may.
+        spin_for(rclpy_node, 0.5)
+        assert len(ticks) == ticks_in_bag, f"the harmless topic was played whole ({len(ticks)} of {ticks_in_bag})"
+        assert got == {t: 0 for t in ACTUATION}, got
+        assert actuation_publishers == {t: 0 for t in ACTUATION}, actuation_publishers
+        assert len(note) == 1, log
+        assert all(t in note[0] for t in ACTUATION) and "--include-actuation" in note[0], note[0]

@@ -4,6 +4,9 @@
 //! Results go to the writer `run` is given (stdout in the binary); long operations print a progress
 //! line a second on stderr. A reader that goes away (`rcp_bag info BAG | head -1`) ends the command
 //! with an error [`is_broken_pipe`] recognises, never a panic.
+//!
+//! `play` is safe by default: topics that would move the robot or call its services ([`is_actuation`]) are
+//! left out, with one line on stderr naming them, unless `--include-actuation` is given.
 pub mod dds;
 pub mod pacing;
 
@@ -91,6 +94,68 @@ pub struct PlayArgs {
     /// Wait this long after creating the writers before the first message, so subscribers match.
     #[arg(long, default_value_t = 1.5)]
     pub wait_for_subscribers_s: f64,
+    /// Also publish the topics that move the robot or call its services (/joint_trajectory, /initialpose,
+    /// actions' `_action/` topics, service requests and replies), left out by default: replaying them into a
+    /// live domain drives the real robot.
+    #[arg(long)]
+    pub include_actuation: bool,
+}
+
+/// Topics whose messages the robot acts on: a trajectory it executes, a pose fix its estimate takes.
+pub const ACTUATION_TOPICS: [&str; 2] = ["/joint_trajectory", "/initialpose"];
+/// The type the simulator and a real robot execute, whatever topic it was recorded on.
+pub const TRAJECTORY_TYPE: &str = "trajectory_msgs/msg/JointTrajectory";
+
+/// Whether replaying the topic `name` of type `type_name` could move the robot or call one of its services:
+/// the [`ACTUATION_TOPICS`], any topic of [`TRAJECTORY_TYPE`], every action's hidden topics (`/x/_action/...`:
+/// goals, cancels, results, feedback and status) and every service's (request and reply topics, `rq/`/`rr/`
+/// names, rosbag2's `_service_event` topics, any `.../srv/...` type).
+pub fn is_actuation(name: &str, type_name: &str) -> bool {
+    ACTUATION_TOPICS.contains(&name)
+        || type_name == TRAJECTORY_TYPE
+        || name.contains("/_action/")
+        || name.ends_with("/_service_event")
+        || name.starts_with("rq/")
+        || name.starts_with("rr/")
+        || type_name.contains("/srv/")
+}
+
+/// The topics a play publishes: those of the bag that `requested` names (all when it is empty), less the
+/// actuation topics unless `include_actuation`. Returns the topic filter (`None`: every topic) and the names
+/// left out as actuation, sorted.
+pub fn play_topics<'a>(
+    bag_topics: impl IntoIterator<Item = (&'a str, &'a str)>,
+    requested: &[String],
+    include_actuation: bool,
+) -> (Option<BTreeSet<String>>, Vec<String>) {
+    let requested: Option<BTreeSet<&str>> = (!requested.is_empty()).then(|| requested.iter().map(String::as_str).collect());
+    let mut kept = BTreeSet::new();
+    let mut left_out = BTreeSet::new();
+    for (name, type_name) in bag_topics {
+        if requested.as_ref().is_some_and(|r| !r.contains(name)) {
+            continue;
+        }
+        if !include_actuation && is_actuation(name, type_name) {
+            left_out.insert(name.to_owned());
+        } else {
+            kept.insert(name.to_owned());
+        }
+    }
+    // Without a request and with nothing left out, no filter at all: the reader then skips no channel lookup.
+    let filter = match (requested, left_out.is_empty()) {
+        (None, true) => None,
+        (Some(r), true) => Some(r.into_iter().map(str::to_owned).collect()),
+        (_, false) => Some(kept),
+    };
+    (filter, left_out.into_iter().collect())
+}
+
+/// The line `play` prints when it leaves topics out.
+pub fn left_out_line(left_out: &[String]) -> String {
+    format!(
+        "play: leaving out actuation topics (replaying them would move the robot): {}; --include-actuation publishes them",
+        left_out.join(", ")
+    )
 }
 
 /// Where played messages go.
@@ -220,7 +285,15 @@ fn play(args: &PlayArgs, stop: &AtomicBool) -> Result<()> {
         bail!("--rate must be positive");
     }
     let window = play_window(&bag, args)?;
-    let topics: Option<BTreeSet<String>> = (!args.topics.is_empty()).then(|| args.topics.iter().cloned().collect());
+    let bag_topics = bag.info()?.topics;
+    let (topics, left_out) = play_topics(
+        bag_topics.iter().map(|t| (t.name.as_str(), t.type_name.as_str())),
+        &args.topics,
+        args.include_actuation,
+    );
+    if !left_out.is_empty() {
+        note!("{}", left_out_line(&left_out));
+    }
     if args.dry_run {
         let mut sink = CountingSink::default();
         play_once(&bag, args, window, topics.clone(), &mut sink, stop)?;
@@ -232,7 +305,7 @@ fn play(args: &PlayArgs, stop: &AtomicBool) -> Result<()> {
         None => std::env::var("ROS_DOMAIN_ID").ok().and_then(|v| v.trim().parse().ok()).unwrap_or(0),
     };
     let mut sink = dds::DdsSink::new(domain)?;
-    for t in bag.info()?.topics {
+    for t in bag_topics {
         if topics.as_ref().is_none_or(|s| s.contains(&t.name)) {
             let info = TopicInfo {
                 name: t.name.clone(),
@@ -304,4 +377,73 @@ pub fn play_once(
         }
     }
     Ok(sent)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn actuation_topics_are_the_ones_the_robot_acts_on() {
+        for (name, type_name) in [
+            ("/joint_trajectory", TRAJECTORY_TYPE),
+            ("/initialpose", "geometry_msgs/msg/PoseWithCovarianceStamped"),
+            ("/arm/planned", TRAJECTORY_TYPE),
+            ("/gait_planner/walk/_action/feedback", "rcp_msgs/action/Walk_FeedbackMessage"),
+            ("/gait_planner/walk/_action/status", "action_msgs/msg/GoalStatusArray"),
+            ("/gait_planner/walk/_action/send_goal", "rcp_msgs/action/Walk_SendGoal_Request"),
+            ("/arm_planner/list_grab_strategies/_service_event", "rcp_msgs/srv/ListGrabStrategies_Event"),
+            ("rq/arm_planner/list_grab_strategiesRequest", "rcp_msgs/srv/ListGrabStrategies_Request"),
+            ("rr/arm_planner/list_grab_strategiesReply", "rcp_msgs/srv/ListGrabStrategies_Response"),
+        ] {
+            assert!(is_actuation(name, type_name), "{name} ({type_name})");
+        }
+        for (name, type_name) in [
+            ("/joint_states", "sensor_msgs/msg/JointState"),
+            ("/joint_trajectory_status", "rcp_msgs/msg/TrajectoryStatus"),
+            ("/tf", "tf2_msgs/msg/TFMessage"),
+            ("/rcp/transcript", "rcp_msgs/msg/RcpLine"),
+            ("/parameter_events", "rcl_interfaces/msg/ParameterEvent"),
+        ] {
+            assert!(!is_actuation(name, type_name), "{name} ({type_name})");
+        }
+    }
+
+    const BAG: [(&str, &str); 4] = [
+        ("/joint_states", "sensor_msgs/msg/JointState"),
+        ("/joint_trajectory", TRAJECTORY_TYPE),
+        ("/initialpose", "geometry_msgs/msg/PoseWithCovarianceStamped"),
+        ("/tf", "tf2_msgs/msg/TFMessage"),
+    ];
+
+    fn names(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn play_leaves_actuation_out_unless_asked() {
+        let (filter, left_out) = play_topics(BAG, &[], false);
+        assert_eq!(filter, Some(names(&["/joint_states", "/tf"]).into_iter().collect()));
+        assert_eq!(left_out, names(&["/initialpose", "/joint_trajectory"]));
+        assert_eq!(play_topics(BAG, &[], true), (None, vec![]));
+    }
+
+    #[test]
+    fn a_requested_actuation_topic_still_needs_the_flag() {
+        let asked = names(&["/joint_trajectory", "/tf"]);
+        let (filter, left_out) = play_topics(BAG, &asked, false);
+        assert_eq!(filter, Some(names(&["/tf"]).into_iter().collect()));
+        assert_eq!(left_out, names(&["/joint_trajectory"]));
+        let (filter, left_out) = play_topics(BAG, &asked, true);
+        assert_eq!(filter, Some(asked.into_iter().collect()));
+        assert!(left_out.is_empty());
+    }
+
+    #[test]
+    fn the_left_out_line_names_the_topics_and_the_flag() {
+        let line = left_out_line(&names(&["/initialpose", "/joint_trajectory"]));
+        assert!(line.contains("/initialpose, /joint_trajectory"), "{line}");
+        assert!(line.contains("--include-actuation"), "{line}");
+        assert!(!line.contains('\n'));
+    }
 }
