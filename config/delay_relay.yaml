@@ -43,7 +43,7 @@ store:                       # per direction: RAM first, then disk, then drop (c
   memory_bytes: 67108864     # 64 MiB of payload in RAM
   max_messages: 2000000      # index entries, about 80 B of RAM each (168 MiB at most)
   spill:
-    dir: /tmp/delay_relay
+    dir: null                # null: $TMPDIR/delay_relay-<uid>; mode 0700, earlier runs' segments removed at start
     max_bytes: 8589934592    # 8 GiB on disk
     segment_bytes: 67108864
 qos_depth: 10

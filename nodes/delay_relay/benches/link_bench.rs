@@ -145,7 +145,7 @@ fn memory_at_ten_minutes() {
     let store = StoreConfig {
         memory_bytes: 64 << 20,
         max_messages: 4_000_000,
-        spill: Some(SpillConfig { dir: dir.clone(), max_bytes: 8 << 30, segment_bytes: 64 << 20 }),
+        spill: Some(SpillConfig { dir: Some(dir.clone()), max_bytes: 8 << 30, segment_bytes: 64 << 20 }),
     };
     let before = rss_kib().unwrap_or(0);
     let mut link = Link::new(LinkParams { delay_s: 600.0, ..LinkParams::default() }, store, 1).expect("link");

@@ -612,7 +612,7 @@ mod tests {
         let store = StoreConfig {
             memory_bytes: ram,
             max_messages: 1_000_000,
-            spill: Some(crate::store::SpillConfig { dir: dir.path().to_path_buf(), max_bytes: disk, segment_bytes: 1 << 20 }),
+            spill: Some(crate::store::SpillConfig { dir: Some(dir.path().to_path_buf()), max_bytes: disk, segment_bytes: 1 << 20 }),
         };
         let mut l = Link::new(LinkParams { delay_s: 1200.0, ..Default::default() }, store, 3).expect("link");
         let n = 30_000u64;

@@ -8,24 +8,38 @@
 //! (1 kHz x 1 kB) holds 1.2 GB in 1.2 M messages: the default budgets keep 64 MiB of it in RAM and
 //! the rest on disk. A segment file is deleted as soon as every message in it was taken, so disk use follows
 //! what is in flight, not what ever passed.
+//!
+//! The segment files hold what operators and the robot said, so they live in a private directory: mode 0700,
+//! owned by the relay's user, never a symlink (a fixed shared path in /tmp could be taken over or read by
+//! another user first). Segments are mode 0600 and named `link-<pid>-<run>-<store>-<n>.seg`; a store that
+//! opens the directory removes the segments of runs that are over (a relay killed hard leaves its own behind),
+//! and leaves those of relays still running alone.
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
-use std::os::unix::fs::FileExt;
+use std::os::unix::fs::{DirBuilderExt as _, FileExt, MetadataExt as _, OpenOptionsExt as _, PermissionsExt as _};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 use serde::{Deserialize, Serialize};
 
 /// Makes segment file names unique among the links of one process.
 static NEXT_STORE_ID: AtomicU64 = AtomicU64::new(0);
 
+/// Mode of the spill directory: the relay's user only.
+pub const SPILL_DIR_MODE: u32 = 0o700;
+/// Mode of a segment file.
+pub const SEGMENT_MODE: u32 = 0o600;
+
 /// Spilling to disk.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpillConfig {
-    /// Directory of the segment files (created if missing).
-    pub dir: PathBuf,
+    /// Directory of the segment files, created mode 0700 if missing (and made 0700 if it is the relay user's
+    /// but open to others); `None`: [`default_spill_dir`].
+    #[serde(default)]
+    pub dir: Option<PathBuf>,
     /// Bytes on disk at most, all segments of one direction together.
     pub max_bytes: u64,
     /// A new segment file is started once the current one holds this many bytes.
@@ -57,7 +71,7 @@ impl Default for StoreConfig {
             memory_bytes: 64 << 20,
             max_messages: 2_000_000,
             spill: Some(SpillConfig {
-                dir: std::env::temp_dir().join("delay_relay"),
+                dir: None,
                 max_bytes: 8 << 30,
                 segment_bytes: 64 << 20,
             }),
@@ -70,6 +84,8 @@ impl Default for StoreConfig {
 pub enum StoreError {
     #[error("creating spill directory {path}: {source}")]
     CreateDir { path: PathBuf, source: std::io::Error },
+    #[error("spill directory {path} is not private: {reason} (set store.spill.dir to a directory of your own)")]
+    NotPrivate { path: PathBuf, reason: String },
     #[error("spill segment {path}: {source}")]
     Segment { path: PathBuf, source: std::io::Error },
     #[error("message of {len} bytes is larger than a spill location can address")]
@@ -103,6 +119,8 @@ pub struct StoreUsage {
 #[derive(Debug)]
 pub(crate) struct Store {
     config: StoreConfig,
+    /// Where segments go, when the config spills.
+    spill_dir: PathBuf,
     id: u64,
     usage: StoreUsage,
     segments: BTreeMap<u64, Segment>,
@@ -111,12 +129,17 @@ pub(crate) struct Store {
 
 impl Store {
     pub(crate) fn new(config: StoreConfig) -> Result<Self, StoreError> {
-        if let Some(spill) = &config.spill {
-            std::fs::create_dir_all(&spill.dir)
-                .map_err(|source| StoreError::CreateDir { path: spill.dir.clone(), source })?;
+        let spill_dir = config.spill.as_ref().and_then(|s| s.dir.clone()).unwrap_or_else(default_spill_dir);
+        if config.spill.is_some() {
+            open_private_dir(&spill_dir)?;
+            let removed = remove_stale_segments(&spill_dir);
+            if removed > 0 {
+                tracing::info!(dir = %spill_dir.display(), removed, "removed spill segments of earlier runs");
+            }
         }
         Ok(Self {
             config,
+            spill_dir,
             id: NEXT_STORE_ID.fetch_add(1, Ordering::Relaxed),
             usage: StoreUsage::default(),
             segments: BTreeMap::new(),
@@ -147,11 +170,12 @@ impl Store {
         let needs_new = self.segments.get(&self.current).is_none_or(|s| s.written >= spill.segment_bytes);
         if needs_new {
             self.current += 1;
-            let path = spill.dir.join(format!("link-{}-{}-{}.seg", std::process::id(), self.id, self.current));
+            let path = self.spill_dir.join(segment_name(self.id, self.current));
             let file = OpenOptions::new()
                 .read(true)
                 .write(true)
                 .create_new(true)
+                .mode(SEGMENT_MODE)
                 .open(&path)
                 .map_err(|source| StoreError::Segment { path: path.clone(), source })?;
             self.segments.insert(self.current, Segment { file, path, written: 0, live: 0 });
@@ -217,6 +241,90 @@ impl Store {
     }
 }
 
+/// The spill directory when the config names none: `<temp dir>/delay_relay-<uid>`, private to the relay's
+/// user ([`open_private_dir`]). Not `$XDG_RUNTIME_DIR`: that is a small RAM-backed tmpfs, and the spill is
+/// what does not fit in RAM.
+pub fn default_spill_dir() -> PathBuf {
+    std::env::temp_dir().join(format!("delay_relay-{}", nix::unistd::geteuid()))
+}
+
+/// Creates `dir` (and missing parents) mode 0700, or checks the one there: a directory, not a symlink, owned
+/// by this process's user, and made 0700 if it was open to others.
+pub fn open_private_dir(dir: &Path) -> Result<(), StoreError> {
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(SPILL_DIR_MODE)
+        .create(dir)
+        .map_err(|source| StoreError::CreateDir { path: dir.to_path_buf(), source })?;
+    let not_private = |reason: String| StoreError::NotPrivate { path: dir.to_path_buf(), reason };
+    let meta = std::fs::symlink_metadata(dir).map_err(|source| StoreError::CreateDir { path: dir.to_path_buf(), source })?;
+    if meta.file_type().is_symlink() {
+        return Err(not_private("it is a symlink".into()));
+    }
+    if !meta.is_dir() {
+        return Err(not_private("it is not a directory".into()));
+    }
+    let me = nix::unistd::geteuid().as_raw();
+    if meta.uid() != me {
+        return Err(not_private(format!("it belongs to uid {}, not to this user (uid {me})", meta.uid())));
+    }
+    if meta.mode() & 0o777 != SPILL_DIR_MODE {
+        tracing::warn!(dir = %dir.display(), mode = format!("{:o}", meta.mode() & 0o777), "spill directory made private (0700)");
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(SPILL_DIR_MODE))
+            .map_err(|source| StoreError::CreateDir { path: dir.to_path_buf(), source })?;
+    }
+    Ok(())
+}
+
+/// This run's tag in segment names: a process id alone names an earlier run again once the id is reused (a
+/// relay that is always pid 1 in its container).
+fn run_id() -> u64 {
+    static RUN: OnceLock<u64> = OnceLock::new();
+    *RUN.get_or_init(rand::random)
+}
+
+fn segment_name(store: u64, segment: u64) -> String {
+    format!("link-{}-{:016x}-{store}-{segment}.seg", std::process::id(), run_id())
+}
+
+/// Whether the segment file `name` belongs to a run that is over: one whose process is gone, or an earlier run
+/// of this process id. `None`: not a segment name (left alone). Older relays named segments
+/// `link-<pid>-<store>-<n>.seg`, without the run.
+fn is_stale_segment(name: &str, my_pid: u32, my_run: &str, alive: impl Fn(u32) -> bool) -> Option<bool> {
+    let parts: Vec<&str> = name.strip_prefix("link-")?.strip_suffix(".seg")?.split('-').collect();
+    let pid: u32 = parts.first()?.parse().ok()?;
+    let this_run = match parts.as_slice() {
+        [_, run, store, n] if run.len() == 16 && [store, n].iter().all(|p| p.parse::<u64>().is_ok()) => *run == my_run,
+        [_, store, n] if [store, n].iter().all(|p| p.parse::<u64>().is_ok()) => false,
+        _ => return None,
+    };
+    Some(if pid == my_pid { !this_run } else { !alive(pid) })
+}
+
+/// Whether process `pid` exists (signal 0: the check, nothing sent).
+fn process_alive(pid: u32) -> bool {
+    let Ok(raw) = i32::try_from(pid) else { return false };
+    // EPERM: it exists, as another user's.
+    raw > 0 && !matches!(nix::sys::signal::kill(nix::unistd::Pid::from_raw(raw), None), Err(nix::errno::Errno::ESRCH))
+}
+
+/// Removes the segments of runs that are over from `dir`; returns how many.
+fn remove_stale_segments(dir: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let my_run = format!("{:016x}", run_id());
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        if is_stale_segment(name, std::process::id(), &my_run, process_alive) == Some(true)
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 fn remove_quietly(path: &Path) {
     // A segment that cannot be removed only costs disk space until the directory is cleaned.
     let _ = std::fs::remove_file(path);
@@ -238,7 +346,7 @@ mod tests {
         Store::new(StoreConfig {
             memory_bytes,
             max_messages: 1_000_000,
-            spill: Some(SpillConfig { dir: dir.to_path_buf(), max_bytes, segment_bytes }),
+            spill: Some(SpillConfig { dir: Some(dir.to_path_buf()), max_bytes, segment_bytes }),
         })
         .expect("store")
     }
@@ -278,5 +386,106 @@ mod tests {
         assert!(m.put(b"a").expect("io").is_some());
         assert!(m.put(b"b").expect("io").is_some());
         assert!(m.put(b"c").expect("io").is_none()); // message bound
+    }
+
+    fn mode_of(path: &Path) -> u32 {
+        std::fs::metadata(path).expect("metadata").permissions().mode() & 0o777
+    }
+
+    #[test]
+    fn the_spill_directory_and_its_segments_are_private() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let dir = tmp.path().join("runs").join("spill");
+        let mut s = spill_store(&dir, 0, 1 << 20, 1000);
+        assert_eq!(mode_of(&dir), 0o700);
+        assert!(s.put(b"telemetry").expect("io").is_some());
+        let segment = std::fs::read_dir(&dir).expect("dir").next().expect("a segment").expect("entry").path();
+        assert_eq!(mode_of(&segment), 0o600);
+    }
+
+    #[test]
+    fn a_spill_directory_open_to_others_is_made_private() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let dir = tmp.path().join("spill");
+        std::fs::create_dir(&dir).expect("mkdir");
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).expect("chmod");
+        spill_store(&dir, 0, 1 << 20, 1000);
+        assert_eq!(mode_of(&dir), 0o700);
+    }
+
+    #[test]
+    fn a_symlinked_or_non_directory_spill_path_is_refused() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let target = tmp.path().join("elsewhere");
+        std::fs::create_dir(&target).expect("mkdir");
+        let link = tmp.path().join("spill");
+        std::os::unix::fs::symlink(&target, &link).expect("symlink");
+        let err = open_private_dir(&link).expect_err("a symlink is refused");
+        assert!(matches!(err, StoreError::NotPrivate { .. }), "{err}");
+        assert!(err.to_string().contains("store.spill.dir"), "{err}");
+        let file = tmp.path().join("file");
+        std::fs::write(&file, b"").expect("file");
+        assert!(open_private_dir(&file).is_err());
+    }
+
+    #[test]
+    fn the_default_spill_directory_is_per_user_not_shared() {
+        let dir = default_spill_dir();
+        assert_eq!(dir.parent(), Some(std::env::temp_dir().as_path()));
+        assert_eq!(dir.file_name().and_then(|n| n.to_str()), Some(format!("delay_relay-{}", nix::unistd::geteuid())).as_deref());
+        assert_eq!(StoreConfig::default().spill.and_then(|s| s.dir), None);
+    }
+
+    #[test]
+    fn stale_segment_names_are_those_of_runs_that_are_over() {
+        let run = "00000000000000ab";
+        let alive = |pid: u32| pid == 77;
+        // This run's own segments, and those of a live process, are kept.
+        assert_eq!(is_stale_segment("link-10-00000000000000ab-0-1.seg", 10, run, alive), Some(false));
+        assert_eq!(is_stale_segment("link-77-00000000000000cd-0-1.seg", 10, run, alive), Some(false));
+        // An earlier run under the same pid, a gone process, and the older naming are removed.
+        assert_eq!(is_stale_segment("link-10-00000000000000cd-0-1.seg", 10, run, alive), Some(true));
+        assert_eq!(is_stale_segment("link-55-00000000000000cd-3-9.seg", 10, run, alive), Some(true));
+        assert_eq!(is_stale_segment("link-55-3-9.seg", 10, run, alive), Some(true));
+        assert_eq!(is_stale_segment("link-10-3-9.seg", 10, run, alive), Some(true));
+        assert_eq!(is_stale_segment("link-77-3-9.seg", 10, run, alive), Some(false));
+        // Anything else in the directory is not the store's.
+        for other in ["notes.txt", "link-x-1-2.seg", "link-10-00000000000000ab-0-1.seg.bak", "link-.seg", "link-10.seg"] {
+            assert_eq!(is_stale_segment(other, 10, run, alive), None, "{other}");
+        }
+    }
+
+    #[test]
+    fn opening_the_store_removes_the_segments_of_earlier_runs_only() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let dir = tmp.path().join("spill");
+        // A live store of this run, with a segment on disk.
+        let mut live = spill_store(&dir, 0, 1 << 20, 1000);
+        assert!(live.put(b"in flight").expect("io").is_some());
+        let live_segment = std::fs::read_dir(&dir).expect("dir").next().expect("segment").expect("entry").path();
+        // A process that has ended: its pid names a run that is over.
+        let mut child = std::process::Command::new("true").spawn().expect("spawn true");
+        let gone = child.id();
+        child.wait().expect("wait");
+        let parent = std::os::unix::process::parent_id();
+        let me = std::process::id();
+        let stale = [
+            format!("link-{gone}-0123456789abcdef-0-1.seg"),
+            format!("link-{gone}-4-2.seg"),
+            format!("link-{me}-{:016x}-0-1.seg", run_id() ^ 1),
+        ];
+        let kept = [format!("link-{parent}-0123456789abcdef-0-1.seg"), "operator-notes.txt".to_string()];
+        for name in stale.iter().chain(&kept) {
+            std::fs::write(dir.join(name), b"old payload").expect("file");
+        }
+        let _second = spill_store(&dir, 0, 1 << 20, 1000);
+        for name in &stale {
+            assert!(!dir.join(name).exists(), "{name} was not cleaned");
+        }
+        for name in &kept {
+            assert!(dir.join(name).exists(), "{name} was removed");
+        }
+        assert!(live_segment.exists(), "a live store's segment was removed");
+        assert!(live.put(b"more").expect("io").is_some());
     }
 }
