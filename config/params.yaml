@@ -62,3 +62,7 @@ arm_planner:
     completion_tolerance_rad: 0.01
     completion_timeout_s: 2.0
     use_sim_truth: true
+rcp_hmi:
+  ros__parameters:
+    # Listen address, gateway addresses, allowed origins and limits live in the HMI config; relative to this folder.
+    hmi_config: hmi.yaml

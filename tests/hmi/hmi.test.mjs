@@ -19,6 +19,8 @@ const SHOTS = path.join(ROOT, 'docs/screenshots');
 const DOMAIN = String(100 + (process.pid % 100));
 const GROUND = String(Number(DOMAIN) + 1);
 const TMP = fs.mkdtempSync(path.join(os.tmpdir(), 'rcp-hmi-'));
+// The HMI's access token, the same across its restart, as an operator would set it (RCP_HMI_TOKEN).
+const TOKEN = `hmi-test-${process.pid}-${Date.now()}`;
 
 const procs = new Map();
 let browser;
@@ -92,7 +94,7 @@ function writeRelayConfig(outages) {
   const relay = fs.readFileSync(path.join(ROOT, 'config/delay_relay.yaml'), 'utf8')
     .replaceAll(/delay_s: [0-9.]+/g, 'delay_s: 0.0')
     .replaceAll('outages: []', `outages: ${outages}`)
-    .replace('dir: /tmp/delay_relay', `dir: ${path.join(TMP, 'spill')}`);
+    .replace(/^(\s*)dir: \S+/m, `$1dir: ${path.join(TMP, 'spill')}`);
   assert.ok(relay.includes(path.join(TMP, 'spill')) && relay.split(`outages: ${outages}`).length === 3, 'relay config rewritten');
   fs.writeFileSync(path.join(TMP, 'config/delay_relay.yaml'), relay);
 }
@@ -101,7 +103,7 @@ const startRelay = async () => {
   await waitPort(relayPort, "the relay's delayed RCP port");
 };
 const startHmi = async () => {
-  start('hmi', path.join(BIN, 'rcp_hmi'), ['--listen', `127.0.0.1:${hmiPort}`, '--rcp', `127.0.0.1:${relayPort}`, '--ground-domain', GROUND, '--config', path.join(TMP, 'config/lunar.yaml')]);
+  start('hmi', path.join(BIN, 'rcp_hmi'), ['--listen', `127.0.0.1:${hmiPort}`, '--rcp', `127.0.0.1:${relayPort}`, '--ground-domain', GROUND, '--config', path.join(TMP, 'config/lunar.yaml')], { RCP_HMI_TOKEN: TOKEN });
   await waitPort(hmiPort, 'rcp_hmi');
 };
 
@@ -152,7 +154,18 @@ after(async () => {
 });
 
 test('the page loads small, connects, shows the camera, and every command with its final state', async () => {
-  await page.goto(`http://127.0.0.1:${hmiPort}/`, { waitUntil: 'load' });
+  // Without the token the HMI says what to open; the URL it logged opens the page.
+  const refused = await page.goto(`http://127.0.0.1:${hmiPort}/`, { waitUntil: 'load' });
+  assert.equal(refused.status(), 401);
+  assert.match(await page.textContent('body'), /Open the URL rcp_hmi logged/);
+  const logged = fs.readFileSync(path.join(TMP, 'hmi.log'), 'utf8').match(/http:\/\/127\.0\.0\.1:\d+\/\?token=\S+/);
+  assert.equal(logged && logged[0], `http://127.0.0.1:${hmiPort}/?token=${TOKEN}`);
+  const opened = await page.goto(logged[0], { waitUntil: 'load' });
+  assert.equal(opened.status(), 200);
+  assert.equal(page.url(), `http://127.0.0.1:${hmiPort}/`, 'the token left the address bar');
+  const headers = await opened.allHeaders();
+  assert.match(headers['content-security-policy'], /default-src 'self';.*frame-ancestors 'none'/);
+  assert.equal(headers['x-frame-options'], 'DENY');
   await waitText('hmi-state', /HMI: connected/);
   // What the page loads: the resources the browser fetched, read again for their sizes.
   const urls = await page.evaluate(() => [location.href, ...performance.getEntriesByType('resource').map((e) => e.name)]);
@@ -172,6 +185,9 @@ test('the page loads small, connects, shows the camera, and every command with i
   await waitText('rcp-state', /RCP: connected/);
   await waitCmd(/^CONNECT operator \*\*\*$/, 'COMPLETED');
   await waitCmd(/^CONTROL BEGIN$/, 'COMPLETED');
+  // The secret is in no storage of the browser.
+  const stored = await page.evaluate(() => JSON.stringify({ ...sessionStorage }) + JSON.stringify({ ...localStorage }) + document.cookie);
+  assert.ok(!stored.includes('hoap3') && !stored.includes(TOKEN), `stored: ${stored}`);
   // Frames from the simulator's camera.
   await page.waitForFunction(() => window.hmiStats.frames >= 10, null, { timeout: 30000 });
   const lat = await page.evaluate(() => window.hmiStats.latencyMs.slice(-10));

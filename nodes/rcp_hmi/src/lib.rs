@@ -3,15 +3,19 @@
 //! and the ground-domain telemetry (camera pictures, detections, the estimated pose, joint states, link state).
 //!
 //! [`session::Session`] is the sans-IO core of one page's RCP session (reconnecting after a lost connection,
-//! every command's state); [`telemetry`] turns ROS messages into the page's JSON; [`run`] puts both on
-//! `http://127.0.0.1:8047/` and on the ROS graph as `/rcp_hmi`.
+//! every command's state, only to the configured gateways); [`access`] decides who may use the HMI (the run's
+//! token, the WebSocket's `Origin`, the page's security headers); [`telemetry`] turns ROS messages into the
+//! page's JSON; [`run`] puts them on `http://127.0.0.1:8047/` and on the ROS graph as `/rcp_hmi`.
 
+pub mod access;
+pub mod config;
 pub mod protocol;
 mod server;
 pub mod session;
 pub mod telemetry;
 
 use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use rcp_common::{CommonError, RosNodeBuilder, Scenario, Shutdown};
@@ -40,42 +44,104 @@ pub enum HmiError {
     },
 }
 
-/// The HMI node has no tunable parameters beyond `use_sim_time`: its settings are command-line options.
+/// The HMI's ROS parameters: only where its config file is. Its settings are not ROS parameters on purpose:
+/// who may open the page and which hosts it reaches must not be changeable by any DDS participant.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HmiParams {}
+#[serde(deny_unknown_fields, default)]
+pub struct HmiParams {
+    /// The HMI config file (config/hmi.yaml), relative to the params file's folder; empty: built-in defaults.
+    pub hmi_config: String,
+}
 
 impl rcp_common::NodeParams for HmiParams {}
+
+impl HmiParams {
+    /// The HMI config file, resolved against the params file's folder; `None` for the built-in defaults.
+    pub fn hmi_config_path(&self, params_file: Option<&Path>) -> Option<PathBuf> {
+        if self.hmi_config.is_empty() {
+            return None;
+        }
+        let path = PathBuf::from(&self.hmi_config);
+        match params_file.and_then(Path::parent) {
+            Some(dir) if path.is_relative() => Some(dir.join(path)),
+            _ => Some(path),
+        }
+    }
+}
 
 /// What the HMI needs to run.
 #[derive(Debug, Clone)]
 pub struct HmiConfig {
-    pub listen: SocketAddr,
-    /// The RCP address the page's connection panel offers (the delayed port by default).
-    pub default_addr: String,
-    pub direct_addr: String,
+    /// Listen address, gateway addresses, allowed origins, limits (`token_file` and `secret_file` are read by
+    /// the binary into `token` and `operator_secret`).
+    pub settings: config::HmiSettings,
+    /// Offer the gateway's own port first instead of the delayed one.
+    pub direct_first: bool,
+    pub token: access::Token,
+    /// The operator secret sent when the page gives none.
+    pub operator_secret: Option<Secret>,
     pub scenario: Scenario,
     /// The node on the ground domain; `None` runs without telemetry (tests of the RCP side).
     pub node: Option<RosNodeBuilder>,
     pub ground_domain: Option<u16>,
 }
 
-/// A running HMI: where it listens, and the task to await.
+/// A secret that `Debug` does not show.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Secret(pub String);
+
+impl std::fmt::Debug for Secret {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Secret(***)")
+    }
+}
+
+/// A running HMI: where it listens, the URL to open, and the task to await.
 #[derive(Debug)]
 pub struct Running {
     pub addr: SocketAddr,
+    pub url: String,
     pub task: tokio::task::JoinHandle<Result<(), HmiError>>,
 }
 
 /// Binds, subscribes and serves until `shutdown`; returns once listening (port 0 gets a free port).
 pub async fn start(config: HmiConfig, shutdown: Shutdown) -> Result<Running, HmiError> {
+    let s = &config.settings;
+    let listener = tokio::net::TcpListener::bind(s.listen).await.map_err(|source| HmiError::Listen { addr: s.listen, source })?;
+    let addr = listener.local_addr().map_err(|source| HmiError::Listen { addr: s.listen, source })?;
+    let delayed = protocol::GatewayChoice { name: "delayed", addr: s.gateway.clone() };
+    let direct = protocol::GatewayChoice { name: "direct", addr: s.gateway_direct.clone() };
+    let gateways = if config.direct_first { vec![direct, delayed] } else { vec![delayed, direct] };
     let hello = protocol::ServerMsg::Hello {
         node: NODE_NAME.into(),
-        default_addr: config.default_addr.clone(),
-        direct_addr: config.direct_addr.clone(),
+        default_addr: gateways[0].addr.clone(),
+        direct_addr: s.gateway_direct.clone(),
+        gateways: gateways.clone(),
+        secret_held: config.operator_secret.is_some(),
         ground_domain: config.ground_domain,
     };
-    let state = Arc::new(server::AppState { hub: telemetry::Hub::new(), hello, shutdown: shutdown.clone() });
+    let origins = access::Origins::new(addr, &s.allowed_origins);
+    let url = access::page_url(addr, &config.token);
+    // Logged before the node exists, so the line stays on the console: /rosout would carry the token to every
+    // participant of the ground domain and into the bags.
+    tracing::info!(rcp = %gateways[0].addr, origins = ?origins.list(), "HMI serving, open {url}");
+    if addr.ip().is_unspecified() && s.allowed_origins.is_empty() {
+        tracing::warn!("listening on every interface: pages loaded by another name than 127.0.0.1 or localhost need that origin (http://HOST:{}) in allowed_origins", addr.port());
+    }
+    let state = Arc::new(server::AppState {
+        hub: telemetry::Hub::new(),
+        hello,
+        shutdown: shutdown.clone(),
+        port: addr.port(),
+        token: config.token.clone(),
+        csp: origins.content_security_policy(),
+        origins,
+        pages: Arc::new(tokio::sync::Semaphore::new(s.max_connections)),
+        max_connections: s.max_connections,
+        max_message_bytes: s.max_message_bytes,
+        gateways: gateways.into_iter().map(|g| g.addr).collect(),
+        operator_secret: config.operator_secret.clone().map(|s| s.0),
+    });
     state.hub.publish_json("scenario", &telemetry::scenario_json(&config.scenario));
     let node = match config.node {
         Some(b) => {
@@ -85,9 +151,6 @@ pub async fn start(config: HmiConfig, shutdown: Shutdown) -> Result<Running, Hmi
         }
         None => None,
     };
-    let listener = tokio::net::TcpListener::bind(config.listen).await.map_err(|source| HmiError::Listen { addr: config.listen, source })?;
-    let addr = listener.local_addr().map_err(|source| HmiError::Listen { addr: config.listen, source })?;
-    tracing::info!(url = %format!("http://{addr}/"), rcp = %config.default_addr, "HMI serving");
     let app = server::router(state);
     let task = tokio::spawn(async move {
         let stop = shutdown.clone();
@@ -97,7 +160,7 @@ pub async fn start(config: HmiConfig, shutdown: Shutdown) -> Result<Running, Hmi
         }
         served.map_err(|source| HmiError::Serve { source })
     });
-    Ok(Running { addr, task })
+    Ok(Running { addr, url, task })
 }
 
 /// Runs the HMI until `shutdown`.

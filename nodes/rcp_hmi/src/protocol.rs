@@ -39,8 +39,16 @@ pub enum LinkPhase {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum ServerMsg {
-    /// First message on every socket.
-    Hello { node: String, default_addr: String, direct_addr: String, ground_domain: Option<u16> },
+    /// First message on every socket. `gateways` are the addresses a `connect` may name, the default first;
+    /// `secret_held`: the HMI sends its own operator secret when the page gives none.
+    Hello {
+        node: String,
+        default_addr: String,
+        direct_addr: String,
+        gateways: Vec<GatewayChoice>,
+        secret_held: bool,
+        ground_domain: Option<u16>,
+    },
     /// The RCP connection's state.
     Link { phase: LinkPhase, addr: String, detail: String, attempt: u32 },
     /// A line on the RCP connection: `dir` is `out` (to the robot) or `in` (from it). `index` is the sent line's
@@ -51,6 +59,13 @@ pub enum ServerMsg {
     Cmd { index: usize, id: Option<u64>, text: String, state: String, detail: String, choices: Vec<String> },
     /// A request the page made could not be carried out.
     Error { text: String },
+}
+
+/// One gateway address the page may connect to, and what it is (`delayed`: through the link, `direct`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GatewayChoice {
+    pub name: &'static str,
+    pub addr: String,
 }
 
 /// Kind byte of a camera picture in a binary WebSocket frame.

@@ -1,12 +1,14 @@
-//! The HMI's edge: the HTTP server (the page, embedded), one WebSocket task per open page driving its
-//! [`Session`] with a real TCP connection and timer, and the ROS subscriptions that feed the telemetry hub.
+//! The HMI's edge: the HTTP server (the page, embedded) behind the [`access`](crate::access) rules, one
+//! WebSocket task per open page (at most `max_connections`) driving its [`Session`] with a real TCP connection
+//! and timer, and the ROS subscriptions that feed the telemetry hub.
 
 use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::extract::State;
-use axum::http::header;
+use axum::extract::{Request, State};
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
@@ -17,6 +19,7 @@ use tokio::net::tcp::OwnedWriteHalf;
 use tokio::net::TcpStream;
 use tokio::sync::mpsc;
 
+use crate::access::{self, Origins, Presented, Token};
 use crate::protocol::{self, ServerMsg};
 use crate::session::{Action, Input, Session};
 use crate::telemetry::{self, topics, Hub, Telemetry, Throttle};
@@ -41,6 +44,18 @@ pub(crate) struct AppState {
     pub(crate) hub: Hub,
     pub(crate) hello: ServerMsg,
     pub(crate) shutdown: Shutdown,
+    /// The port served on, which names the token's cookie.
+    pub(crate) port: u16,
+    pub(crate) token: Token,
+    pub(crate) origins: Origins,
+    pub(crate) csp: String,
+    /// One permit per open page.
+    pub(crate) pages: Arc<tokio::sync::Semaphore>,
+    pub(crate) max_connections: usize,
+    pub(crate) max_message_bytes: usize,
+    /// The addresses a page may connect to.
+    pub(crate) gateways: Vec<String>,
+    pub(crate) operator_secret: Option<String>,
 }
 
 pub(crate) fn router(state: Arc<AppState>) -> Router {
@@ -49,7 +64,61 @@ pub(crate) fn router(state: Arc<AppState>) -> Router {
         .route("/app.js", get(|| async { asset("text/javascript; charset=utf-8", APP_JS) }))
         .route("/style.css", get(|| async { asset("text/css; charset=utf-8", STYLE_CSS) }))
         .route("/ws", get(ws_upgrade))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), guard))
         .with_state(state)
+}
+
+/// Every request passes here: the WebSocket's origin, then the token (see [`access`]); every answer gets the
+/// security headers.
+async fn guard(State(state): State<Arc<AppState>>, req: Request, next: Next) -> Response {
+    let headers = req.headers();
+    let is_ws = req.uri().path() == "/ws";
+    let response = if is_ws && !state.origins.allows(headers.get(header::ORIGIN).and_then(|v| v.to_str().ok())) {
+        let origin = headers.get(header::ORIGIN).map(|v| String::from_utf8_lossy(v.as_bytes()).into_owned());
+        tracing::warn!(origin = ?origin, "WebSocket refused: not a page of this HMI");
+        (StatusCode::FORBIDDEN, "rcp_hmi: pages of this origin may not use the HMI\n").into_response()
+    } else {
+        let cookies = headers.get_all(header::COOKIE).iter().filter_map(|v| v.to_str().ok());
+        let authorization = headers.get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
+        match access::check_request(&state.token, state.port, cookies, authorization, req.uri().query()) {
+            Presented::Valid => next.run(req).await,
+            // A WebSocket client that cannot set headers may carry it in the URL; it has no address bar.
+            Presented::ValidInQuery if is_ws => next.run(req).await,
+            Presented::ValidInQuery => {
+                let path = req.uri().path().to_owned();
+                let mut r = (StatusCode::SEE_OTHER, [(header::LOCATION, path)]).into_response();
+                if let Ok(v) = HeaderValue::from_str(&access::set_cookie(state.port, &state.token)) {
+                    r.headers_mut().insert(header::SET_COOKIE, v);
+                }
+                r
+            }
+            Presented::Missing => {
+                let text = format!(
+                    "rcp_hmi: this page needs the HMI's access token. Open the URL rcp_hmi logged when it started \
+                     (http://127.0.0.1:{}/?token=...), or set the token with RCP_HMI_TOKEN or --token-file.\n",
+                    state.port
+                );
+                (StatusCode::UNAUTHORIZED, [(header::WWW_AUTHENTICATE, "Bearer realm=\"rcp_hmi\"")], text).into_response()
+            }
+        }
+    };
+    secured(&state, response)
+}
+
+fn secured(state: &AppState, mut r: Response) -> Response {
+    let ok = r.status() == StatusCode::OK;
+    let h = r.headers_mut();
+    if let Ok(v) = HeaderValue::from_str(&state.csp) {
+        h.insert(header::CONTENT_SECURITY_POLICY, v);
+    }
+    h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    h.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
+    // The first load's URL carries the token: no other site may see it as a referrer.
+    h.insert(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer"));
+    if !ok {
+        h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    }
+    r
 }
 
 fn asset(content_type: &'static str, body: &'static str) -> Response {
@@ -57,8 +126,14 @@ fn asset(content_type: &'static str, body: &'static str) -> Response {
 }
 
 async fn ws_upgrade(ws: WebSocketUpgrade, State(state): State<Arc<AppState>>) -> Response {
-    ws.on_upgrade(move |socket| async move {
+    let Ok(permit) = state.pages.clone().try_acquire_owned() else {
+        tracing::warn!(max_connections = state.max_connections, "WebSocket refused: too many pages open");
+        let text = format!("rcp_hmi: {} pages are open already, the most it serves (max_connections); close one\n", state.max_connections);
+        return (StatusCode::SERVICE_UNAVAILABLE, text).into_response();
+    };
+    ws.max_message_size(state.max_message_bytes).max_frame_size(state.max_message_bytes).on_upgrade(move |socket| async move {
         page_task(socket, state).await;
+        drop(permit);
     })
 }
 
@@ -85,7 +160,7 @@ async fn page_task(mut ws: WebSocket, state: Arc<AppState>) {
             return;
         }
     }
-    let mut session = Session::new();
+    let mut session = Session::new(state.gateways.clone(), state.operator_secret.clone());
     let (tcp_tx, mut tcp_rx) = mpsc::channel::<(u64, TcpEvent)>(TCP_EVENTS);
     let mut generation = 0u64;
     let mut writer: Option<OwnedWriteHalf> = None;

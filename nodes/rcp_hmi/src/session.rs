@@ -49,6 +49,10 @@ pub enum Action {
 
 #[derive(Debug)]
 pub struct Session {
+    /// The only addresses this session may connect to: the gateway addresses of the HMI's config.
+    gateways: Vec<String>,
+    /// The operator secret the HMI holds, sent when the page gives none.
+    held_secret: Option<String>,
     target: Option<Target>,
     phase: LinkPhase,
     tracker: CommandTracker,
@@ -57,15 +61,17 @@ pub struct Session {
     detail: String,
 }
 
-impl Default for Session {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 impl Session {
-    pub fn new() -> Self {
-        Self { target: None, phase: LinkPhase::Disconnected, tracker: CommandTracker::new(), failures: 0, detail: String::new() }
+    /// A session that may connect to `gateways` only; `held_secret` stands in for a secret the page leaves out.
+    pub fn new(gateways: Vec<String>, held_secret: Option<String>) -> Self {
+        Self {
+            gateways,
+            held_secret,
+            target: None, phase: LinkPhase::Disconnected,
+            tracker: CommandTracker::new(),
+            failures: 0,
+            detail: String::new(),
+        }
     }
 
     pub fn phase(&self) -> LinkPhase {
@@ -85,11 +91,21 @@ impl Session {
                     out.push(error("profile and secret are single words"));
                     return out;
                 }
+                // The page offers the configured addresses only; anything else is a page that was tampered with
+                // or another program using the HMI to reach hosts the operator never configured.
+                if !self.gateways.contains(&addr) {
+                    out.push(error(&format!(
+                        "refused: {addr} is not a gateway address of this HMI; it connects only to {} (gateway and \
+                         gateway_direct in its config)",
+                        self.gateways.join(" and ")
+                    )));
+                    return out;
+                }
                 if self.phase != LinkPhase::Disconnected {
                     self.lose_open_commands(&mut out, "connection replaced");
                     out.push(Action::Close);
                 }
-                let secret = secret.filter(|s| !s.trim().is_empty());
+                let secret = secret.filter(|s| !s.trim().is_empty()).or_else(|| self.held_secret.clone());
                 self.target = Some(Target { addr: addr.clone(), profile, secret, control });
                 self.failures = 0;
                 self.phase = LinkPhase::Connecting;
@@ -247,6 +263,10 @@ fn cmd_msg(index: usize, id: Option<u64>, text: &str, state: &CommandState) -> A
 mod tests {
     use super::*;
 
+    fn session() -> Session {
+        Session::new(vec!["127.0.0.1:4748".into(), "127.0.0.1:4747".into()], None)
+    }
+
     fn connect() -> Input {
         Input::Page(ClientMsg::Connect { addr: "127.0.0.1:4748".into(), profile: "operator".into(), secret: Some("hoap3".into()), control: true })
     }
@@ -265,7 +285,7 @@ mod tests {
 
     #[test]
     fn connecting_sends_connect_and_control_and_masks_the_secret() {
-        let mut s = Session::new();
+        let mut s = session();
         let a = s.handle(connect(), 0);
         assert!(a.contains(&Action::Open("127.0.0.1:4748".into())));
         assert!(sent(&a).is_empty(), "nothing is sent before the socket is up");
@@ -284,7 +304,7 @@ mod tests {
 
     #[test]
     fn every_command_shows_pending_at_once_then_follows_its_replies() {
-        let mut s = Session::new();
+        let mut s = session();
         s.handle(connect(), 0);
         s.handle(Input::TcpUp, 0);
         let a = s.handle(Input::Page(ClientMsg::Line { text: "MOVE WALKING FORWARD 2 STEPS".into() }), 10);
@@ -306,7 +326,7 @@ mod tests {
 
     #[test]
     fn a_lost_connection_marks_open_commands_lost_and_reconnects_with_backoff() {
-        let mut s = Session::new();
+        let mut s = session();
         s.handle(connect(), 0);
         s.handle(Input::TcpUp, 0);
         s.handle(Input::Page(ClientMsg::Line { text: "MOVE WALKING FORWARD 9 STEPS".into() }), 1);
@@ -330,7 +350,7 @@ mod tests {
 
     #[test]
     fn disconnect_says_goodbye_and_stops_reconnecting() {
-        let mut s = Session::new();
+        let mut s = session();
         s.handle(connect(), 0);
         s.handle(Input::TcpUp, 0);
         let a = s.handle(Input::Page(ClientMsg::Disconnect), 1);
@@ -342,5 +362,30 @@ mod tests {
         assert!(s.handle(Input::RetryDue, 3).is_empty());
         let a = s.handle(Input::Page(ClientMsg::Line { text: "QUERY POSITION".into() }), 4);
         assert!(sent(&a).is_empty() && matches!(page(&a)[..], [ServerMsg::Error { .. }]));
+    }
+
+    #[test]
+    fn only_the_configured_gateways_are_reached() {
+        let mut s = session();
+        let elsewhere = Input::Page(ClientMsg::Connect { addr: "10.0.0.1:22".into(), profile: "operator".into(), secret: None, control: false });
+        let a = s.handle(elsewhere, 0);
+        assert!(!a.iter().any(|a| matches!(a, Action::Open(_))), "{a:?}");
+        let [ServerMsg::Error { text }] = &page(&a)[..] else { panic!("one error: {a:?}") };
+        assert!(text.starts_with("refused: 10.0.0.1:22 is not a gateway address of this HMI; it connects only to 127.0.0.1:4748 and 127.0.0.1:4747"), "{text}");
+        assert_eq!(s.phase(), LinkPhase::Disconnected);
+        let direct = Input::Page(ClientMsg::Connect { addr: "127.0.0.1:4747".into(), profile: "operator".into(), secret: None, control: false });
+        assert!(s.handle(direct, 1).contains(&Action::Open("127.0.0.1:4747".into())));
+    }
+
+    #[test]
+    fn a_held_secret_stands_in_for_the_one_the_page_leaves_out() {
+        let mut s = Session::new(vec!["127.0.0.1:4748".into()], Some("s3cret".into()));
+        s.handle(Input::Page(ClientMsg::Connect { addr: "127.0.0.1:4748".into(), profile: "operator".into(), secret: None, control: false }), 0);
+        let a = s.handle(Input::TcpUp, 1);
+        assert_eq!(sent(&a), vec!["CONNECT operator s3cret"]);
+        assert!(page(&a).iter().all(|m| !serde_json::to_string(m).expect("json").contains("s3cret")), "{a:?}");
+        // One the page gives wins.
+        s.handle(Input::Page(ClientMsg::Connect { addr: "127.0.0.1:4748".into(), profile: "operator".into(), secret: Some("typed".into()), control: false }), 2);
+        assert_eq!(sent(&s.handle(Input::TcpUp, 3)), vec!["CONNECT operator typed"]);
     }
 }

@@ -2,34 +2,13 @@
 //! gateway. The page's connect becomes CONNECT and CONTROL BEGIN on the gateway, lines and command states flow
 //! both ways, and a gateway restart is shown and followed by a new session.
 
-use std::time::Duration;
+mod common;
 
-use futures::{SinkExt, StreamExt};
-use rcp_common::{Scenario, Shutdown};
-use serde_json::Value;
+use common::{until, Hmi, LIMIT};
+use futures::SinkExt;
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::net::TcpListener;
 use tokio_tungstenite::tungstenite::Message;
-
-const LIMIT: Duration = Duration::from_secs(10);
-
-type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
-
-/// Reads page messages until one satisfies `pred`, failing with `what` if none does in time.
-async fn until(ws: &mut Ws, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
-    let fut = async {
-        while let Some(Ok(m)) = ws.next().await {
-            if let Message::Text(t) = m {
-                let v: Value = serde_json::from_str(t.as_str()).expect("json from the HMI");
-                if pred(&v) {
-                    return v;
-                }
-            }
-        }
-        panic!("socket ended before {what}");
-    };
-    tokio::time::timeout(LIMIT, fut).await.unwrap_or_else(|_| panic!("never got {what}"))
-}
 
 /// One gateway session: greeting, then each line answered COMPLETED with the next id; returns the lines read.
 async fn gateway_session(listener: &TcpListener, first_id: u64, lines: usize) -> Vec<String> {
@@ -50,27 +29,14 @@ async fn gateway_session(listener: &TcpListener, first_id: u64, lines: usize) ->
 async fn page_session_flows_and_survives_a_gateway_restart() {
     let gateway = TcpListener::bind("127.0.0.1:0").await.expect("bind");
     let gw_addr = gateway.local_addr().expect("addr").to_string();
-    let shutdown = Shutdown::new();
-    let config = rcp_hmi::HmiConfig {
-        listen: "127.0.0.1:0".parse().expect("addr"),
-        default_addr: gw_addr.clone(),
-        direct_addr: gw_addr.clone(),
-        scenario: Scenario::lunar().expect("scenario"),
-        node: None,
-        ground_domain: None,
-    };
-    let hmi = rcp_hmi::start(config, shutdown.clone()).await.expect("HMI starts");
+    let hmi = Hmi::start(&gw_addr, &gw_addr, |_| {}).await;
 
-    // The page is served from the binary.
-    let http = tokio::net::TcpStream::connect(hmi.addr).await.expect("http");
-    let (hr, mut hw) = http.into_split();
-    hw.write_all(b"GET / HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").await.expect("request");
-    let mut body = String::new();
-    let mut hr = BufReader::new(hr);
-    tokio::time::timeout(LIMIT, tokio::io::AsyncReadExt::read_to_string(&mut hr, &mut body)).await.expect("page in time").expect("page");
+    // The page is served from the binary, to the token's holder.
+    let cookie = format!("Cookie: rcp_hmi_token_{}={}", hmi.addr.port(), common::TOKEN);
+    let body = hmi.get("/", &[&cookie]).await;
     assert!(body.starts_with("HTTP/1.1 200") && body.contains("HOAP-3 teleoperation"), "{body:.200}");
 
-    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{}/ws", hmi.addr)).await.expect("websocket");
+    let mut ws = hmi.page_ws().await;
     let hello = until(&mut ws, "hello", |v| v["type"] == "hello").await;
     assert_eq!(hello["default_addr"], gw_addr.as_str());
     until(&mut ws, "the scenario", |v| v["type"] == "scenario").await;
@@ -102,6 +68,5 @@ async fn page_session_flows_and_survives_a_gateway_restart() {
     // A malformed page message is answered, not fatal.
     ws.send(Message::Text(r#"{"type":"fly"}"#.into())).await.expect("send");
     until(&mut ws, "an error", |v| v["type"] == "error").await;
-    shutdown.trigger();
-    tokio::time::timeout(LIMIT, hmi.task).await.expect("HMI stops").expect("join").expect("clean stop");
+    hmi.stop().await;
 }

@@ -7,6 +7,9 @@ const S = {
   ws: null, wsRetryMs: 500, conn: 0, phase: 'disconnected',
   cmdRows: new Map(), logRows: new Map(), scenario: null, odom: null, detections: [], held: null,
   lastUrl: null, choosing: null,
+  // The session to open again after the HMI comes back. Kept in this page's memory only: the operator secret
+  // is never written to the browser's storage.
+  target: null,
 };
 // Figures the browser tests read: frames shown and their latency from the simulator's stamp.
 window.hmiStats = { frames: 0, latencyMs: [], messages: 0 };
@@ -34,13 +37,17 @@ function openWs() {
     S.wsRetryMs = 500;
     badge('hmi-state', 'HMI: connected', 'ok');
     // A page that was connected asks again after the HMI came back.
-    const target = JSON.parse(sessionStorage.getItem('rcpTarget') || 'null');
-    if (target) send(target);
+    if (S.target) send(S.target);
   };
   ws.onclose = () => {
-    badge('hmi-state', `HMI: lost, retrying in ${(S.wsRetryMs / 1000).toFixed(1)} s`, 'bad');
+    const wait = S.wsRetryMs;
+    badge('hmi-state', `HMI: lost, retrying in ${(wait / 1000).toFixed(1)} s`, 'bad');
     badge('rcp-state', 'RCP: unknown (HMI lost)', 'warn');
-    setTimeout(openWs, S.wsRetryMs);
+    // An HMI that came back with another token refuses this page: say so rather than retry in silence.
+    fetch('/', { method: 'HEAD', cache: 'no-store' }).then((r) => {
+      if (r.status === 401) badge('hmi-state', `HMI: this page's access token is not valid any more; open the URL rcp_hmi logged (retrying in ${(wait / 1000).toFixed(1)} s)`, 'bad');
+    }, () => {});
+    setTimeout(openWs, wait);
     S.wsRetryMs = Math.min(S.wsRetryMs * 2, 5000);
   };
   ws.onmessage = (e) => {
@@ -52,7 +59,7 @@ function openWs() {
 
 function onMessage(m) {
   switch (m.type) {
-    case 'hello': if (!$('addr').value) $('addr').value = m.default_addr; break;
+    case 'hello': onHello(m); break;
     case 'link': onLink(m); break;
     case 'rcp': onRcp(m); break;
     case 'cmd': onCmd(m); break;
@@ -63,6 +70,15 @@ function onMessage(m) {
     case 'joints': S.joints = m; break;
     case 'link_state': onLinkState(m); break;
   }
+}
+
+// The HMI connects only to the gateway addresses of its config: the page offers those, the default first.
+function onHello(m) {
+  const sel = $('addr');
+  const keep = sel.value;
+  sel.replaceChildren(...m.gateways.map((g) => new Option(`${g.name} (${g.addr})`, g.addr)));
+  sel.value = m.gateways.some((g) => g.addr === keep) ? keep : m.default_addr;
+  $('secret').placeholder = m.secret_held ? 'held by the HMI' : '';
 }
 
 function onLink(m) {
@@ -329,11 +345,10 @@ function wire() {
   };
   $('conn').onsubmit = (e) => {
     e.preventDefault();
-    const target = { type: 'connect', addr: $('addr').value.trim(), profile: $('profile').value.trim(), secret: $('secret').value || null, control: $('control').checked };
-    sessionStorage.setItem('rcpTarget', JSON.stringify(target));
-    send(target);
+    S.target = { type: 'connect', addr: $('addr').value, profile: $('profile').value.trim(), secret: $('secret').value || null, control: $('control').checked };
+    send(S.target);
   };
-  $('disconnect').onclick = () => { sessionStorage.removeItem('rcpTarget'); send({ type: 'disconnect' }); };
+  $('disconnect').onclick = () => { S.target = null; send({ type: 'disconnect' }); };
   $('manual').onsubmit = (e) => {
     e.preventDefault();
     const t = $('line').value.trim();
