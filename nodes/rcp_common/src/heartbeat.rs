@@ -9,14 +9,17 @@
 //! entities, while the dead one's stay in the discovery tables until its lease ends.
 //!
 //! The publisher is started by [`crate::RosNode`] for every node; the tracker is pure (beats and time in,
-//! [`Liveness`] changes out), used by the gateway and the launcher.
+//! [`Liveness`] changes out), used by the gateway, the launcher and the simulator. [`Peers`] is what a node that
+//! depends on others keeps of the changes (the gateway on the planners and the simulator, the planners on the
+//! simulator), and [`watch`] the loop that feeds it from the topic.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use rcp_msgs::builtin_interfaces::Time;
 use rcp_msgs::rcp::Heartbeat;
-use ros2_client::Publisher;
+use futures::StreamExt;
+use ros2_client::{Publisher, Subscription};
 use rustdds::RTPSEntity;
 
 /// The topic every node beats on.
@@ -187,6 +190,116 @@ impl LivenessTracker {
     }
 }
 
+/// What a watcher knows of one node that beats.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Peer {
+    pub alive: bool,
+    pub incarnation: String,
+    pub pid: u32,
+    /// Since when it is silent, when it is not alive.
+    pub silent_since: Option<Instant>,
+}
+
+/// Why a node that a task started with is gone.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Gone {
+    /// No beat for `silent_s`: dead or hung.
+    Silent { silent_s: f64 },
+    /// Beating as a new process (pid `pid`), which knows nothing of what the old one was doing.
+    Restarted { pid: u32 },
+}
+
+impl std::fmt::Display for Gone {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Gone::Silent { silent_s } => write!(f, "stopped: no heartbeat for {silent_s:.1} s (the node died or hangs)"),
+            Gone::Restarted { pid } => write!(f, "restarted (pid {pid})"),
+        }
+    }
+}
+
+/// Every node that beats, by fully qualified name, as the [`Liveness`] changes say.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Peers(BTreeMap<String, Peer>);
+
+impl Peers {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Takes a change from the tracker, seen at `now`.
+    pub fn apply(&mut self, change: &Liveness, now: Instant) {
+        match change {
+            Liveness::Up { node, incarnation, pid, .. } => {
+                self.0.insert(node.clone(), Peer { alive: true, incarnation: incarnation.clone(), pid: *pid, silent_since: None });
+            }
+            Liveness::Lost { node, incarnation, pid, silent } => {
+                let silent_since = Some(now.checked_sub(*silent).unwrap_or(now));
+                self.0.insert(node.clone(), Peer { alive: false, incarnation: incarnation.clone(), pid: *pid, silent_since });
+            }
+        }
+    }
+
+    pub fn get(&self, node: &str) -> Option<&Peer> {
+        self.0.get(node)
+    }
+
+    /// The node beating with `incarnation`, if one does.
+    pub fn node_of(&self, incarnation: &str) -> Option<&str> {
+        self.0.iter().find(|(_, p)| p.incarnation == incarnation).map(|(n, _)| n.as_str())
+    }
+
+    /// Whether `node`, as it beat with `incarnation` when a task started, is gone by `now`: silent, or replaced
+    /// by a new process. A node never seen is not gone (it may not beat at all).
+    pub fn gone(&self, node: &str, incarnation: &str, now: Instant) -> Option<Gone> {
+        let peer = self.0.get(node)?;
+        if !peer.alive {
+            let silent_s = peer.silent_since.map_or(0.0, |since| now.saturating_duration_since(since).as_secs_f64());
+            Some(Gone::Silent { silent_s })
+        } else {
+            (peer.incarnation != incarnation).then_some(Gone::Restarted { pid: peer.pid })
+        }
+    }
+
+    #[cfg(test)]
+    fn insert(&mut self, node: &str, peer: Peer) {
+        self.0.insert(node.to_owned(), peer);
+    }
+}
+
+/// Reads `sub` (the [`TOPIC`]) into `tracker` until `stop` completes or the subscription ends, and hands each
+/// change to `on_change` with the time it was seen: beats as they come, losses when their silence ends.
+pub async fn watch(
+    sub: Subscription<Heartbeat>,
+    mut tracker: LivenessTracker,
+    stop: impl std::future::Future<Output = ()>,
+    mut on_change: impl FnMut(Liveness, Instant),
+) {
+    let stream = sub.async_stream();
+    futures::pin_mut!(stream);
+    futures::pin_mut!(stop);
+    loop {
+        // Wakes at the next possible loss, and at least every beat period (beats may start any time).
+        let next = tracker.next_deadline().map_or(PERIOD, |at| at.saturating_duration_since(Instant::now()));
+        let changes = tokio::select! {
+            () = &mut stop => return,
+            () = tokio::time::sleep(next.min(PERIOD)) => tracker.expire(Instant::now()),
+            item = stream.next() => match item {
+                Some(Ok((beat, _info))) => tracker.on_beat(&beat, Instant::now()).into_iter().collect(),
+                Some(Err(e)) => {
+                    tracing::debug!(error = ?e, "undecodable heartbeat");
+                    continue;
+                }
+                None => return,
+            },
+        };
+        let now = Instant::now();
+        for change in changes {
+            on_change(change, now);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -243,5 +356,24 @@ mod tests {
         t.on_beat(&beat("/n", "a"), t0);
         t.on_beat(&beat("/n", "a"), t0 - Duration::from_millis(300));
         assert_eq!(t.next_deadline(), Some(t0 + LOST_AFTER));
+    }
+    #[test]
+    fn a_task_depends_on_the_incarnations_it_started_with() {
+        let t0 = Instant::now();
+        let mut peers = Peers::new();
+        peers.apply(&Liveness::Up { node: "/joint_state_sim".into(), incarnation: "s".into(), pid: 9, restarted: false }, t0);
+        assert_eq!(peers.node_of("s"), Some("/joint_state_sim"));
+        assert_eq!(peers.gone("/joint_state_sim", "s", t0), None);
+        // Silent for 0.8 s when called lost, 0.2 s later: gone for a second.
+        let silent = Duration::from_millis(800);
+        peers.apply(&Liveness::Lost { node: "/joint_state_sim".into(), incarnation: "s".into(), pid: 9, silent }, t0 + silent);
+        let gone = peers.gone("/joint_state_sim", "s", t0 + Duration::from_secs(1));
+        assert!(matches!(gone, Some(Gone::Silent { silent_s }) if (silent_s - 1.0).abs() < 1e-9), "{gone:?}");
+        // Back as a new process: gone all the same, the new pid named.
+        peers.insert("/joint_state_sim", Peer { alive: true, incarnation: "t".into(), pid: 10, silent_since: None });
+        assert_eq!(peers.gone("/joint_state_sim", "s", t0), Some(Gone::Restarted { pid: 10 }));
+        assert_eq!(peers.gone("/joint_state_sim", "t", t0), None);
+        // A node never seen is not waited on.
+        assert_eq!(peers.gone("/other", "x", t0), None);
     }
 }

@@ -2,7 +2,7 @@
 //! ends), hand each to a callback, and log the ones that cannot be decoded instead of ending.
 
 use futures::StreamExt;
-use ros2_client::Subscription;
+use ros2_client::{MessageInfo, Subscription};
 use serde::de::DeserializeOwned;
 
 use crate::Shutdown;
@@ -15,13 +15,23 @@ pub async fn until_shutdown<T: DeserializeOwned + 'static>(
     shutdown: Shutdown,
     mut on_message: impl FnMut(T),
 ) {
+    with_info(sub, topic, shutdown, move |msg, _| on_message(msg)).await
+}
+
+/// [`until_shutdown`], the callback also given each sample's info (its writer, its time stamps).
+pub async fn with_info<T: DeserializeOwned + 'static>(
+    sub: Subscription<T>,
+    topic: &str,
+    shutdown: Shutdown,
+    mut on_message: impl FnMut(T, MessageInfo),
+) {
     let stream = sub.async_stream();
     futures::pin_mut!(stream);
     loop {
         tokio::select! {
             () = shutdown.wait() => break,
             item = stream.next() => match item {
-                Some(Ok((msg, _))) => on_message(msg),
+                Some(Ok((msg, info))) => on_message(msg, info),
                 Some(Err(e)) => tracing::warn!(topic, error = %e, "bad sample skipped"),
                 None => break,
             },

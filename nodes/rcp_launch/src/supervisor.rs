@@ -22,8 +22,12 @@ use std::time::Duration;
 
 use rcp_common::scenario::Launch;
 
-/// A node that stays up this long is considered healthy again: its next crash restarts it after `initial`.
-pub const HEALTHY_AFTER: Duration = Duration::from_secs(30);
+/// A node that stays up this long is considered healthy again: its next crash restarts it after `initial`. A
+/// node that fails of its own set-up (a bad config, a port in use) fails within a second or two of its start,
+/// and its restarts double; one killed after serving for a while (an operator's `kill`, the liveness watch, an
+/// out-of-memory kill) is back as fast as the first time, so a robot whose planner dies twice in a minute is not
+/// left waiting seconds more each time. A node that dies over and over anyway is given up by rule 3.
+pub const HEALTHY_AFTER: Duration = Duration::from_secs(5);
 
 /// The supervisor's settings (the scenario's `launch:` section), each checked.
 #[derive(Debug, Clone, PartialEq)]
@@ -402,7 +406,10 @@ mod tests {
         s.poll(1.5);
         assert_eq!(restart_in(s.exited("a", 2.0)), 1.0);
         s.poll(3.0);
-        assert_eq!(restart_in(s.exited("a", 3.0 + 31.0)), 0.5);
+        // Up 4.9 s: still a quick failure.
+        assert_eq!(restart_in(s.exited("a", 3.0 + 4.9)), 2.0);
+        s.poll(10.0);
+        assert_eq!(restart_in(s.exited("a", 10.0 + 5.0)), 0.5);
     }
 
     #[test]
@@ -426,12 +433,13 @@ mod tests {
 
     #[test]
     fn restarts_older_than_the_window_no_longer_count() {
-        let mut s = limited(2, 10);
+        let mut s = limited(2, 4);
         s.poll(0.0);
         let t = crash_and_restart(&mut s, "a", 1.0);
         crash_and_restart(&mut s, "a", t + 1.0);
-        // Two restarts in the window: a third crash now would be given up, but the first has left the window.
-        assert_eq!(s.exited("a", 11.0), Exit::Restart { delay_s: 2.0, in_window: 2 });
+        // Two restarts in the window (at 1.0 and 2.5): a third crash now would be given up, but the first has
+        // left the window. (Up since 3.5: not yet healthy, so the backoff still doubles.)
+        assert_eq!(s.exited("a", 6.0), Exit::Restart { delay_s: 2.0, in_window: 2 });
     }
 
     #[test]

@@ -5,13 +5,14 @@
 use std::time::{Duration, Instant};
 
 use rcp_common::clock::{ns_from_time, time_from_ns};
+use rcp_common::heartbeat::Peers;
 use rcp_msgs::rcp::TrajectoryStatus;
 use rcp_msgs::trajectory_msgs::JointTrajectory;
 use tokio::sync::{broadcast, mpsc, watch};
 
 use super::actions::Progress;
 use super::execute::remaining_m;
-use super::state::{lock, Shared};
+use super::state::{lock, Executor, Shared};
 use super::GoalFailure;
 use crate::convert::{self, Window};
 use crate::node_params::GaitNodeParams;
@@ -47,6 +48,9 @@ pub(super) struct Drive<'a> {
     session: Session,
     streamer: Streamer,
     status: broadcast::Receiver<TrajectoryStatus>,
+    peers: watch::Receiver<Peers>,
+    /// The process executing the session's trajectories, as it beat when the session started.
+    executor: Option<Executor>,
     /// Requested steps done by the route's earlier sessions.
     steps_before: usize,
     /// Set when a cancel could not be planned: the motion runs to its end and says so.
@@ -77,6 +81,8 @@ impl<'a> Drive<'a> {
             session,
             streamer: Streamer::new(cfg, first),
             status: shared.status.subscribe(),
+            peers: shared.peers.clone(),
+            executor: None,
             steps_before,
             note: String::new(),
         }
@@ -102,14 +108,17 @@ impl<'a> Drive<'a> {
     /// Sends the current plan from its start, the robot standing at its first sample, and anchors the plan's
     /// timeline where the robot acknowledged it. A cancel while the robot has not acknowledged it yet (a busy
     /// or a dead simulator) holds the robot where it stands and ends the wait: `Ok(Some(note))`.
+    /// The executor gone meanwhile (dead, or restarted and so without the trajectory) fails the motion at once.
     async fn send_fresh(&mut self, cancel: &mut watch::Receiver<bool>) -> Result<Option<String>, GoalFailure> {
+        self.executor = self.shared.executor();
         let window = self.streamer.fresh();
         let (id, stamp_ns) = self.send(&window);
         let timeout_s = self.params.stream.status_timeout_s;
-        let status = &mut self.status;
+        let (status, peers, executor) = (&mut self.status, &mut self.peers, &self.executor);
         let ack = tokio::time::timeout(Duration::from_secs_f64(timeout_s), async {
             loop {
                 let received = tokio::select! {
+                    gone = executor_gone(peers, executor) => return Err(gone),
                     st = status.recv() => st,
                     changed = cancel.changed() => {
                         if changed.is_err() || *cancel.borrow() {
@@ -203,27 +212,33 @@ impl<'a> Drive<'a> {
         let tol = self.params.stream.settle_tolerance_rad;
         let timeout_s = self.params.stream.settle_timeout_s;
         let mut joints = self.shared.joints.clone();
+        let mut peers = self.peers.clone();
         let since = Instant::now();
         let mut worst = (f64::INFINITY, "");
         let reached = tokio::time::timeout(Duration::from_secs_f64(timeout_s), async {
+            let gone = executor_gone(&mut peers, &self.executor);
+            futures::pin_mut!(gone);
             loop {
                 if let Some(m) = *joints.borrow_and_update() {
                     if m.arrived >= since {
                         worst = convert::max_joint_error(&m.joints.q, &target);
                         if worst.0 <= tol {
-                            return true;
+                            return Ok(());
                         }
                     }
                 }
-                if joints.changed().await.is_err() {
-                    return false;
+                tokio::select! {
+                    changed = joints.changed() => if changed.is_err() {
+                        return Err(GoalFailure::ShuttingDown);
+                    },
+                    gone = &mut gone => return Err(gone),
                 }
             }
         })
         .await;
         match reached {
-            Ok(true) => Ok(()),
-            Ok(false) => Err(GoalFailure::ShuttingDown),
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => Err(e),
             Err(_) => Err(GoalFailure::NotSettled { joint: worst.1, error_rad: worst.0, timeout_s }),
         }
     }
@@ -264,6 +279,8 @@ impl<'a> Drive<'a> {
                     }
                     continue;
                 }
+                // Stopping too: a stop sent to a dead robot is never played, and waiting for it helps nobody.
+                gone = executor_gone(&mut self.peers, &self.executor) => return Err(gone),
                 changed = cancel.changed(), if !stopping => {
                     if changed.is_ok() && *cancel.borrow() {
                         if let Some(note) = self.stop() {
@@ -348,5 +365,20 @@ impl<'a> Drive<'a> {
         let msg: JointTrajectory = convert::hold(&measured.joints.q, HOLD_S, time_from_ns(stamp_ns));
         self.streamer.record_other(convert::trajectory_id(&msg.header.stamp), stamp_ns);
         self.shared.publish(msg);
+    }
+}
+
+/// Resolves when `executor` is gone: silent for the heartbeat's loss time, or beating as a new process that knows
+/// nothing of the motion. Never, without an executor.
+async fn executor_gone(peers: &mut watch::Receiver<Peers>, executor: &Option<Executor>) -> GoalFailure {
+    let Some(ex) = executor else { return std::future::pending().await };
+    loop {
+        if let Some(gone) = peers.borrow_and_update().gone(&ex.node, &ex.incarnation, Instant::now()) {
+            tracing::warn!(node = %ex.node, %gone, "the robot is gone: the motion is given up");
+            return GoalFailure::ExecutorGone { node: ex.node.clone(), gone: gone.to_string() };
+        }
+        if peers.changed().await.is_err() {
+            return std::future::pending().await;
+        }
     }
 }

@@ -50,6 +50,8 @@ pub enum GoalFailure {
     NoAcknowledgement { id: String, timeout_s: f64 },
     #[error("the robot did not settle at the planned posture: {joint} is {error_rad:.4} rad away after {timeout_s} s")]
     NotSettled { joint: &'static str, error_rad: f64, timeout_s: f64 },
+    #[error("the robot ({node}) {gone}; the motion was given up")]
+    ExecutorGone { node: String, gone: String },
     #[error("the robot's clock stopped (no /clock progress for {stall_s} s)")]
     ClockStopped { stall_s: f64 },
     #[error("the node is shutting down")]

@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 
 use hoap3_kinematics::Robot;
 use rcp_common::clock::{ns_from_time, Clock};
+use rcp_common::heartbeat::{self, LivenessTracker, Peers};
 use rcp_common::{qos, read, RosNodeBuilder, Scenario, Shutdown};
 use rcp_msgs::nav_msgs::Odometry;
 use rcp_msgs::rcp::{GoToAction, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction};
@@ -61,6 +62,8 @@ pub async fn run(config: NodeConfig, shutdown: Shutdown) -> Result<(), NodeError
     let (joints_tx, joints) = watch::channel(None);
     let (odom_tx, odom) = watch::channel(None);
     let (status, _) = broadcast::channel(256);
+    let (peers_tx, peers) = watch::channel(Peers::new());
+    let (executor_tx, executor) = watch::channel(None);
     let knowledge = Knowledge::from_scenario(&config.scenario);
     // Latest-value telemetry, best effort: a reliable reader that dies without leaving the graph holds the
     // simulator's send window until its lease ends (README, Known issues), stalling these topics for every
@@ -69,13 +72,14 @@ pub async fn run(config: NodeConfig, shutdown: Shutdown) -> Result<(), NodeError
     let odom_sub = node.subscription::<Odometry>(topics::ODOM, &qos::sensor(10))?;
     let detection_sub = node.subscription::<ObjectDetections>(topics::DETECTIONS, &qos::reliable(10))?;
     let status_sub = node.subscription::<TrajectoryStatus>(topics::TRAJECTORY_STATUS, &qos::reliable(50))?;
+    let beats = node.subscription(heartbeat::TOPIC, &heartbeat::qos())?;
     let trajectories = node.publisher::<JointTrajectory>(topics::JOINT_TRAJECTORY, &topics::trajectory_qos())?;
 
     let walk = Arc::new(action_server::<WalkAction>(&mut node)?);
     let turn = Arc::new(action_server::<TurnAction>(&mut node)?);
     let goto = Arc::new(action_server::<GoToAction>(&mut node)?);
 
-    let inputs = Inputs { joints, odom, status: status.clone() };
+    let inputs = Inputs { joints, odom, status: status.clone(), peers, executor };
     let shared =
         Arc::new(Shared::new(clock, params, robot, planner, knowledge, inputs, trajectories, shutdown.clone()));
 
@@ -98,10 +102,28 @@ pub async fn run(config: NodeConfig, shutdown: Shutdown) -> Result<(), NodeError
             lock(&shared.knowledge).observe(&msg)
         }));
     }
-    tasks.spawn(read::until_shutdown(status_sub, topics::TRAJECTORY_STATUS, shutdown.clone(), move |msg| {
-        // No receiver just means no motion is waiting for statuses now.
-        let _ = status.send(msg);
-    }));
+    {
+        // The executor is named before its status is passed on, so a motion that reads the status finds it.
+        let peers = shared.peers.clone();
+        tasks.spawn(read::with_info(status_sub, topics::TRAJECTORY_STATUS, shutdown.clone(), move |msg, info| {
+            let incarnation = heartbeat::incarnation_of_writer(info.publisher_gid());
+            if let Some(node) = peers.borrow().node_of(&incarnation) {
+                if executor_tx.borrow().as_deref() != Some(node) {
+                    tracing::info!(node, "trajectories are executed by this node: motions end when it stops beating");
+                    executor_tx.send_replace(Some(node.to_owned()));
+                }
+            }
+            // No receiver just means no motion is waiting for statuses now.
+            let _ = status.send(msg);
+        }));
+    }
+    {
+        let until = shutdown.clone();
+        let until = async move { until.wait().await };
+        tasks.spawn(heartbeat::watch(beats, LivenessTracker::new(heartbeat::LOST_AFTER), until, move |change, now| {
+            peers_tx.send_modify(|p| p.apply(&change, now))
+        }));
+    }
     serve::<WalkAction>(&mut tasks, walk, shared.clone());
     serve::<TurnAction>(&mut tasks, turn, shared.clone());
     serve::<GoToAction>(&mut tasks, goto, shared.clone());

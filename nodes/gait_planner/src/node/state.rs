@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use hoap3_kinematics::Robot;
 use rcp_common::clock::Clock;
+use rcp_common::heartbeat::Peers;
 use rcp_common::ros2_client::action_msgs::GoalId;
 use rcp_common::ros2_client::Publisher;
 use rcp_common::{ParamHandle, Shutdown};
@@ -46,6 +47,10 @@ pub(super) struct Shared {
     pub odom: watch::Receiver<Option<Pose2>>,
     pub knowledge: Mutex<Knowledge>,
     pub status: broadcast::Sender<TrajectoryStatus>,
+    /// Every node that beats on `/rcp/heartbeat`.
+    pub peers: watch::Receiver<Peers>,
+    /// The node that answers trajectories (the writer of the latest status), once one has.
+    pub executor: watch::Receiver<Option<String>>,
     pub trajectories: Publisher<JointTrajectory>,
     active: Mutex<Option<Active>>,
     pub shutdown: Shutdown,
@@ -76,6 +81,16 @@ pub(super) struct Inputs {
     pub joints: watch::Receiver<Option<Measured>>,
     pub odom: watch::Receiver<Option<Pose2>>,
     pub status: broadcast::Sender<TrajectoryStatus>,
+    pub peers: watch::Receiver<Peers>,
+    pub executor: watch::Receiver<Option<String>>,
+}
+
+/// The process that executes the trajectories, as it beats: a motion depends on this one, and ends when it is
+/// gone.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Executor {
+    pub node: String,
+    pub incarnation: String,
 }
 
 impl Shared {
@@ -99,6 +114,8 @@ impl Shared {
             odom: inputs.odom,
             knowledge: Mutex::new(knowledge),
             status: inputs.status,
+            peers: inputs.peers,
+            executor: inputs.executor,
             trajectories,
             active: Mutex::new(None),
             shutdown,
@@ -135,6 +152,16 @@ impl Shared {
             Some(m) if m.arrived.elapsed().as_secs_f64() <= max_age_s => Ok(m.joints),
             _ => Err(GoalFailure::NoJointStates { max_age_s }),
         }
+    }
+
+    /// The executor's current incarnation (a silent one too: a motion sent to it then fails at once); `None`
+    /// before any trajectory was answered by a node that beats (the motion then goes by the acknowledgement and
+    /// the joint states alone).
+    pub(super) fn executor(&self) -> Option<Executor> {
+        let node = self.executor.borrow().clone()?;
+        let peers = self.peers.borrow();
+        let peer = peers.get(&node)?;
+        Some(Executor { node, incarnation: peer.incarnation.clone() })
     }
 
     pub(super) fn pelvis_pose(&self) -> Result<Pose2, GoalFailure> {

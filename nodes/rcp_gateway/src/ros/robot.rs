@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant as StdInstant, SystemTime};
 
 use futures::StreamExt;
-use rcp_common::heartbeat::{self, Liveness, LivenessTracker};
+use rcp_common::heartbeat::{self, Gone, Liveness, LivenessTracker, Peers};
 use rcp_common::{matching, qos, CommonError, RosNode};
 use rcp_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion};
 use rcp_msgs::nav_msgs::Odometry;
@@ -120,19 +120,6 @@ struct ParamClients {
     get: tokio::sync::Mutex<ParamGet>,
     set: tokio::sync::Mutex<ParamSet>,
 }
-
-/// What the heartbeats say of one node.
-#[derive(Debug, Clone, PartialEq)]
-struct Peer {
-    alive: bool,
-    incarnation: String,
-    pid: u32,
-    /// Since when it is silent, when it is not alive.
-    silent_since: Option<StdInstant>,
-}
-
-/// Every node that beats, by fully qualified name.
-type Peers = BTreeMap<String, Peer>;
 
 /// What the subscription tasks write and the gateway reads.
 struct Shared {
@@ -250,13 +237,10 @@ fn action_request_topic(action: &str, service: &str) -> String {
 /// replaced by a new process): the motion cannot end well any more.
 fn lost_dependency(started_with: &[(String, String)], peers: &Peers, now: StdInstant) -> Option<RobotError> {
     started_with.iter().find_map(|(node, incarnation)| {
-        let peer = peers.get(node)?;
-        let silent_s = peer.silent_since.map_or(0.0, |since| now.saturating_duration_since(since).as_secs_f64());
-        if !peer.alive {
-            Some(RobotError::Lost { node: node.clone(), silent_s })
-        } else {
-            (peer.incarnation != *incarnation).then(|| RobotError::Restarted { node: node.clone(), pid: peer.pid })
-        }
+        peers.gone(node, incarnation, now).map(|gone| match gone {
+            Gone::Silent { silent_s } => RobotError::Lost { node: node.clone(), silent_s },
+            Gone::Restarted { pid } => RobotError::Restarted { node: node.clone(), pid },
+        })
     })
 }
 
@@ -361,7 +345,13 @@ impl RosRobot {
             }),
         )));
         let tracker = LivenessTracker::new(config.lost_after);
-        tasks.push(tokio::spawn(watch_heartbeats(beats, shared.clone(), stop.clone(), tracker, config.watched_nodes.clone())));
+        {
+            let (shared, stop, watched) = (shared.clone(), stop.clone(), config.watched_nodes.clone());
+            let until = async move { stop.cancelled().await };
+            tasks.push(tokio::spawn(heartbeat::watch(beats, tracker, until, move |change, now| {
+                on_liveness(&shared, &watched, change, now)
+            })));
+        }
 
         let inner = Arc::new(Inner {
             node,
@@ -464,63 +454,27 @@ async fn read_detections(sub: Subscription<ObjectDetections>, shared: Arc<Shared
     }
 }
 
-/// `/rcp/heartbeat` into [`Peers`]: a node lost or back becomes a fault event when it is watched, and the
-/// motions that depend on it learn of it through the watch.
-async fn watch_heartbeats(
-    sub: Subscription<Heartbeat>,
-    shared: Arc<Shared>,
-    stop: CancellationToken,
-    mut tracker: LivenessTracker,
-    watched: Vec<String>,
-) {
-    let stream = sub.async_stream();
-    futures::pin_mut!(stream);
-    loop {
-        // Wakes at the next possible loss, and at least every heartbeat period (beats may start any time).
-        let next = tracker.next_deadline().map_or(heartbeat::PERIOD, |at| at.saturating_duration_since(StdInstant::now()));
-        let changes = tokio::select! {
-            () = stop.cancelled() => return,
-            () = tokio::time::sleep(next.min(heartbeat::PERIOD)) => tracker.expire(StdInstant::now()),
-            item = stream.next() => match item {
-                Some(Ok((beat, _info))) => tracker.on_beat(&beat, StdInstant::now()).into_iter().collect(),
-                Some(Err(e)) => {
-                    debug!(error = ?e, "undecodable heartbeat");
-                    continue;
-                }
-                None => return,
-            },
-        };
-        for change in changes {
-            on_liveness(&shared, &watched, change);
-        }
-    }
-}
-
-fn on_liveness(shared: &Shared, watched: &[String], change: Liveness) {
-    let now = StdInstant::now();
-    let (node, fault) = match change {
-        Liveness::Up { node, incarnation, pid, restarted } => {
-            let was_lost = shared.peers.borrow().get(&node).is_some_and(|p| !p.alive);
-            shared.peers.send_modify(|peers| {
-                peers.insert(node.clone(), Peer { alive: true, incarnation, pid, silent_since: None });
-            });
+/// A change from `/rcp/heartbeat` into [`Peers`]: a node lost or back becomes a fault event when it is watched,
+/// and the motions that depend on it learn of it through the watch.
+fn on_liveness(shared: &Shared, watched: &[String], change: Liveness, now: StdInstant) {
+    let was_lost = |node: &str| shared.peers.borrow().get(node).is_some_and(|p| !p.alive);
+    let fault = match &change {
+        Liveness::Up { node, pid, restarted, .. } => {
             info!(%node, pid, restarted, "node beating");
-            let fault = (restarted || was_lost).then(|| {
-                if restarted {
-                    format!("is back: restarted as pid {pid}")
-                } else {
-                    "is back: beating again".to_owned()
-                }
-            });
-            (node, fault)
+            if *restarted {
+                Some(format!("is back: restarted as pid {pid}"))
+            } else {
+                was_lost(node).then(|| "is back: beating again".to_owned())
+            }
         }
-        Liveness::Lost { node, incarnation, pid, silent } => {
-            shared.peers.send_modify(|peers| {
-                peers.insert(node.clone(), Peer { alive: false, incarnation, pid, silent_since: Some(now - silent) });
-            });
+        Liveness::Lost { node, silent, .. } => {
             warn!(%node, silent_s = silent.as_secs_f64(), "node stopped beating");
-            (node, Some(format!("stopped: no heartbeat for {:.1} s (the node died or hangs)", silent.as_secs_f64())))
+            Some(format!("stopped: no heartbeat for {:.1} s (the node died or hangs)", silent.as_secs_f64()))
         }
+    };
+    shared.peers.send_modify(|peers| peers.apply(&change, now));
+    let node = match change {
+        Liveness::Up { node, .. } | Liveness::Lost { node, .. } => node,
     };
     if let Some(text) = fault {
         if watched.contains(&node) {
@@ -735,7 +689,7 @@ async fn run_goal<A: MotionAction>(
         let known = peers.borrow_and_update();
         [p.node, inner.config.trajectory_source.as_str()]
             .iter()
-            .filter_map(|n| known.get(*n).filter(|peer| peer.alive).map(|peer| ((*n).to_owned(), peer.incarnation.clone())))
+            .filter_map(|n| known.get(n).filter(|peer| peer.alive).map(|peer| ((*n).to_owned(), peer.incarnation.clone())))
             .collect()
     };
     let (request, goal_id) = match p.client.send_goal(goal) {
@@ -1141,19 +1095,20 @@ mod tests {
     #[test]
     fn a_motion_depends_on_the_incarnations_it_started_with() {
         let t0 = StdInstant::now();
-        let peer = |alive, incarnation: &str, silent_since| Peer { alive, incarnation: incarnation.into(), pid: 9, silent_since };
+        let up = |node: &str, incarnation: &str| Liveness::Up { node: node.into(), incarnation: incarnation.into(), pid: 9, restarted: false };
         let started = vec![("/gait_planner".to_owned(), "a".to_owned()), ("/joint_state_sim".to_owned(), "s".to_owned())];
         let mut peers = Peers::new();
-        peers.insert("/gait_planner".into(), peer(true, "a", None));
-        peers.insert("/joint_state_sim".into(), peer(true, "s", None));
+        peers.apply(&up("/gait_planner", "a"), t0);
+        peers.apply(&up("/joint_state_sim", "s"), t0);
         assert_eq!(lost_dependency(&started, &peers, t0), None);
         // The simulator silent for 0.6 s: the motion is lost, naming it.
-        peers.insert("/joint_state_sim".into(), peer(false, "s", Some(t0)));
-        let lost = lost_dependency(&started, &peers, t0 + Duration::from_millis(600));
+        let silent = Duration::from_millis(600);
+        peers.apply(&Liveness::Lost { node: "/joint_state_sim".into(), incarnation: "s".into(), pid: 9, silent }, t0 + silent);
+        let lost = lost_dependency(&started, &peers, t0 + silent);
         assert!(matches!(&lost, Some(RobotError::Lost { node, silent_s }) if node == "/joint_state_sim" && (*silent_s - 0.6).abs() < 1e-9));
         // A planner restarted so fast that it was never called lost: its new process knows nothing of the goal.
-        peers.insert("/joint_state_sim".into(), peer(true, "s", None));
-        peers.insert("/gait_planner".into(), peer(true, "b", None));
+        peers.apply(&up("/joint_state_sim", "s"), t0);
+        peers.apply(&up("/gait_planner", "b"), t0);
         assert!(matches!(lost_dependency(&started, &peers, t0), Some(RobotError::Restarted { node, pid: 9 }) if node == "/gait_planner"));
         // A node the motion did not start with (it did not beat then) is not waited on.
         assert_eq!(lost_dependency(&[], &peers, t0), None);
