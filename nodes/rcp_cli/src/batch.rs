@@ -76,7 +76,7 @@ pub fn run(conn: &mut Connection, events: &mpsc::Receiver<BatchEvent>, first_lin
         conn.send_line(line)?;
         tracker.sent(line);
         if opts.echo {
-            writeln!(out, "> {line}").map_err(|source| CliError::Output { source })?;
+            writeln!(out, "> {}", crate::secret::redact(line)).map_err(|source| CliError::Output { source })?;
         }
         Ok(())
     };

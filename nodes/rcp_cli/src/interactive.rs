@@ -9,6 +9,7 @@ use rustyline::history::FileHistory;
 use rustyline::{Editor, ExternalPrinter};
 
 use crate::conn::{Connection, ServerEvent};
+use crate::secret::redact;
 use crate::style;
 use crate::CliError;
 
@@ -16,7 +17,7 @@ pub const PROMPT: &str = "rcp> ";
 /// How long the console waits for the greeting before it shows the prompt.
 const GREETING_WAIT: std::time::Duration = std::time::Duration::from_millis(1500);
 const HELP: &str = "Type RCP commands (CONNECT operator <secret>, CONTROL BEGIN, MOVE WALKING FORWARD 2 STEPS, ...). \
-Up/down: history. /quit or Ctrl-D: leave. Ctrl-C: clear the line.";
+Up/down: history (a CONNECT is kept there with its secret as ***). /quit or Ctrl-D: leave. Ctrl-C: clear the line.";
 
 /// Runs the console until the operator leaves or the connection ends.
 pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lines: &[String], colour: bool, history: Option<std::path::PathBuf>) -> Result<(), CliError> {
@@ -24,6 +25,7 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     let mut rl: Editor<(), FileHistory> = Editor::with_config(config).map_err(|e| CliError::Terminal { reason: e.to_string() })?;
     if let Some(h) = &history {
         let _ = rl.load_history(h);
+        forget_secrets(&mut rl);
     }
     // The greeting comes at once on connect: print it (and whatever came with it) before the line editor starts,
     // since a line handed to the external printer before the first prompt was seen to vanish now and then.
@@ -89,7 +91,8 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
                 if line == "/quit" || line == "/exit" {
                     break;
                 }
-                let _ = rl.add_history_entry(line);
+                // The line goes out as typed; the history keeps it without its secret.
+                let _ = rl.add_history_entry(redact(line).as_ref());
                 conn.send_line(line)?;
             }
             Err(ReadlineError::Interrupted) => continue,
@@ -102,4 +105,18 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     }
     conn.close();
     Ok(())
+}
+
+/// Redacts the entries a history file brought in: one written before `rcp` redacted its entries may hold
+/// CONNECT lines with their secrets, and it is saved again on leaving.
+fn forget_secrets(rl: &mut Editor<(), FileHistory>) {
+    let entries: Vec<String> = rl.history().iter().cloned().collect();
+    if entries.iter().all(|e| matches!(redact(e), std::borrow::Cow::Borrowed(_))) {
+        return;
+    }
+    if rl.clear_history().is_ok() {
+        for e in &entries {
+            let _ = rl.add_history_entry(redact(e).as_ref());
+        }
+    }
 }

@@ -3,12 +3,15 @@
 //! its input is not a terminal, a batch mode that sends the input's lines and prints every reply until each
 //! command has its final one.
 //!
+//! Nothing `rcp` writes down holds a secret: history entries and echoed lines go through [`secret::redact`].
+//!
 //! [`run`] is the whole client; [`track::CommandTracker`] (which reply answers which line, and each command's
 //! state) is shared with the web HMI.
 
 pub mod batch;
 pub mod conn;
 pub mod interactive;
+pub mod secret;
 pub mod style;
 pub mod track;
 
@@ -25,6 +28,8 @@ pub const DIRECT_ADDR: &str = "127.0.0.1:4747";
 pub enum CliError {
     #[error(transparent)]
     Conn(#[from] conn::ConnError),
+    #[error(transparent)]
+    Secret(#[from] secret::SecretError),
     #[error("terminal: {reason}")]
     Terminal { reason: String },
     #[error("writing the output: {source}")]

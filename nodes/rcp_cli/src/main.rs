@@ -1,5 +1,6 @@
 //! Binary entry point of `rcp`: parses arguments and calls [`rcp_cli::run`].
 
+use std::io::IsTerminal as _;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -20,11 +21,17 @@ struct Args {
     /// Talk to the gateway's own port (127.0.0.1:4747), without the link delay.
     #[arg(long, conflicts_with = "addr")]
     direct: bool,
-    /// Send CONNECT <PROFILE> [<SECRET>] first.
+    /// Send CONNECT <PROFILE> [<SECRET>] first. The secret comes from --secret-file, else from a prompt
+    /// when stdin is a terminal (Enter: none), else from --secret.
     #[arg(long)]
     profile: Option<String>,
-    #[arg(long, requires = "profile")]
+    /// The profile's secret, on the command line: for scripts only, since every user of this machine can read
+    /// a command line (ps, /proc). Prefer --secret-file, or the prompt.
+    #[arg(long, requires = "profile", conflicts_with = "secret_file")]
     secret: Option<String>,
+    /// Read the profile's secret from the first line of FILE (blanks around it trimmed).
+    #[arg(long, value_name = "FILE", requires = "profile")]
+    secret_file: Option<std::path::PathBuf>,
     /// Send CONTROL BEGIN after CONNECT.
     #[arg(long, requires = "profile")]
     control: bool,
@@ -72,11 +79,18 @@ fn main() -> ExitCode {
 fn run_main(args: Args) -> Result<ExitCode, rcp_cli::CliError> {
     let addr = if args.direct { DIRECT_ADDR.to_owned() } else { args.addr.clone() };
     let seconds = |s: f64| Duration::try_from_secs_f64(s.max(0.0)).unwrap_or(Duration::MAX);
+    let secret = match (&args.secret, &args.secret_file, &args.profile) {
+        (Some(s), _, _) => Some(s.clone()),
+        (None, Some(file), _) => Some(rcp_cli::secret::read_secret_file(file)?),
+        // Asked before connecting: a prompt that shows while gateway lines print would be lost among them.
+        (None, None, Some(profile)) if std::io::stdin().is_terminal() => rcp_cli::secret::prompt_secret(profile)?,
+        _ => None,
+    };
     let config = Config {
         addr,
         connect_timeout: seconds(args.connect_timeout_s),
         profile: args.profile,
-        secret: args.secret,
+        secret,
         control: args.control,
         mode: if args.batch { Mode::Batch } else if args.interactive { Mode::Interactive } else { Mode::Auto },
         colour: match args.colour.as_str() {

@@ -187,6 +187,36 @@ fn batch_answers_the_strategy_choice_when_asked_to() {
 }
 
 #[test]
+fn batch_takes_the_secret_from_a_file_and_never_echoes_it() {
+    let (addr, rx) = fake_gateway(1, robot);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("secret");
+    std::fs::write(&file, "  moon-dust \nnot this line\n").expect("secret file");
+    let file = file.to_string_lossy().into_owned();
+    let (code, out, err) = run_batch(&addr, &["--profile", "operator", "--secret-file", &file, "--echo"], "connect  operator moon-dust RESUME 0a1b\n");
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    assert_eq!(received(&rx), vec!["CONNECT operator moon-dust", "connect  operator moon-dust RESUME 0a1b"]);
+    assert!(out.contains("> CONNECT operator ***\n") && out.contains("> connect operator *** RESUME ***\n"), "{out}");
+    assert!(!out.contains("moon-dust") && !out.contains("0a1b") && !err.contains("moon-dust"), "{out}{err}");
+    // An empty or missing file stops the client before it connects, naming the file.
+    std::fs::write(dir.path().join("empty"), "\n").expect("empty file");
+    for bad in [dir.path().join("empty"), dir.path().join("missing")] {
+        let (code, _, err) = run_batch(&addr, &["--profile", "operator", "--secret-file", &bad.to_string_lossy()], "");
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains(&*bad.to_string_lossy()), "{err}");
+    }
+}
+
+#[test]
+fn help_says_the_command_line_secret_is_visible_to_other_users() {
+    let out = Command::new(BIN).arg("--help").output().expect("rcp --help");
+    let help = String::from_utf8_lossy(&out.stdout);
+    assert!(help.contains("--secret-file <FILE>"), "{help}");
+    let secret = help.split("--secret <SECRET>").nth(1).expect("--secret documented");
+    assert!(secret.split("--secret-file").next().is_some_and(|doc| doc.contains("every user of this machine can read")), "{help}");
+}
+
+#[test]
 fn batch_exit_status_tells_open_commands_and_kos() {
     // A motion that never completes: the wait runs out, status 2.
     let (addr, _rx) = fake_gateway(1, |l, id| if l.starts_with("MOVE") { vec![line(format!("OK COMMAND {id} QUEUED"))] } else { robot(l, id) });
@@ -315,5 +345,45 @@ fn interactive_console_keeps_the_typed_line_when_a_notification_arrives() {
     while !std::fs::read_to_string(&history).map(|h| h.contains("QUERY POSITION")).unwrap_or(false) {
         assert!(Instant::now() < deadline, "history file never written");
         std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn interactive_console_prompts_for_the_secret_and_keeps_it_out_of_the_history() {
+    assert!(Command::new("tmux").arg("-V").output().is_ok(), "tmux is needed for the interactive test (tests/run_all.sh installs it)");
+    let (addr, rx) = fake_gateway(1, robot);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let history = dir.path().join("history");
+    // A history written before entries were redacted: its secret goes when the file is saved again.
+    std::fs::write(&history, "#V2\nCONNECT operator old-secret\nQUERY POSITION\n").expect("old history");
+    let session = format!("rcp-secret-{}", std::process::id());
+    let _guard = TmuxSession(session.clone());
+    let cmd = format!("{BIN} {addr} --profile operator --colour never --history {}", history.display());
+    tmux(&["new-session", "-d", "-s", &session, "-x", "120", "-y", "30", &cmd]);
+    wait_pane(&session, "the secret prompt", |p| p.contains("secret for operator (Enter: none):"));
+    tmux(&["send-keys", "-t", &session, "-l", "typed-secret"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    assert_eq!(wait_line(&rx, "the CONNECT with the typed secret"), "CONNECT operator typed-secret");
+    wait_pane(&session, "the prompt", |p| p.lines().any(|l| l.starts_with("rcp>")));
+    tmux(&["send-keys", "-t", &session, "-l", "connect   operator  hunter2 RESUME 0a1b"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    assert_eq!(wait_line(&rx, "the typed CONNECT"), "connect   operator  hunter2 RESUME 0a1b");
+    let pane = wait_pane(&session, "the reply", |p| p.contains("OK COMMAND 2 COMPLETED"));
+    assert!(!pane.contains("typed-secret"), "the prompt echoed the secret:\n{pane}");
+    tmux(&["send-keys", "-t", &session, "-l", "/quit"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let saved = loop {
+        let h = std::fs::read_to_string(&history).unwrap_or_default();
+        if h.contains("hunter2") || h.contains("RESUME") {
+            break h;
+        }
+        assert!(Instant::now() < deadline, "history file never written: {h}");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(saved.lines().any(|l| l == "connect operator *** RESUME ***"), "{saved}");
+    assert!(saved.lines().any(|l| l == "CONNECT operator ***") && saved.contains("QUERY POSITION"), "{saved}");
+    for secret in ["hunter2", "0a1b", "old-secret", "typed-secret"] {
+        assert!(!saved.contains(secret), "{secret} in the history: {saved}");
     }
 }
