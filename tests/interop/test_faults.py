@@ -232,6 +232,11 @@ def test_the_simulator_killed_mid_walk_fails_the_walk_naming_it(stack, truth):
     assert time.monotonic() - killed < 2.0, f"answered {time.monotonic() - killed:.2f} s after the kill"
     assert last.startswith(f"KO COMMAND {t['id']} UNAVAILABLE /joint_state_sim stopped: no heartbeat"), last
     c.wait_line(lambda l: l.startswith("NOTIFY FAULT /joint_state_sim stopped"), 2, "the fault notification")
+    # The planner learns it too, from the heartbeats, and frees its slot at once: it does not stream a stop to
+    # the dead robot and wait for it to settle.
+    gone = "the robot (/joint_state_sim) stopped: no heartbeat"
+    wait_for(lambda: gone in stack.procs.log_of(stack.gait), 2, "the planner giving the walk up")
+    assert "did not settle" not in stack.procs.log_of(stack.gait), stack.procs.log_of(stack.gait)[-2000:]
     # With no joint states a STOP cannot be confirmed: it says so instead of claiming the robot stopped.
     stop = c.send("STOP")
     last = c.wait_reply(stop, lambda l: True, 15, "the STOP's answer")
