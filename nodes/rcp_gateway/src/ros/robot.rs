@@ -827,7 +827,20 @@ async fn run_goal<A: MotionAction>(
     debug!(action = p.name, outcome = ?outcome, "goal ended");
     driver.finish(outcome);
     if cancel_after {
-        cancel_one(p, goal_id, Duration::from_secs(1)).await;
+        // Moot once the planner beats as a new process, which knows nothing of the goal: waiting on for the dead
+        // one's answer would only hold up the next goal, which is sent after this cancel.
+        let planner = started_with.iter().find(|(node, _)| node == p.node).cloned();
+        let restarted = async {
+            let Some((node, incarnation)) = planner else { return std::future::pending().await };
+            let gone = |peers: &Peers| matches!(peers.gone(&node, &incarnation, StdInstant::now()), Some(Gone::Restarted { .. }));
+            if peers.wait_for(gone).await.is_err() {
+                std::future::pending::<()>().await;
+            }
+        };
+        tokio::select! {
+            () = cancel_one(p, goal_id, Duration::from_secs(1)) => {}
+            () = restarted => debug!(action = p.name, "cancel left: the planner restarted, its new process runs no goal"),
+        }
     }
 }
 
