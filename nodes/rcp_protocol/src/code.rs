@@ -68,11 +68,13 @@ pub enum KoCode {
     ShuttingDown,
     /// A queued motion that was not started because a motion before it failed (`on_failure: halt`).
     Aborted,
+    /// The session already has its maximum of commands waiting on the robot (`max_inflight`).
+    Busy,
 }
 
 impl KoCode {
     /// Every code, in documentation order.
-    pub const ALL: [KoCode; 30] = [
+    pub const ALL: [KoCode; 31] = [
         KoCode::EmptyLine,
         KoCode::BadEncoding,
         KoCode::LineTooLong,
@@ -103,6 +105,7 @@ impl KoCode {
         KoCode::NoData,
         KoCode::ShuttingDown,
         KoCode::Aborted,
+        KoCode::Busy,
     ];
 
     /// The word printed on the wire.
@@ -138,6 +141,7 @@ impl KoCode {
             KoCode::NoData => "NO_DATA",
             KoCode::ShuttingDown => "SHUTTING_DOWN",
             KoCode::Aborted => "ABORTED",
+            KoCode::Busy => "BUSY",
         }
     }
 }

@@ -2,7 +2,8 @@
 //!
 //! Nothing here touches a socket or a clock: [`LineFramer`] turns bytes into lines, [`parse_line`] turns a line
 //! into a [`Command`] or a [`ParseError`] (which maps to a [`KoCode`]), and the types of [`encode`] print every
-//! line the robot side sends. [`decode`] reads those lines back, for clients and tests.
+//! line the robot side sends. [`decode`] reads those lines back, for clients and tests. [`redact`] hides the
+//! secret of a CONNECT line wherever a line is written down.
 //! The grammar is documented in `docs/rcp-protocol.md` at the root of the repository.
 
 pub mod code;
@@ -11,6 +12,7 @@ pub mod decode;
 pub mod encode;
 pub mod framer;
 pub mod parse;
+pub mod redact;
 
 pub use code::KoCode;
 pub use command::{
@@ -21,6 +23,7 @@ pub use decode::{decode_server_line, DecodeError, ServerLine};
 pub use encode::{Greeting, Notification, Refusal, Reply, ReplyBody, SelectStrategy};
 pub use framer::{FrameEvent, LineFramer};
 pub use parse::{parse_line, parse_str, ParseError};
+pub use redact::redact;
 
 /// The longest line content (without its LF or CRLF) either side may send, in bytes.
 pub const MAX_LINE_BYTES: usize = 1024;
