@@ -3,7 +3,15 @@
 # `rcp_gateway --print-default-config` prints the config in use. Every key is optional (the built-in defaults
 # are exactly this file); an unknown key is an error. Field meanings: docs/rcp-protocol.md, "Limits".
 listen: 127.0.0.1:4747          # `--listen ADDR` overrides it (tests use a free port)
-max_sessions: 64
+max_sessions: 64                # at most half of them unauthenticated: one more closes the oldest of those
+auth_timeout_s: 10.0            # no CONNECT within this: KO RCP NOT_CONNECTED, then closed
+max_bad_secrets: 3              # BAD_SECRET answers before the session is closed
+bad_secret_delay_s: 1.0         # then each CONNECT with a secret from that peer address waits this, doubling,
+bad_secret_max_delay_s: 30.0    # up to this (logged at WARN with the peer address)
+max_inflight: 16                # commands of one session waiting on the robot; one more: KO ... BUSY
+line_rate_hz: 200.0             # lines/s one session may send; beyond it (after line_burst) the gateway reads
+line_burst: 400                 # its socket later: nothing is refused or lost, STOP from others goes first
+keepalive_s: 30.0               # TCP keepalive on every RCP socket
 idle_timeout_s: 3600.0          # long: lines may cross a link with minutes of delay
 max_line_bytes: 1024
 output_queue_lines: 1024
@@ -17,8 +25,10 @@ strategy:
   on_timeout: take_best         # or: fail
 on_failure: halt                # a queued motion that fails aborts the queue behind it; or: continue
 default_subscriptions: [control, link, fault]
-# CONNECT <profile> [<secret>]. The operator's shipped secret only guards against mistakes on loopback: set your
-# own here, or in the environment as RCP_GATEWAY_SECRET_<PROFILE> (e.g. RCP_GATEWAY_SECRET_OPERATOR), which wins.
+# CONNECT <profile> [<secret>]. The operator's shipped secret only guards against mistakes on loopback (the gateway
+# refuses to listen beyond loopback while a profile has it): set your own here, in a file (`secret_file: PATH`,
+# first line, relative to this folder, instead of `secret`), or in the environment as RCP_GATEWAY_SECRET_<PROFILE>
+# (e.g. RCP_GATEWAY_SECRET_OPERATOR), which wins. `--print-default-config` prints secrets as ***.
 profiles:
   observer: { secret: null, may_control: false }
   operator: { secret: hoap3, may_control: true }

@@ -2,6 +2,7 @@
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use rcp_protocol::{NotificationKind, NotificationSet, MAX_LINE_BYTES};
@@ -13,6 +14,13 @@ use crate::robot::{ParamKind, ParamTarget};
 /// [`GatewayConfig::apply_secret_overrides`]).
 pub const SECRET_ENV_PREFIX: &str = "RCP_GATEWAY_SECRET_";
 
+/// The operator secret the project ships: it only guards against mistakes on loopback, and the gateway refuses
+/// to serve plain TCP beyond loopback while a profile still has it.
+pub const DEFAULT_SECRET: &str = "hoap3";
+
+/// What `--print-default-config` prints in place of a secret.
+pub const REDACTED_SECRET: &str = "***";
+
 /// Everything the gateway reads from its config file. Unknown keys are refused; every field has a default, printed
 /// by `rcp_gateway --print-default-config`.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -20,8 +28,28 @@ pub const SECRET_ENV_PREFIX: &str = "RCP_GATEWAY_SECRET_";
 pub struct GatewayConfig {
     /// Where operators connect; DESIGN fixes the default `127.0.0.1:4747`.
     pub listen: SocketAddr,
-    /// Sessions served at once; a connection beyond it gets `KO RCP UNAVAILABLE ...` and is closed.
+    /// Sessions served at once; a connection beyond it gets `KO RCP UNAVAILABLE ...` and is closed. At most half
+    /// of them may be unauthenticated: a new connection beyond that half closes the oldest unauthenticated one,
+    /// so silent sockets never keep an operator out.
     pub max_sessions: usize,
+    /// A session that has not CONNECTed within this long gets `KO RCP NOT_CONNECTED ...` and is closed.
+    pub auth_timeout_s: f64,
+    /// `BAD_SECRET` answers after which a session is closed.
+    pub max_bad_secrets: u32,
+    /// Once a peer address has had `max_bad_secrets` failures, each further CONNECT with a secret from it is
+    /// answered after this delay, doubled at each failure...
+    pub bad_secret_delay_s: f64,
+    /// ...up to this.
+    pub bad_secret_max_delay_s: f64,
+    /// Commands of one session waiting on the robot (QUERY PARAM, SET, POSITION); one more gets `KO ... BUSY`.
+    pub max_inflight: usize,
+    /// Lines per second one session may send on average; beyond it the gateway reads its socket later (the
+    /// lines wait in the client's socket, none is refused or lost).
+    pub line_rate_hz: f64,
+    /// Lines one session may send at once above that rate.
+    pub line_burst: u32,
+    /// Idle time before TCP keepalive probes on every RCP socket (a peer that vanished without a FIN is found).
+    pub keepalive_s: f64,
     /// A session that sends nothing for this long is closed (and loses control). Long, because lines may cross a
     /// link with minutes of delay.
     pub idle_timeout_s: f64,
@@ -124,6 +152,9 @@ pub struct ProfileConfig {
     /// The secret CONNECT must give; `None` for a profile open to anyone.
     #[serde(default)]
     pub secret: Option<String>,
+    /// A file whose first line is the secret (relative to the config file's folder), instead of `secret`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub secret_file: Option<PathBuf>,
     /// Whether the profile may take control, move the robot, STOP, SET and POSITION.
     #[serde(default)]
     pub may_control: bool,
@@ -175,6 +206,29 @@ pub enum ConfigError {
         path: String,
         /// Why.
         source: std::io::Error,
+    },
+    /// A profile's secret file could not be read or holds no secret.
+    #[error("profiles.{profile}.secret_file {path}: {reason}")]
+    SecretFile {
+        /// Which profile.
+        profile: String,
+        /// Which file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// Plain TCP beyond loopback while a profile has the shipped secret.
+    #[error(
+        "listen {listen} is not a loopback address and profile {profile} still has the shipped secret {DEFAULT_SECRET:?}: \
+         set profiles.{profile}.secret_file (or {SECRET_ENV_PREFIX}{env_suffix}), or listen on 127.0.0.1"
+    )]
+    DefaultSecretExposed {
+        /// The listen address.
+        listen: SocketAddr,
+        /// The profile.
+        profile: String,
+        /// The profile's name upper-cased, as its environment variable ends.
+        env_suffix: String,
     },
     /// A value outside what the gateway can work with.
     #[error("config field {field}: {reason}")]
@@ -238,14 +292,22 @@ impl Default for GatewayConfig {
         .collect();
         let profiles = [
             // The shipped secret only guards against mistakes on loopback; deployments set their own.
-            ("operator".to_owned(), ProfileConfig { secret: Some("hoap3".into()), may_control: true }),
-            ("observer".to_owned(), ProfileConfig { secret: None, may_control: false }),
+            ("operator".to_owned(), ProfileConfig { secret: Some(DEFAULT_SECRET.into()), secret_file: None, may_control: true }),
+            ("observer".to_owned(), ProfileConfig { secret: None, secret_file: None, may_control: false }),
         ]
         .into_iter()
         .collect();
         GatewayConfig {
             listen: SocketAddr::from(([127, 0, 0, 1], 4747)),
             max_sessions: 64,
+            auth_timeout_s: 10.0,
+            max_bad_secrets: 3,
+            bad_secret_delay_s: 1.0,
+            bad_secret_max_delay_s: 30.0,
+            max_inflight: 16,
+            line_rate_hz: 200.0,
+            line_burst: 400,
+            keepalive_s: 30.0,
             idle_timeout_s: 3600.0,
             max_line_bytes: MAX_LINE_BYTES,
             output_queue_lines: 1024,
@@ -268,24 +330,81 @@ fn duration(field: &str, seconds: f64) -> Result<Duration, ConfigError> {
 }
 
 impl GatewayConfig {
-    /// Parses and checks YAML text.
+    /// Parses and checks YAML text; secret files are taken from the working directory.
     pub fn from_yaml(text: &str) -> Result<Self, ConfigError> {
-        let config: GatewayConfig = serde_yaml::from_str(text)?;
+        Self::from_yaml_in(text, Path::new("."))
+    }
+
+    /// Parses and checks YAML text whose relative secret files are in `dir`.
+    pub fn from_yaml_in(text: &str, dir: &Path) -> Result<Self, ConfigError> {
+        let mut config: GatewayConfig = serde_yaml::from_str(text)?;
+        config.read_secret_files(dir)?;
         config.validate()?;
         Ok(config)
     }
 
     /// Reads, parses and checks a YAML file.
-    pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
-        Self::from_yaml(&text)
+        Self::from_yaml_in(&text, path.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// Sets each profile's secret from its `secret_file` (first line, blanks around it trimmed). A profile may
+    /// name a file or a secret, not both.
+    fn read_secret_files(&mut self, dir: &Path) -> Result<(), ConfigError> {
+        for (name, profile) in &mut self.profiles {
+            let Some(file) = &profile.secret_file else { continue };
+            let path = dir.join(file);
+            let fail = |reason: String| ConfigError::SecretFile { profile: name.clone(), path: path.display().to_string(), reason };
+            if profile.secret.is_some() {
+                return Err(fail("give secret or secret_file, not both".into()));
+            }
+            let text = std::fs::read_to_string(&path).map_err(|e| fail(e.to_string()))?;
+            let secret = text.lines().next().unwrap_or("").trim();
+            if secret.is_empty() {
+                return Err(fail("no secret on its first line".into()));
+            }
+            profile.secret = Some(secret.to_owned());
+        }
+        Ok(())
+    }
+
+    /// Refuses plain TCP beyond loopback while a profile has the shipped secret: anyone on the network could
+    /// drive the robot with it.
+    pub fn check_exposure(&self) -> Result<(), ConfigError> {
+        if self.listen.ip().is_loopback() {
+            return Ok(());
+        }
+        match self.profiles.iter().find(|(_, p)| p.secret.as_deref() == Some(DEFAULT_SECRET)) {
+            Some((name, _)) => Err(ConfigError::DefaultSecretExposed {
+                listen: self.listen,
+                profile: name.clone(),
+                env_suffix: name.to_ascii_uppercase(),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// The config with every secret replaced by [`REDACTED_SECRET`], for printing.
+    pub fn redacted(&self) -> GatewayConfig {
+        let mut config = self.clone();
+        for profile in config.profiles.values_mut() {
+            if profile.secret.is_some() {
+                profile.secret = Some(REDACTED_SECRET.into());
+            }
+        }
+        config
     }
 
     /// Checks what serde cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let invalid = |field: &str, reason: &str| Err(ConfigError::Invalid { field: field.into(), reason: reason.into() });
         for (field, value) in [
+            ("auth_timeout_s", self.auth_timeout_s),
+            ("bad_secret_delay_s", self.bad_secret_delay_s),
+            ("bad_secret_max_delay_s", self.bad_secret_max_delay_s),
+            ("keepalive_s", self.keepalive_s),
             ("idle_timeout_s", self.idle_timeout_s),
             ("robot_timeout_s", self.robot_timeout_s),
             ("write_timeout_s", self.write_timeout_s),
@@ -295,8 +414,23 @@ impl GatewayConfig {
         ] {
             duration(field, value)?;
         }
-        if self.max_sessions == 0 {
-            return invalid("max_sessions", "must be at least 1");
+        if self.max_sessions < 2 {
+            return invalid("max_sessions", "must be at least 2 (half of the slots may be unauthenticated)");
+        }
+        if self.max_bad_secrets == 0 {
+            return invalid("max_bad_secrets", "must be at least 1");
+        }
+        if self.max_inflight == 0 {
+            return invalid("max_inflight", "must be at least 1");
+        }
+        if !(self.line_rate_hz.is_finite() && self.line_rate_hz > 0.0) {
+            return invalid("line_rate_hz", "must be a positive number");
+        }
+        if self.line_burst == 0 {
+            return invalid("line_burst", "must be at least 1");
+        }
+        if self.keepalive_s < 1.0 {
+            return invalid("keepalive_s", "must be at least 1 s");
         }
         if self.max_line_bytes == 0 || self.max_line_bytes > MAX_LINE_BYTES {
             return invalid("max_line_bytes", "must be 1..=1024, the protocol's limit");
@@ -338,6 +472,21 @@ impl GatewayConfig {
             }
         }
         changed
+    }
+
+    /// `auth_timeout_s` as a duration.
+    pub fn auth_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.auth_timeout_s.max(0.0))
+    }
+
+    /// `keepalive_s` as a duration.
+    pub fn keepalive(&self) -> Duration {
+        Duration::from_secs_f64(self.keepalive_s.max(1.0))
+    }
+
+    /// The most unauthenticated sessions at once: half the slots.
+    pub fn max_unauthenticated(&self) -> usize {
+        (self.max_sessions / 2).max(1)
     }
 
     /// `idle_timeout_s` as a duration (valid after [`validate`](Self::validate)).
@@ -403,6 +552,41 @@ mod tests {
         assert_eq!(config.apply_secret_overrides(env), ["operator"]);
         assert_eq!(config.profiles["operator"].secret.as_deref(), Some("s3cret"));
         assert_eq!(config.profiles["observer"].secret, None, "an empty variable does not change a profile");
+    }
+
+    #[test]
+    fn a_secret_file_gives_the_profile_its_secret() {
+        let dir = std::env::temp_dir().join(format!("rcp_gateway_secret_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        std::fs::write(dir.join("operator.secret"), "  moon-base \nignored\n").expect("write");
+        let yaml = "profiles:\n  operator: { secret_file: operator.secret, may_control: true }\n";
+        let config = GatewayConfig::from_yaml_in(yaml, &dir).expect("parses");
+        assert_eq!(config.profiles["operator"].secret.as_deref(), Some("moon-base"));
+        let printed = serde_yaml::to_string(&config.redacted()).expect("serialises");
+        assert!(!printed.contains("moon-base") && printed.contains("'***'"), "{printed}");
+        let both = "profiles:\n  operator: { secret: x, secret_file: operator.secret }\n";
+        assert!(matches!(GatewayConfig::from_yaml_in(both, &dir), Err(ConfigError::SecretFile { .. })));
+        std::fs::write(dir.join("empty.secret"), "\n").expect("write");
+        let empty = "profiles:\n  operator: { secret_file: empty.secret }\n";
+        assert!(matches!(GatewayConfig::from_yaml_in(empty, &dir), Err(ConfigError::SecretFile { .. })));
+        let missing = "profiles:\n  operator: { secret_file: missing.secret }\n";
+        let e = GatewayConfig::from_yaml_in(missing, &dir).expect_err("missing file");
+        assert!(e.to_string().starts_with("profiles.operator.secret_file "), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_shipped_secret_is_refused_beyond_loopback_and_the_error_names_the_setting() {
+        let mut config = GatewayConfig::default();
+        config.check_exposure().expect("loopback is fine");
+        config.listen = "0.0.0.0:4747".parse().expect("address");
+        let e = config.check_exposure().expect_err("refused");
+        let text = e.to_string();
+        assert!(text.contains("profiles.operator.secret_file") && text.contains("RCP_GATEWAY_SECRET_OPERATOR"), "{text}");
+        assert!(!text.contains('\n'));
+        config.apply_secret_overrides(|v| (v == "RCP_GATEWAY_SECRET_OPERATOR").then(|| "own".to_owned()));
+        config.check_exposure().expect("an own secret may be served anywhere");
+        assert_eq!(GatewayConfig::default().redacted().profiles["operator"].secret.as_deref(), Some("***"));
     }
 
     fn shipped() -> GatewayConfig {

@@ -21,7 +21,7 @@ struct Args {
     /// TCP address to serve on, e.g. 127.0.0.1:4747 (port 0: any free port, logged at start).
     #[arg(long, value_name = "ADDR")]
     listen: Option<std::net::SocketAddr>,
-    /// Print the gateway config in use (defaults, file and overrides applied) as YAML and exit.
+    /// Print the gateway config in use (defaults, file and overrides applied) as YAML, secrets as `***`, and exit.
     #[arg(long)]
     print_default_config: bool,
 }
@@ -59,7 +59,8 @@ async fn run_main() -> anyhow::Result<()> {
     }
     gateway.validate().context("checking the gateway config")?;
     if args.print_default_config {
-        print!("{}", serde_yaml::to_string(&gateway).context("serialising the config")?);
+        // Secrets never reach a terminal, a log or a pasted bug report.
+        print!("{}", serde_yaml::to_string(&gateway.redacted()).context("serialising the config")?);
         return Ok(());
     }
     let shutdown = rcp_common::Shutdown::new();

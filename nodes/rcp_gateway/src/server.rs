@@ -87,6 +87,7 @@ impl<R: RobotPort> Gateway<R> {
     /// Checks the config and binds its listen address.
     pub async fn bind(config: GatewayConfig, robot: Arc<R>, transcript: Arc<dyn TranscriptSink>) -> Result<Self, GatewayError> {
         config.validate()?;
+        config.check_exposure()?;
         let listener =
             TcpListener::bind(config.listen).await.map_err(|source| GatewayError::Bind { addr: config.listen, source })?;
         Ok(Gateway { listener, config: Arc::new(config), robot, transcript })
