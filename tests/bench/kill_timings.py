@@ -8,7 +8,9 @@ each while a motion is in flight. For each node, two times from the kill:
       (the system takes motions again) and when it completed (that adds the motion's own duration, printed too).
 
 The relay and the recorder are not on the command path: the motion in flight is not theirs to fail, and (a) is
-its normal end. Prints a markdown table (median and worst of the rounds) for the README.
+its normal end. A last row is the floor the gateway's figure stands on, with nothing killed: a DIRECT STOP of the
+same motion at the same point, and (b) from it (the robot must come to double support before it takes the next
+motion, whoever asks). Prints a markdown table (median and worst of the rounds) for the README.
 
     .venv/bin/python tests/bench/kill_timings.py [--rounds 3]
 """
@@ -33,6 +35,7 @@ from rcp_client import REPLY, RcpClient  # noqa: E402
 SECRET = "hoap3"  # the operator secret of the shipped config/gateway.yaml
 WALK = "MOVE TURNING LEFT 90 DEGREES"  # nine steps in place: in flight at the kill, and the robot stays put
 TURN = "MOVE TURNING LEFT 5 DEGREES"
+FLOOR = "nothing killed: `DIRECT STOP`"
 HEAD_FAR = "MOVE HEAD LEFT 40 DEGREES"  # rounds alternate LEFT and RIGHT: the head moves relative to where it is
 HEAD = "MOVE HEAD RIGHT 5 DEGREES"
 # node -> (the motion in flight when it is killed, the motion that must complete after)
@@ -192,6 +195,20 @@ def one_kill(system: System, c: RcpClient, node: str, round_no: int) -> tuple[Rc
     return c, a, b, re.sub(r"^(OK|KO) COMMAND \d+ ", "", answer), refusals
 
 
+def stop_floor(c: RcpClient, round_no: int) -> tuple[float, tuple[float, float], str]:
+    """The no-kill floor: a DIRECT STOP of the walk at the point the kills happen, (a) its answer and (b) the
+    next motion, from the STOP."""
+    walk = WALK.replace("LEFT", "RIGHT") if round_no % 2 else WALK
+    t = c.send(walk)
+    c.wait_reply(t, lambda l: True, 10, "the motion accepted")
+    time.sleep(1.0)
+    stop = c.send("DIRECT STOP")
+    at, answer = reply_time(c, stop, lambda l: True, 15)
+    assert answer.endswith("COMPLETED"), answer
+    sent, done = until_completed(c, TURN, 30)
+    return at - stop["sent"], (sent - stop["sent"], done - stop["sent"]), re.sub(r"^(OK|KO) COMMAND \d+ ", "", answer)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rounds", type=int, default=3)
@@ -211,12 +228,17 @@ def main():
             until_completed(c, HEAD, 60)
             baseline = {m: duration_of(c, m) for m in (TURN, HEAD)}
             results: dict[str, list] = {n: [] for n in nodes}
+            results[FLOOR] = []
             for r in range(args.rounds):
                 for node in nodes:
                     c, a, b, answer, refusals = one_kill(system, c, node, r)
                     results[node].append((a, b, answer))
                     print(f"round {r + 1} {node}: (a) {a:.2f} s {answer!r}; (b) taken {b[0]:.2f} s, done "
                           f"{b[1]:.2f} s; {len(refusals)} refused before: {sorted(set(refusals))}", flush=True)
+                a, b, answer = stop_floor(c, r)
+                results[FLOOR].append((a, b, answer))
+                print(f"round {r + 1} no kill, DIRECT STOP: (a) {a:.2f} s; (b) taken {b[0]:.2f} s, done {b[1]:.2f} s",
+                      flush=True)
             c.close()
         finally:
             system.close()
@@ -233,11 +255,11 @@ def main():
         taken = [x[1][0] for x in runs]
         done = [x[1][1] for x in runs]
         fmt = lambda v: f"{statistics.median(v):.2f} / {max(v):.2f} s"
-        print(f"| `{node}` | `{CASES[node][0]}` | {fmt(a)} | {fmt(taken)} | {fmt(done)} (`{CASES[node][1]}`) "
-              f"| {runs[-1][2][:60]} |")
+        name, (in_flight, after) = (FLOOR, (WALK, TURN)) if node == FLOOR else (f"`{node}`", CASES[node])
+        print(f"| {name} | `{in_flight}` | {fmt(a)} | {fmt(taken)} | {fmt(done)} (`{after}`) | {runs[-1][2][:60]} |")
     print()
     print("Times from the kill -9, median / worst of the rounds. (b) taken: the motion that then completed was")
-    print("STARTED (the system takes motions again); done: it completed.")
+    print("STARTED (the system takes motions again); done: it completed. The last row is timed from the STOP.")
 
 
 if __name__ == "__main__":
