@@ -1,7 +1,7 @@
 """rcp_launch with real nodes: brings them up, restarts one killed with SIGKILL, stops everything on SIGINT; gives
 up on a node that keeps ending (an ERROR line and a fault notification on /rcp/faults), kills and restarts a node
 that stops beating, takes its nodes with it when killed with SIGKILL, and refuses bad supervisor settings in one
-line.
+line; and, once every node is up, prints one banner with the addresses the nodes really listen on.
 
 rclpy has no rcp_msgs types, so the fault notification is read the way any ROS tool without them would: the
 recorder, started by the test, records /rcp/faults, and mcap-ros2-support decodes the bag with the schema the
@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import BIN_DIR, REPO, binary, free_tcp_port, spin_until, wait_for
+from conftest import BIN_DIR, REPO, binary, free_domains, free_tcp_port, spin_until, wait_for
 from rcp_client import RcpClient
 
 LUNAR = REPO / "config" / "lunar.yaml"
@@ -151,6 +151,40 @@ def test_a_kill_9_of_the_launcher_ends_every_node_and_a_new_launcher_gets_the_sa
     assert all(len(pids_of(log, n)) == 1 for n in nodes), log
     assert " ERROR " not in log and "restarting" not in log, log
     stop(procs, second)
+
+
+def test_once_every_node_is_up_one_banner_says_where_to_connect_and_each_address_answers(procs, tmp_path):
+    robot, ground = free_domains(2)
+    gw, relay, hmi = free_tcp_port(), free_tcp_port(), free_tcp_port()
+    config = scenario(tmp_path, ground_domain_offset=ground - robot, node_args={
+        "rcp_gateway": ["--listen", f"127.0.0.1:{gw}"],
+        "delay_relay": ["--listen", f"127.0.0.1:{relay}", "--gateway", f"127.0.0.1:{gw}"],
+        "rcp_hmi": ["--listen", f"127.0.0.1:{hmi}", "--rcp", f"127.0.0.1:{relay}"],
+    })
+    nodes = ["joint_state_sim", "rcp_gateway", "delay_relay", "rcp_hmi"]
+    launcher = start_launcher(procs, robot, nodes, config)
+    banner = wait_for(lambda: re.search(r"Every node is up\.\n(.*?)\n=+", procs.log_of(launcher), re.S), 90,
+                      "the banner")
+    text = banner.group(1)
+    rcp = BIN_DIR / "rcp"
+    here = os.path.relpath(rcp) if str(rcp).startswith(os.getcwd()) else str(rcp)
+    direct = re.search(rf"own port:  {re.escape(here)} 127\.0\.0\.1:(\d+)$", text, re.M)
+    delayed = re.search(rf"the link:    {re.escape(here)} 127\.0\.0\.1:(\d+)$", text, re.M)
+    url = re.search(r"HMI: open (http://127\.0\.0\.1:(\d+)/\?token=(\S+))$", text, re.M)
+    assert direct and delayed and url, text
+    assert (int(direct.group(1)), int(delayed.group(1)), int(url.group(2))) == (gw, relay, hmi), text
+    assert "Ctrl-C stops everything." in text and "gateway.yaml" in text, text
+    # Each address is what the banner says it is: the gateway's greeting, directly and through the relay, and the
+    # HMI's page for the token.
+    assert greeting(gw).startswith("OK RCP"), greeting(gw)
+    assert wait_for(lambda: greeting(relay), 20, "the greeting through the relay").startswith("OK RCP")
+    import urllib.request
+    opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor())
+    with opener.open(url.group(1), timeout=10) as page:
+        assert page.status == 200 and "<html" in page.read().decode().lower()
+    # Once.
+    assert procs.log_of(launcher).count("Every node is up.") == 1
+    stop(procs, launcher)
 
 
 @pytest.mark.parametrize("exit_code", [1, 0], ids=["crashes", "exits_0"])

@@ -19,6 +19,7 @@
 //! Ctrl-C on the terminal reaches the launcher only, which then stops the nodes itself: no node ends before the
 //! launcher knows it is shutting down, which it would otherwise take for an unasked exit to restart.
 
+pub mod banner;
 pub mod liveness;
 pub mod supervisor;
 
@@ -41,6 +42,7 @@ use tokio::process::{Child, Command};
 use tokio::sync::mpsc;
 
 use liveness::{HangJudge, Probe, Verdict};
+use banner::Banner;
 use supervisor::{Action, Exit, Policy, PolicyError, Supervisor};
 
 /// How long children get to finish (close bags, leave the DDS graph) after SIGINT before SIGKILL.
@@ -193,6 +195,8 @@ enum Event {
     Up { name: String },
     /// A beat on the robot domain, and when it arrived.
     Beat { beat: Heartbeat, at: Instant },
+    /// A line of the node that announces where it can be reached ([`banner::parse`]).
+    Announced { name: String, line: String },
 }
 
 /// Runs the node set until `shutdown`, then stops every node (SIGINT, then SIGKILL after [`STOP_GRACE`]).
@@ -275,14 +279,20 @@ struct Launcher<'a> {
     t0: Instant,
     /// Width of the `[name]` prefix of the nodes' lines.
     width: usize,
+    banner: Banner,
 }
 
 impl<'a> Launcher<'a> {
     fn new(config: &'a LaunchConfig, policy: &Policy, names: Vec<String>, faults: Publisher<Notification>, events: mpsc::Sender<Event>) -> Self {
         let t0 = Instant::now();
         let width = names.iter().map(String::len).max().unwrap_or(8);
+        let gateway_config = config.scenario_path.parent().unwrap_or(Path::new(".")).join("gateway.yaml");
+        let rcp = config.bin_dir.join("rcp");
+        let here = |p: &Path| std::env::current_dir().ok().and_then(|d| p.strip_prefix(d).ok().map(Path::to_path_buf)).unwrap_or(p.to_path_buf());
+        let banner = Banner::new(&names, here(&rcp).display().to_string(), here(&gateway_config).display().to_string());
         Self {
             config,
+            banner,
             sup: Supervisor::new(names, policy, 0.0),
             liveness: LivenessTracker::new(policy.liveness_timeout),
             judge: HangJudge::new(policy.liveness_timeout),
@@ -352,6 +362,14 @@ impl<'a> Launcher<'a> {
             Event::Up { name } => {
                 tracing::debug!(node = %name, "up");
                 self.sup.ready(&name);
+                if let Some(text) = self.banner.up(&name) {
+                    println!("{text}");
+                }
+            }
+            Event::Announced { name, line } => {
+                if let Some(text) = self.banner.line(&name, &line) {
+                    println!("{text}");
+                }
             }
             Event::Exited { name, pid, status } => {
                 if self.pids.get(&name) == Some(&pid) {
@@ -557,8 +575,9 @@ async fn prefix_lines<R: tokio::io::AsyncRead + Unpin>(
     reader: BufReader<R>,
     prefix: String,
     to_stderr: bool,
-    mut up: Option<(String, mpsc::Sender<Event>)>,
+    up: Option<(String, mpsc::Sender<Event>)>,
 ) {
+    let mut said_up = false;
     let mut lines = reader.lines();
     while let Ok(Some(line)) = lines.next_line().await {
         if to_stderr {
@@ -566,10 +585,13 @@ async fn prefix_lines<R: tokio::io::AsyncRead + Unpin>(
         } else {
             println!("{prefix} {line}");
         }
-        if line.contains(rcp_common::node::UP_MESSAGE) {
-            if let Some((name, tx)) = up.take() {
-                let _ = tx.send(Event::Up { name }).await;
-            }
+        let Some((name, tx)) = &up else { continue };
+        if banner::parse(name, &line).is_some() {
+            let _ = tx.send(Event::Announced { name: name.clone(), line: line.clone() }).await;
+        }
+        if line.contains(rcp_common::node::UP_MESSAGE) && !said_up {
+            said_up = true;
+            let _ = tx.send(Event::Up { name: name.clone() }).await;
         }
     }
 }
