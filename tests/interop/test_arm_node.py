@@ -194,7 +194,7 @@ class Observer:
 @pytest.fixture
 def rig(procs, domain_id, request, tmp_path):
     scenario, antenna = write_scenario(tmp_path)
-    procs.start("joint_state_sim", "--config", str(scenario), domain=domain_id)
+    sim = procs.start("joint_state_sim", "--config", str(scenario), domain=domain_id)
     planner = procs.start("arm_planner", "--config", str(scenario), domain=domain_id)
     client = ArmClient(domain_id, tmp_path / "arm_client.log")
     observer = None
@@ -216,7 +216,7 @@ def rig(procs, domain_id, request, tmp_path):
         wait_for(lambda: client.call(cmd="strategies", object_id="antenna")[0]["response"]["success"], 20,
                  "the planner to have seen the antenna")
         yield {"client": client, "observer": observer, "antenna": antenna, "planner": planner, "procs": procs,
-               "node": rclpy_node}
+               "node": rclpy_node, "sim": sim}
     finally:
         client.close()
         if observer is not None:
@@ -441,3 +441,21 @@ def test_a_trajectory_the_simulator_rejects_fails_the_goal_with_its_reason(rig):
     assert line["status"] == "aborted", line
     reason = line["result"]["reason"]
     assert "rejected" in reason and "rad/s" in reason, reason
+
+
+def test_a_simulator_killed_mid_grab_fails_the_grab_at_once_naming_it(rig):
+    """The planner follows the heartbeat of the process that executes its trajectories: a dead robot fails the
+    motion within the heartbeat's loss time, not at the planned end plus the completion timeout."""
+    import signal
+    c, obs = rig["client"], rig["observer"]
+    start = arm_joints(obs, "left")
+    c.send(cmd="grab", object_id="antenna", strategy="left_arm")
+    wait_for(lambda: np.abs(arm_joints(obs, "left") - start).max() > 0.05, 20, "the grab under way")
+    os.kill(rig["sim"].pid, signal.SIGKILL)
+    killed = time.monotonic()
+    line, _, _ = c.wait(timeout=15)
+    answered_s = time.monotonic() - killed
+    assert line["status"] == "aborted", line
+    assert "the robot (/joint_state_sim) stopped: no heartbeat" in line["result"]["reason"], line
+    # Within the loss time (0.8 s) and some scheduling, far from the grab's planned end and timeout.
+    assert answered_s < 2.0, f"answered {answered_s:.2f} s after the kill"

@@ -267,6 +267,36 @@ impl Peers {
     }
 }
 
+/// The process a node's requests depend on (a planner's trajectories on the simulator that executes them), as it
+/// beat when a request was sent: the request cannot end well once that process is [`Gone`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dependency {
+    pub node: String,
+    pub incarnation: String,
+}
+
+impl Dependency {
+    /// `node` as it beats now (a silent one too: a request sent to it then fails at once); `None` for a node
+    /// never seen beating.
+    pub fn of(peers: &Peers, node: &str) -> Option<Self> {
+        peers.get(node).map(|p| Self { node: node.to_owned(), incarnation: p.incarnation.clone() })
+    }
+}
+
+/// Resolves, with why, when `dependency` is gone: silent for the loss time, or beating as a new process that
+/// knows nothing of the request. Never, without a dependency or once the watch's sender is gone.
+pub async fn gone(peers: &mut tokio::sync::watch::Receiver<Peers>, dependency: &Option<Dependency>) -> Gone {
+    let Some(d) = dependency else { return std::future::pending().await };
+    loop {
+        if let Some(gone) = peers.borrow_and_update().gone(&d.node, &d.incarnation, Instant::now()) {
+            return gone;
+        }
+        if peers.changed().await.is_err() {
+            return std::future::pending().await;
+        }
+    }
+}
+
 /// Reads `sub` (the [`TOPIC`]) into `tracker` until `stop` completes or the subscription ends, and hands each
 /// change to `on_change` with the time it was seen: beats as they come, losses when their silence ends.
 pub async fn watch(

@@ -4,6 +4,7 @@
 use std::future::Future;
 use std::time::Duration;
 
+use rcp_common::heartbeat;
 use rcp_msgs::rcp::TrajectoryStatus;
 use thiserror::Error;
 use tokio::sync::{broadcast, watch};
@@ -67,6 +68,14 @@ pub enum MotionError {
         /// DDS error.
         reason: String,
     },
+    /// The process executing the trajectory died or restarted.
+    #[error("the robot ({node}) {gone}; the motion was given up")]
+    ExecutorGone {
+        /// Its node name.
+        node: String,
+        /// Why it is gone.
+        gone: String,
+    },
     /// The node is shutting down.
     #[error("the arm planner is shutting down")]
     Shutdown,
@@ -101,6 +110,7 @@ where
     let msg = to_ros(traj, start_ns);
     let id = trajectory_id(&msg.header.stamp);
     let mut status: broadcast::Receiver<TrajectoryStatus> = shared.status_tx.subscribe();
+    let (mut executor, mut peers) = (shared.executor(), shared.peers.subscribe());
     shared.trajectories.async_publish(msg).await.map_err(|e| MotionError::Publish { reason: format!("{e:?}") })?;
     let duration_s = traj.duration_s();
     tracing::info!(trajectory = %id, joints = names.len(), duration_s, "trajectory sent");
@@ -111,6 +121,12 @@ where
     loop {
         tokio::select! {
             () = shared.shutdown.wait() => return Err(MotionError::Shutdown),
+            // A dead robot plays nothing more: waiting out the planned end and the completion timeout helps nobody.
+            gone = heartbeat::gone(&mut peers, &executor) => {
+                let node = executor.as_ref().map(|e| e.node.clone()).unwrap_or_default();
+                tracing::warn!(%node, %gone, trajectory = %id, "the robot is gone: the motion is given up");
+                return Err(MotionError::ExecutorGone { node, gone: gone.to_string() });
+            }
             () = cancelled(cancel) => {
                 let at_s = (shared.clock.now_ns() - start_ns) as f64 * 1e-9;
                 stop_here(shared, &names, p.hold_time_s).await?;
@@ -118,12 +134,18 @@ where
                 return Ok(MotionEnd::Cancelled { at_s: at_s.max(0.0) });
             }
             st = status.recv() => match st {
-                Ok(s) if s.trajectory_id == id => match s.state {
-                    TrajectoryStatus::REJECTED => return Err(MotionError::Rejected { reason: s.reason }),
-                    TrajectoryStatus::PREEMPTED => return Err(MotionError::Preempted { reason: s.reason }),
-                    TrajectoryStatus::ABORTED => return Err(MotionError::Halted { reason: s.reason }),
-                    _ => {}
-                },
+                Ok(s) if s.trajectory_id == id => {
+                    // The node's first motion learns who executes it from the answer to its trajectory.
+                    if executor.is_none() {
+                        executor = shared.executor();
+                    }
+                    match s.state {
+                        TrajectoryStatus::REJECTED => return Err(MotionError::Rejected { reason: s.reason }),
+                        TrajectoryStatus::PREEMPTED => return Err(MotionError::Preempted { reason: s.reason }),
+                        TrajectoryStatus::ABORTED => return Err(MotionError::Halted { reason: s.reason }),
+                        _ => {}
+                    }
+                }
                 Ok(_) | Err(broadcast::error::RecvError::Lagged(_)) => {}
                 // The status task ended (shutdown): keep following by time and joint states.
                 Err(broadcast::error::RecvError::Closed) => status = shared.status_tx.subscribe(),

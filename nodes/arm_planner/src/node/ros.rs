@@ -8,6 +8,7 @@ use std::time::Duration;
 use hoap3_kinematics::Robot;
 use nalgebra::Point3;
 use rcp_common::clock::Clock;
+use rcp_common::heartbeat::{self, LivenessTracker};
 use rcp_common::{qos, CommonError, RosNode, RosNodeBuilder, Scenario, Shutdown};
 use rcp_msgs::geometry_msgs::PoseStamped;
 use rcp_msgs::nav_msgs::Odometry;
@@ -160,13 +161,25 @@ pub async fn run(config: ArmNodeConfig, shutdown: Shutdown) -> Result<(), NodeEr
             });
         }
     })?);
-    tasks.push(subscribe(&mut node, TRAJECTORY_STATUS, qos::reliable(50), &shutdown, {
+    {
+        let sub = node.subscription::<TrajectoryStatus>(TRAJECTORY_STATUS, &qos::reliable(50))?;
         let s = Arc::clone(&shared);
-        move |m: TrajectoryStatus| {
+        tasks.push(tokio::spawn(rcp_common::read::with_info(sub, TRAJECTORY_STATUS, shutdown.clone(), move |m, info| {
+            // The executor is named before the status is passed on, so a motion that reads the status finds it.
+            s.answered_by(&heartbeat::incarnation_of_writer(info.publisher_gid()));
             // No running motion means no receiver: nothing to tell.
             let _ = s.status_tx.send(m);
-        }
-    })?);
+        })));
+    }
+    {
+        let beats = node.subscription(heartbeat::TOPIC, &heartbeat::qos())?;
+        let s = Arc::clone(&shared);
+        let until = shutdown.clone();
+        let until = async move { until.wait().await };
+        tasks.push(tokio::spawn(heartbeat::watch(beats, LivenessTracker::new(heartbeat::LOST_AFTER), until, move |change, now| {
+            s.peers.send_modify(|p| p.apply(&change, now))
+        })));
+    }
     if p.use_sim_truth {
         tasks.push(subscribe(&mut node, OBJECT_POSES, qos::sensor(10), &shutdown, {
             let s = Arc::clone(&shared);

@@ -6,11 +6,12 @@ use std::sync::{Mutex, MutexGuard};
 use hoap3_kinematics::{names, Robot};
 use nalgebra::Isometry3;
 use rcp_common::clock::Clock;
+use rcp_common::heartbeat::{Dependency, Peers};
 use rcp_common::{ParamHandle, Shutdown};
 use rcp_msgs::rcp::TrajectoryStatus;
 use rcp_msgs::trajectory_msgs::JointTrajectory as RosTrajectory;
 use ros2_client::Publisher;
-use tokio::sync::broadcast;
+use tokio::sync::{broadcast, watch};
 
 use crate::hoap3::Hoap3Arms;
 use crate::node::params::ArmPlannerParams;
@@ -78,6 +79,10 @@ pub struct Shared {
     pub status_tx: broadcast::Sender<TrajectoryStatus>,
     /// Node shutdown.
     pub shutdown: Shutdown,
+    /// Every node that beats on `/rcp/heartbeat`.
+    pub peers: watch::Sender<Peers>,
+    /// The node that answers trajectories (the writer of the latest status), once one has.
+    executor: Mutex<Option<String>>,
     arm_owner: Mutex<Option<String>>,
     head_owner: Mutex<Option<String>>,
     last_stamp_ns: Mutex<i64>,
@@ -116,6 +121,24 @@ impl Drop for Claim<'_> {
 }
 
 impl Shared {
+    /// A status was written by the participant `incarnation`: the node beating with it executes the trajectories.
+    pub fn answered_by(&self, incarnation: &str) {
+        let peers = self.peers.borrow();
+        let Some(node) = peers.node_of(incarnation) else { return };
+        let mut executor = lock(&self.executor);
+        if executor.as_deref() != Some(node) {
+            tracing::info!(node, "trajectories are executed by this node: motions end when it stops beating");
+            *executor = Some(node.to_owned());
+        }
+    }
+
+    /// The executor as it beats now; `None` before a node that beats answered a trajectory.
+    #[must_use]
+    pub fn executor(&self) -> Option<Dependency> {
+        let node = lock(&self.executor).clone()?;
+        Dependency::of(&self.peers.borrow(), &node)
+    }
+
     /// The shared state around the endpoints.
     #[must_use]
     pub fn new(
@@ -136,6 +159,8 @@ impl Shared {
             trajectories,
             status_tx,
             shutdown,
+            peers: watch::channel(Peers::new()).0,
+            executor: Mutex::new(None),
             arm_owner: Mutex::new(None),
             head_owner: Mutex::new(None),
             last_stamp_ns: Mutex::new(0),

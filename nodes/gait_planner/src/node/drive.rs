@@ -5,14 +5,14 @@
 use std::time::{Duration, Instant};
 
 use rcp_common::clock::{ns_from_time, time_from_ns};
-use rcp_common::heartbeat::Peers;
+use rcp_common::heartbeat::{self, Dependency, Peers};
 use rcp_msgs::rcp::TrajectoryStatus;
 use rcp_msgs::trajectory_msgs::JointTrajectory;
 use tokio::sync::{broadcast, mpsc, watch};
 
 use super::actions::Progress;
 use super::execute::remaining_m;
-use super::state::{lock, Executor, Shared};
+use super::state::{lock, Shared};
 use super::GoalFailure;
 use crate::convert::{self, Window};
 use crate::node_params::GaitNodeParams;
@@ -50,7 +50,7 @@ pub(super) struct Drive<'a> {
     status: broadcast::Receiver<TrajectoryStatus>,
     peers: watch::Receiver<Peers>,
     /// The process executing the session's trajectories, as it beat when the session started.
-    executor: Option<Executor>,
+    executor: Option<Dependency>,
     /// Requested steps done by the route's earlier sessions.
     steps_before: usize,
     /// Set when a cancel could not be planned: the motion runs to its end and says so.
@@ -142,6 +142,10 @@ impl<'a> Drive<'a> {
         })
         .await
         .map_err(|_| GoalFailure::NoAcknowledgement { id: id.clone(), timeout_s })??;
+        // The node's first motion learns who executes it from the answer to its trajectory.
+        if self.executor.is_none() {
+            self.executor = self.shared.executor();
+        }
         let Some(ack) = ack else {
             self.hold_where_measured();
             return Ok(Some(format!("cancelled before the robot acknowledged trajectory {id}: held where it stood")));
@@ -368,17 +372,10 @@ impl<'a> Drive<'a> {
     }
 }
 
-/// Resolves when `executor` is gone: silent for the heartbeat's loss time, or beating as a new process that knows
-/// nothing of the motion. Never, without an executor.
-async fn executor_gone(peers: &mut watch::Receiver<Peers>, executor: &Option<Executor>) -> GoalFailure {
-    let Some(ex) = executor else { return std::future::pending().await };
-    loop {
-        if let Some(gone) = peers.borrow_and_update().gone(&ex.node, &ex.incarnation, Instant::now()) {
-            tracing::warn!(node = %ex.node, %gone, "the robot is gone: the motion is given up");
-            return GoalFailure::ExecutorGone { node: ex.node.clone(), gone: gone.to_string() };
-        }
-        if peers.changed().await.is_err() {
-            return std::future::pending().await;
-        }
-    }
+/// The motion's failure once `executor` is gone ([`heartbeat::gone`]).
+async fn executor_gone(peers: &mut watch::Receiver<Peers>, executor: &Option<Dependency>) -> GoalFailure {
+    let gone = heartbeat::gone(peers, executor).await;
+    let node = executor.as_ref().map(|e| e.node.clone()).unwrap_or_default();
+    tracing::warn!(%node, %gone, "the robot is gone: the motion is given up");
+    GoalFailure::ExecutorGone { node, gone: gone.to_string() }
 }

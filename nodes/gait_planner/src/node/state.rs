@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use hoap3_kinematics::Robot;
 use rcp_common::clock::Clock;
-use rcp_common::heartbeat::Peers;
+use rcp_common::heartbeat::{Dependency, Peers};
 use rcp_common::ros2_client::action_msgs::GoalId;
 use rcp_common::ros2_client::Publisher;
 use rcp_common::{ParamHandle, Shutdown};
@@ -85,13 +85,7 @@ pub(super) struct Inputs {
     pub executor: watch::Receiver<Option<String>>,
 }
 
-/// The process that executes the trajectories, as it beats: a motion depends on this one, and ends when it is
-/// gone.
-#[derive(Debug, Clone, PartialEq)]
-pub(super) struct Executor {
-    pub node: String,
-    pub incarnation: String,
-}
+
 
 impl Shared {
     #[allow(clippy::too_many_arguments)]
@@ -157,11 +151,9 @@ impl Shared {
     /// The executor's current incarnation (a silent one too: a motion sent to it then fails at once); `None`
     /// before any trajectory was answered by a node that beats (the motion then goes by the acknowledgement and
     /// the joint states alone).
-    pub(super) fn executor(&self) -> Option<Executor> {
+    pub(super) fn executor(&self) -> Option<Dependency> {
         let node = self.executor.borrow().clone()?;
-        let peers = self.peers.borrow();
-        let peer = peers.get(&node)?;
-        Some(Executor { node, incarnation: peer.incarnation.clone() })
+        Dependency::of(&self.peers.borrow(), &node)
     }
 
     pub(super) fn pelvis_pose(&self) -> Result<Pose2, GoalFailure> {
