@@ -414,8 +414,8 @@ impl GatewayConfig {
         ] {
             duration(field, value)?;
         }
-        if self.max_sessions < 2 {
-            return invalid("max_sessions", "must be at least 2 (half of the slots may be unauthenticated)");
+        if self.max_sessions == 0 {
+            return invalid("max_sessions", "must be at least 1");
         }
         if self.max_bad_secrets == 0 {
             return invalid("max_bad_secrets", "must be at least 1");

@@ -63,6 +63,8 @@ async fn run_main() -> anyhow::Result<()> {
         print!("{}", serde_yaml::to_string(&gateway.redacted()).context("serialising the config")?);
         return Ok(());
     }
+    // Before the node joins the graph: a refused set-up ends with its one line and nothing else.
+    gateway.check_exposure().context("checking the gateway config")?;
     let shutdown = rcp_common::Shutdown::new();
     shutdown.on_signals()?;
     run_node(NodeConfig { gateway, params, node }, shutdown).await?;

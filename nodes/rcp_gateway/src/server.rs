@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
 use rcp_protocol::encode::Refusal;
-use rcp_protocol::{CommandId, FrameEvent, LineFramer};
+use rcp_protocol::{parse_line, Command, CommandId, FrameEvent, LineFramer};
 use tokio::io::AsyncWriteExt;
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 use tokio::net::{TcpListener, TcpStream};
@@ -23,12 +23,15 @@ use tracing::{debug, info, info_span, warn, Instrument};
 
 use crate::config::GatewayConfig;
 use crate::core::{Action, CloseReason, GatewayCore, RobotReply, RobotRequest, SessionId};
+use crate::limits::LineRate;
 use crate::robot::{MotionEvent, MotionGoal, RobotPort};
 use crate::transcript::{Direction, TranscriptEntry, TranscriptSink};
 
 /// Lines from all readers waiting for the state task. Bounded: a flood from clients slows their reading, not
 /// the gateway's memory.
 const INPUT_QUEUE: usize = 4096;
+/// STOP lines waiting for the state task, which takes them before any other line.
+const STOP_QUEUE: usize = 256;
 /// Robot replies waiting for the state task.
 const ROBOT_REPLY_QUEUE: usize = 1024;
 /// Bytes read from a socket at a time.
@@ -71,9 +74,18 @@ impl std::fmt::Debug for dyn TranscriptSink {
 }
 
 enum Input {
-    Open { out: mpsc::Sender<String>, abort: CancellationToken, reply: oneshot::Sender<SessionId> },
-    Line { session: SessionId, event: FrameEvent },
+    Open { peer: SocketAddr, out: mpsc::Sender<String>, abort: CancellationToken, reply: oneshot::Sender<SessionId> },
+    /// The `seq`-th line of the session (from 1): a STOP may come on the STOP queue ahead of lines of other
+    /// sessions, never ahead of its own session's earlier lines.
+    Line { session: SessionId, seq: u64, event: FrameEvent },
     Closed { session: SessionId },
+}
+
+/// The two ways into the state task: every line in order, and STOP lines, which it takes first.
+#[derive(Clone)]
+struct Inputs {
+    lines: mpsc::Sender<Input>,
+    stops: mpsc::Sender<Input>,
 }
 
 struct SessionIo {
@@ -81,6 +93,28 @@ struct SessionIo {
     /// Cancelled only on overflow: the writer then drops the connection without flushing. (A token rather than
     /// a oneshot, because dropping it on a normal close must not abort.)
     abort: CancellationToken,
+    /// The last line of the session handed to the core.
+    handled: u64,
+    /// Lines that came before one of their session's earlier lines (a STOP that overtook), until it comes.
+    early: Vec<(u64, FrameEvent)>,
+}
+
+/// A STOP or DIRECT STOP: taken before every other waiting line, and never held by the line rate.
+fn is_stop(event: &FrameEvent) -> bool {
+    let FrameEvent::Line(bytes) = event else { return false };
+    match parse_line(bytes) {
+        Ok(Command::Stop) => true,
+        Ok(Command::Direct(inner)) => matches!(*inner, Command::Stop),
+        _ => false,
+    }
+}
+
+/// TCP keepalive, so that a peer gone without a FIN (a cut link, a powered-off laptop) is found.
+fn keep_alive(stream: &TcpStream, idle: Duration) {
+    let keepalive = socket2::TcpKeepalive::new().with_time(idle).with_interval(idle / 3 + Duration::from_secs(1)).with_retries(3);
+    if let Err(e) = socket2::SockRef::from(stream).set_tcp_keepalive(&keepalive) {
+        debug!(error = %e, "cannot set TCP keepalive");
+    }
 }
 
 impl<R: RobotPort> Gateway<R> {
@@ -106,7 +140,9 @@ impl<R: RobotPort> Gateway<R> {
         let stop = CancellationToken::new();
         let connections = TaskTracker::new();
         let (input_tx, input_rx) = mpsc::channel(INPUT_QUEUE);
-        let state = tokio::spawn(state_task(config.clone(), robot.clone(), transcript, input_rx, stop.clone()));
+        let (stop_tx, stop_rx) = mpsc::channel(STOP_QUEUE);
+        let input_tx = Inputs { lines: input_tx, stops: stop_tx };
+        let state = tokio::spawn(state_task(config.clone(), robot.clone(), transcript, input_rx, stop_rx, stop.clone()));
         let sessions = Arc::new(Semaphore::new(config.max_sessions));
         tokio::pin!(shutdown);
         loop {
@@ -122,12 +158,13 @@ impl<R: RobotPort> Gateway<R> {
                         }
                     };
                     let _ = stream.set_nodelay(true);
+                    keep_alive(&stream, config.keepalive());
                     match sessions.clone().try_acquire_owned() {
                         Ok(permit) => {
                             let input = input_tx.clone();
                             let config = config.clone();
                             connections.spawn(async move {
-                                connection(stream, config, input).instrument(info_span!("session", %peer)).await;
+                                connection(stream, peer, config, input).instrument(info_span!("session", %peer)).await;
                                 drop(permit);
                             });
                         }
@@ -170,12 +207,12 @@ async fn refuse(mut stream: TcpStream, max: usize) {
 }
 
 /// One client: registers with the state task, then reads and frames lines until EOF, error or the writer's end.
-async fn connection(stream: TcpStream, config: Arc<GatewayConfig>, input: mpsc::Sender<Input>) {
+async fn connection(stream: TcpStream, peer: SocketAddr, config: Arc<GatewayConfig>, input: Inputs) {
     let (reader, writer) = stream.into_split();
     let (out_tx, out_rx) = mpsc::channel(config.output_queue_lines);
     let abort = CancellationToken::new();
     let (reply_tx, reply_rx) = oneshot::channel();
-    if input.send(Input::Open { out: out_tx, abort: abort.clone(), reply: reply_tx }).await.is_err() {
+    if input.lines.send(Input::Open { peer, out: out_tx, abort: abort.clone(), reply: reply_tx }).await.is_err() {
         return;
     }
     let Ok(session) = reply_rx.await else { return };
@@ -189,19 +226,24 @@ async fn connection(stream: TcpStream, config: Arc<GatewayConfig>, input: mpsc::
         }
         .in_current_span(),
     );
-    read_lines(reader, session, config.max_line_bytes, &input, done_rx).await;
-    let _ = input.send(Input::Closed { session }).await;
+    let rate = LineRate::new(config.line_rate_hz, config.line_burst, Instant::now().into_std());
+    read_lines(reader, session, config.max_line_bytes, rate, &input, done_rx).await;
+    let _ = input.lines.send(Input::Closed { session }).await;
     debug!(session = session.0, "session closed");
 }
 
+/// Frames the session's lines and hands them on: a STOP at once by the STOP queue, every other line within the
+/// session's line rate (beyond it the reader waits, and the client's further lines wait in its socket).
 async fn read_lines(
     reader: OwnedReadHalf,
     session: SessionId,
     max_line_bytes: usize,
-    input: &mpsc::Sender<Input>,
+    mut rate: LineRate,
+    input: &Inputs,
     mut writer_done: oneshot::Receiver<()>,
 ) {
     let mut framer = LineFramer::new(max_line_bytes);
+    let mut seq = 0u64;
     loop {
         tokio::select! {
             ready = reader.readable() => {
@@ -227,12 +269,24 @@ async fn read_lines(
         if ended {
             // A last line without newline (e.g. `printf 'STOP' | nc`) still gets its answer.
             if let Some(event) = framer.finish() {
-                let _ = input.send(Input::Line { session, event }).await;
+                let _ = input.lines.send(Input::Line { session, seq: seq + 1, event }).await;
             }
             return;
         }
         while let Some(event) = framer.next_event() {
-            if input.send(Input::Line { session, event }).await.is_err() {
+            seq += 1;
+            let queue = if is_stop(&event) {
+                &input.stops
+            } else {
+                if let Some(wait) = rate.take(Instant::now().into_std()) {
+                    tokio::select! {
+                        () = tokio::time::sleep(wait) => {}
+                        _ = &mut writer_done => return,
+                    }
+                }
+                &input.lines
+            };
+            if queue.send(Input::Line { session, seq, event }).await.is_err() {
                 return;
             }
         }
@@ -284,6 +338,7 @@ async fn state_task<R: RobotPort>(
     robot: Arc<R>,
     transcript: Arc<dyn TranscriptSink>,
     mut inputs: mpsc::Receiver<Input>,
+    mut stops: mpsc::Receiver<Input>,
     stop: CancellationToken,
 ) {
     let (reply_tx, mut replies) = mpsc::channel(ROBOT_REPLY_QUEUE);
@@ -305,11 +360,13 @@ async fn state_task<R: RobotPort>(
         tokio::select! {
             biased;
             () = stop.cancelled() => break,
+            // STOPs first, then what the robot answered (a STOP completes on those), then the other lines.
+            Some(input) = stops.recv() => shell.on_input(input),
+            Some(reply) = replies.recv() => shell.on_reply(reply),
             input = inputs.recv() => match input {
                 Some(input) => shell.on_input(input),
                 None => break,
             },
-            Some(reply) = replies.recv() => shell.on_reply(reply),
             event = events.recv(), if events_open => match event {
                 Ok(event) => shell.core.on_event(event, &mut shell.out),
                 Err(broadcast::error::RecvError::Lagged(n)) => warn!(lost = n, "robot events lagged"),
@@ -350,15 +407,37 @@ impl<R: RobotPort> Shell<R> {
     fn on_input(&mut self, input: Input) {
         let now = Instant::now().into_std();
         match input {
-            Input::Open { out, abort, reply } => {
-                let session = self.core.open_session(now, &mut self.out);
-                self.sessions.insert(session, SessionIo { out, abort });
+            Input::Open { peer, out, abort, reply } => {
+                let session = self.core.open_session(now, peer, &mut self.out);
+                self.sessions.insert(session, SessionIo { out, abort, handled: 0, early: Vec::new() });
                 if reply.send(session).is_err() {
                     self.core.close_session(session, CloseReason::Dropped, &mut self.out);
                 }
             }
-            Input::Line { session, event } => self.core.on_line(session, event, now, &*self.robot, &mut self.out),
+            Input::Line { session, seq, event } => self.on_line(session, seq, event, now),
             Input::Closed { session } => self.core.close_session(session, CloseReason::Dropped, &mut self.out),
+        }
+    }
+
+    /// Hands the core the session's lines in their order: one that overtook an earlier line of its session (a
+    /// STOP) waits for it.
+    fn on_line(&mut self, session: SessionId, seq: u64, event: FrameEvent, now: std::time::Instant) {
+        let Some(io) = self.sessions.get_mut(&session) else {
+            self.core.on_line(session, event, now, &*self.robot, &mut self.out);
+            return;
+        };
+        if seq != io.handled + 1 {
+            io.early.push((seq, event));
+            return;
+        }
+        io.handled = seq;
+        self.core.on_line(session, event, now, &*self.robot, &mut self.out);
+        loop {
+            let Some(io) = self.sessions.get_mut(&session) else { return };
+            let Some(at) = io.early.iter().position(|(s, _)| *s == io.handled + 1) else { return };
+            let (seq, event) = io.early.swap_remove(at);
+            io.handled = seq;
+            self.core.on_line(session, event, now, &*self.robot, &mut self.out);
         }
     }
 
@@ -387,6 +466,9 @@ impl<R: RobotPort> Shell<R> {
                     }
                     Action::Received { session, command, text } => {
                         self.record(session, Direction::In, Some(command), &text);
+                    }
+                    Action::Opened { session, peer } => {
+                        self.record(session, Direction::In, None, &format!("<connection from {peer}>"));
                     }
                     Action::Close { session } => {
                         // Dropping the sender lets the writer flush what is queued and end.

@@ -211,8 +211,9 @@ async fn malformed_lines_never_close_the_session() {
 async fn session_limit_refuses_with_a_line() {
     let config = rcp_gateway::GatewayConfig { max_sessions: 2, ..test_config() };
     let gw = start(config, Arc::new(NoTranscript)).await;
-    let _a = Client::open(gw.addr).await;
-    let b = Client::open(gw.addr).await;
+    // Authenticated: an unauthenticated one would make room for the next connection (issue 15).
+    let _a = Client::connected(gw.addr, "observer").await;
+    let b = Client::connected(gw.addr, "observer").await;
     let stream = tokio::net::TcpStream::connect(gw.addr).await.expect("connects");
     let mut reader = tokio::io::BufReader::new(stream);
     let mut line = String::new();
@@ -269,6 +270,9 @@ async fn transcript_holds_every_line_with_ids_and_no_secret() {
     let reply = c.ask("QUERY POSITION").await;
     let id = id_of(&reply);
     let mut seen = Vec::new();
+    let opened = tokio::time::timeout(WAIT, entries.recv()).await.expect("transcript entries arrive").expect("open");
+    assert_eq!((opened.direction, opened.command), (Direction::In, None));
+    assert!(opened.text.starts_with("<connection from 127.0.0.1:"), "the peer address first: {}", opened.text);
     while seen.len() < 5 {
         let entry = tokio::time::timeout(WAIT, entries.recv()).await.expect("transcript entries arrive").expect("open");
         seen.push(entry);

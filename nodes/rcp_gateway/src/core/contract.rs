@@ -4,6 +4,8 @@
 //!
 //! [`GatewayCore`]: super::GatewayCore
 
+use std::net::SocketAddr;
+
 use rcp_protocol::{CommandId, ObjectId};
 
 use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, ParamTarget, ParamValue, PoseEstimate, RobotError};
@@ -25,6 +27,12 @@ pub enum CloseReason {
     Overflow,
     /// The gateway is stopping.
     Shutdown,
+    /// No CONNECT within `auth_timeout_s`.
+    AuthTimeout,
+    /// `max_bad_secrets` wrong secrets.
+    BadSecrets,
+    /// Closed to make room for a newer unauthenticated connection.
+    Evicted,
 }
 
 impl CloseReason {
@@ -36,6 +44,9 @@ impl CloseReason {
             CloseReason::IdleTimeout => "IDLE_TIMEOUT",
             CloseReason::Overflow => "OVERFLOW",
             CloseReason::Shutdown => "SHUTDOWN",
+            CloseReason::AuthTimeout => "AUTH_TIMEOUT",
+            CloseReason::BadSecrets => "BAD_SECRETS",
+            CloseReason::Evicted => "EVICTED",
         }
     }
 }
@@ -167,6 +178,13 @@ pub enum Action {
         command: CommandId,
         /// The line as text.
         text: String,
+    },
+    /// A session opened: record where it connects from (the transcript's first entry of the session).
+    Opened {
+        /// Which.
+        session: SessionId,
+        /// Its peer address.
+        peer: SocketAddr,
     },
     /// Flush what was queued for the session, then close it.
     Close {

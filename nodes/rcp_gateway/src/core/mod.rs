@@ -16,18 +16,21 @@ mod scheduler;
 mod sessions;
 
 use std::collections::HashMap;
+use std::net::SocketAddr;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rcp_protocol::encode::{Notification, Reply, ReplyBody};
 use rcp_protocol::{parse_line, Command, CommandId, FrameEvent, KoCode};
+use tracing::warn;
 
 pub use contract::{Action, CloseReason, RobotReply, RobotRequest, SessionId};
 
 use crate::config::GatewayConfig;
+use crate::limits::PeerPenalties;
 use crate::robot::{ParamKind, ParamValue, PoseEstimate, RobotError, RobotEvent, RobotView};
 use scheduler::Scheduler;
-use sessions::Sessions;
+use sessions::{Connected, Sessions};
 
 /// Why a command is answered `KO` at once, before anything else happens: the code and the text after it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -50,6 +53,24 @@ enum PendingOp {
     SetPose { session: SessionId },
 }
 
+impl PendingOp {
+    fn session(&self) -> SessionId {
+        match self {
+            PendingOp::GetParam { session, .. } | PendingOp::SetParam { session, .. } | PendingOp::SetPose { session } => *session,
+        }
+    }
+}
+
+/// A CONNECT with a secret from a penalised peer address, checked when it is due.
+#[derive(Debug)]
+struct DelayedConnect {
+    due: Instant,
+    session: SessionId,
+    id: CommandId,
+    profile: String,
+    secret: Option<String>,
+}
+
 /// The gateway's state. Every method appends what must happen to `out`, in order.
 #[derive(Debug)]
 pub struct GatewayCore {
@@ -58,20 +79,62 @@ pub struct GatewayCore {
     sessions: Sessions,
     scheduler: Scheduler,
     ops: HashMap<CommandId, PendingOp>,
+    /// Entries of `ops` by session, for `max_inflight`.
+    inflight: HashMap<SessionId, usize>,
+    penalties: PeerPenalties,
+    delayed: Vec<DelayedConnect>,
     shutting_down: bool,
 }
 
 impl GatewayCore {
     /// A core with no session.
     pub fn new(config: Arc<GatewayConfig>) -> Self {
+        let penalties = PeerPenalties::new(
+            config.max_bad_secrets,
+            Duration::from_secs_f64(config.bad_secret_delay_s.max(0.0)),
+            Duration::from_secs_f64(config.bad_secret_max_delay_s.max(0.0)),
+        );
         GatewayCore {
             sessions: Sessions::new(config.clone()),
             scheduler: Scheduler::new(config.clone()),
             config,
             next_command: 1,
             ops: HashMap::new(),
+            inflight: HashMap::new(),
+            penalties,
+            delayed: Vec::new(),
             shutting_down: false,
         }
+    }
+
+    /// Commands of `session` waiting on the robot.
+    pub fn inflight(&self, session: SessionId) -> usize {
+        self.inflight.get(&session).copied().unwrap_or(0)
+    }
+
+    /// Registers a one-shot robot request of `op`'s session, unless it already has `max_inflight` of them.
+    fn begin_op(&mut self, id: CommandId, op: PendingOp) -> Result<(), Refusal> {
+        let count = self.inflight.entry(op.session()).or_default();
+        if *count >= self.config.max_inflight {
+            let text = format!("{} commands of this session wait on the robot; send it again once some are answered", *count);
+            return Err(Refusal::new(KoCode::Busy, text));
+        }
+        *count += 1;
+        self.ops.insert(id, op);
+        Ok(())
+    }
+
+    /// The robot answered `id`: its op, no longer in flight.
+    fn end_op(&mut self, id: CommandId) -> Option<PendingOp> {
+        let op = self.ops.remove(&id)?;
+        let session = op.session();
+        if let Some(count) = self.inflight.get_mut(&session) {
+            *count = count.saturating_sub(1);
+            if *count == 0 {
+                self.inflight.remove(&session);
+            }
+        }
+        Some(op)
     }
 
     /// Sessions open now.
@@ -89,9 +152,10 @@ impl GatewayCore {
         self.scheduler.queued()
     }
 
-    /// A new connection: gives it an id and sends the greeting.
-    pub fn open_session(&mut self, now: Instant, out: &mut Vec<Action>) -> SessionId {
-        self.sessions.open(now, out)
+    /// A new connection from `peer`: gives it an id and sends the greeting (and may close the oldest session
+    /// still waiting for CONNECT, see `sessions`).
+    pub fn open_session(&mut self, now: Instant, peer: SocketAddr, out: &mut Vec<Action>) -> SessionId {
+        self.sessions.open(now, peer, out)
     }
 
     /// One framed line (or overlong report) from a session.
@@ -116,10 +180,10 @@ impl GatewayCore {
         } else {
             parse_line(&bytes)
         };
-        let text = match &parsed {
-            // A secret must not reach the transcript (and through it, bags).
-            Ok(Command::Connect { profile, secret: Some(_) }) => format!("CONNECT {profile} ***"),
-            _ => String::from_utf8_lossy(&bytes).into_owned(),
+        // A secret must not reach the transcript (and through it, bags), however the CONNECT was typed.
+        let (text, connect_like) = match rcp_protocol::redact(&String::from_utf8_lossy(&bytes)) {
+            std::borrow::Cow::Borrowed(line) => (line.to_owned(), false),
+            std::borrow::Cow::Owned(redacted) => (redacted, true),
         };
         out.push(Action::Received { session, command: id, text });
         if self.shutting_down {
@@ -127,6 +191,11 @@ impl GatewayCore {
             return;
         }
         match parsed {
+            // A parse error quotes the words it stumbled on, which in a CONNECT may be the secret: not echoed.
+            Err(e) if connect_like => {
+                let text = "CONNECT <profile> [<secret>]: the line does not follow the grammar";
+                self.sessions.reply(out, session, Reply::ko(id, e.code(), text));
+            }
             Err(e) => self.sessions.reply(out, session, Reply::ko(id, e.code(), e.to_string())),
             Ok(command) => {
                 if let Err(Refusal { code, text }) = self.execute(session, id, command, now, view, out) {
@@ -167,19 +236,82 @@ impl GatewayCore {
         self.sessions.notify(out, None, None, &notification);
     }
 
-    /// Handles what is due at `now`: idle sessions, strategy dialogues that timed out.
+    /// Handles what is due at `now`: idle and unauthenticated sessions, held CONNECTs, strategy dialogues that
+    /// timed out.
     pub fn tick(&mut self, now: Instant, out: &mut Vec<Action>) {
         self.sessions.close_idle(now, out);
+        self.sessions.close_unauthenticated(now, out);
+        if self.delayed.iter().any(|d| d.due <= now) {
+            let (due, later): (Vec<_>, Vec<_>) = std::mem::take(&mut self.delayed).into_iter().partition(|d| d.due <= now);
+            self.delayed = later;
+            for d in due {
+                if self.sessions.contains(d.session) {
+                    if let Err(Refusal { code, text }) = self.check_secret(d.session, d.id, &d.profile, d.secret.as_deref(), now, out) {
+                        self.sessions.reply(out, d.session, Reply::ko(d.id, code, text));
+                    }
+                }
+            }
+        }
         self.scheduler.expire_choices(now, &mut self.sessions, out);
         self.scheduler.pump(out);
     }
 
     /// The earliest time [`tick`](Self::tick) has something to do.
     pub fn next_deadline(&self) -> Option<Instant> {
-        match (self.scheduler.next_choice_deadline(), self.sessions.idle_check()) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
+        let delayed = self.delayed.iter().map(|d| d.due).min();
+        [self.scheduler.next_choice_deadline(), self.sessions.idle_check(), self.sessions.auth_check(), delayed]
+            .into_iter()
+            .flatten()
+            .min()
+    }
+
+    /// CONNECT: a secret from a peer address with too many bad secrets waits its delay first (`limits`, rule 2);
+    /// a session has at most one CONNECT waiting.
+    fn connect(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        profile: String,
+        secret: Option<String>,
+        now: Instant,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let Some(peer) = self.sessions.peer(session) else { return Ok(()) };
+        if secret.is_some() && !self.sessions.is_connected(session) {
+            if self.delayed.iter().any(|d| d.session == session) {
+                return Err(Refusal::new(KoCode::Busy, "a CONNECT of this session is already waiting"));
+            }
+            if let Some(due) = self.penalties.admit(peer.ip(), now) {
+                let delay_s = due.saturating_duration_since(now).as_secs_f64();
+                warn!(%peer, session = session.0, delay_s, "CONNECT from an address with bad secrets; answered after a delay");
+                self.delayed.push(DelayedConnect { due, session, id, profile, secret });
+                return Ok(());
+            }
         }
+        self.check_secret(session, id, &profile, secret.as_deref(), now, out)
+    }
+
+    fn check_secret(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        profile: &str,
+        secret: Option<&str>,
+        now: Instant,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        let Some(peer) = self.sessions.peer(session) else { return Ok(()) };
+        match self.sessions.connect(session, id, profile, secret, out)? {
+            Connected::Verified => self.penalties.succeeded(peer.ip()),
+            Connected::Open => {}
+            Connected::BadSecret => {
+                let failures = self.penalties.failed(peer.ip(), now);
+                if failures >= self.config.max_bad_secrets {
+                    warn!(%peer, session = session.0, failures, "wrong secret");
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Stops everything for shutdown: queued motions are refused, running ones cancelled, sessions told and closed.
@@ -201,7 +333,7 @@ impl GatewayCore {
     ) -> Result<(), Refusal> {
         let sessions = &mut self.sessions;
         match command {
-            Command::Connect { profile, secret } => sessions.connect(session, id, &profile, secret.as_deref(), out),
+            Command::Connect { profile, secret } => self.connect(session, id, profile, secret, now, out),
             Command::Disconnect => {
                 sessions.reply(out, session, Reply::completed(id, None));
                 sessions.close(session, CloseReason::Disconnect, out);
@@ -240,8 +372,7 @@ impl GatewayCore {
             Command::QueryPosition => self.query_position(session, id, view, out),
             Command::Position { x_m, y_m, confidence } => {
                 sessions.in_control(session)?;
-                self.fix_position(session, id, PoseEstimate { x_m, y_m, confidence }, out);
-                Ok(())
+                self.fix_position(session, id, PoseEstimate { x_m, y_m, confidence }, out)
             }
             Command::UseStrategy { command, strategy } => {
                 sessions.in_control(session)?;
@@ -302,5 +433,7 @@ fn ko_body(error: &RobotError) -> ReplyBody {
     ReplyBody::Ko { code, text: error.to_string() }
 }
 
+#[cfg(test)]
+mod limit_tests;
 #[cfg(test)]
 mod tests;

@@ -19,7 +19,7 @@ impl GatewayCore {
     pub(super) fn query_param(&mut self, session: SessionId, id: CommandId, name: String, out: &mut Vec<Action>) -> Result<(), Refusal> {
         let spec = self.param(&name)?;
         let (target, kind) = (spec.target(), spec.kind);
-        self.ops.insert(id, PendingOp::GetParam { session, name, kind });
+        self.begin_op(id, PendingOp::GetParam { session, name, kind })?;
         out.push(Action::Robot(RobotRequest::GetParam { id, target }));
         Ok(())
     }
@@ -36,14 +36,14 @@ impl GatewayCore {
         let spec = self.param(&name)?;
         let value = typed_value(&name, spec, value)?;
         let target = spec.target();
-        self.ops.insert(id, PendingOp::SetParam { session, name, value: value.clone() });
+        self.begin_op(id, PendingOp::SetParam { session, name, value: value.clone() })?;
         out.push(Action::Robot(RobotRequest::SetParam { id, target, value }));
         Ok(())
     }
 
     /// The node's answer to a QUERY PARAM.
     pub(super) fn on_param(&mut self, id: CommandId, result: Result<ParamValue, RobotError>, out: &mut Vec<Action>) {
-        let Some(PendingOp::GetParam { session, name, kind }) = self.ops.remove(&id) else { return };
+        let Some(PendingOp::GetParam { session, name, kind }) = self.end_op(id) else { return };
         let reply = match result {
             Ok(value) if value.kind() == kind => Reply::completed(id, Some(encode::param_result(&name, &value.to_string()))),
             Ok(value) => Reply::ko(
@@ -58,7 +58,7 @@ impl GatewayCore {
 
     /// The node's answer to a SET.
     pub(super) fn on_param_set(&mut self, id: CommandId, result: Result<(), RobotError>, out: &mut Vec<Action>) {
-        let Some(PendingOp::SetParam { session, name, value }) = self.ops.remove(&id) else { return };
+        let Some(PendingOp::SetParam { session, name, value }) = self.end_op(id) else { return };
         let reply = match result {
             Ok(()) => Reply::completed(id, Some(encode::param_result(&name, &value.to_string()))),
             Err(e) => Reply { id, body: ko_body(&e) },

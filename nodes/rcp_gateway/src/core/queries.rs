@@ -51,14 +51,21 @@ impl GatewayCore {
     }
 
     /// POSITION: the operator's fix goes to the robot.
-    pub(super) fn fix_position(&mut self, session: SessionId, id: CommandId, fix: PoseEstimate, out: &mut Vec<Action>) {
-        self.ops.insert(id, PendingOp::SetPose { session });
+    pub(super) fn fix_position(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        fix: PoseEstimate,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        self.begin_op(id, PendingOp::SetPose { session })?;
         out.push(Action::Robot(RobotRequest::SetPose { id, fix }));
+        Ok(())
     }
 
     /// The robot's answer to a POSITION.
     pub(super) fn on_pose_set(&mut self, id: CommandId, result: Result<(), RobotError>, out: &mut Vec<Action>) {
-        let Some(PendingOp::SetPose { session }) = self.ops.remove(&id) else { return };
+        let Some(PendingOp::SetPose { session }) = self.end_op(id) else { return };
         let reply = match result {
             Ok(()) => Reply::completed(id, None),
             Err(e) => Reply { id, body: ko_body(&e) },

@@ -1,19 +1,39 @@
 //! Sessions and who may do what: greeting, CONNECT with profile and secret, the control lock, subscriptions, idle
 //! expiry, and the delivery of every line to a session in the order its replies are due.
+//!
+//! Limits on sessions that have not authenticated (rules):
+//! 1. At most [`GatewayConfig::max_unauthenticated`] (half the slots) at once: a new connection beyond them closes
+//!    the oldest unauthenticated session (`KO RCP UNAVAILABLE ...`), so idle sockets never keep an operator out.
+//! 2. A session not CONNECTed within `auth_timeout_s` gets `KO RCP NOT_CONNECTED ...` and is closed.
+//! 3. The `max_bad_secrets`-th `BAD_SECRET` of a session is followed by `KO RCP BAD_SECRET ...` and the close.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
+use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Instant;
 
-use rcp_protocol::encode::{Greeting, Notification, Reply};
+use rcp_protocol::encode::{self, Greeting, Notification, Reply};
 use rcp_protocol::{CommandId, KoCode, NotificationSet};
 
 use super::{Action, CloseReason, Refusal, SessionId};
 use crate::config::GatewayConfig;
 use crate::reply_order::ReplyOrder;
 
+/// How a CONNECT that was answered ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Connected {
+    /// The session is connected, with the profile's secret.
+    Verified,
+    /// The session is connected to a profile that needs no secret.
+    Open,
+    /// `BAD_SECRET` was answered (and the session perhaps closed).
+    BadSecret,
+}
+
 #[derive(Debug)]
 struct Session {
+    peer: SocketAddr,
+    bad_secrets: u32,
     profile: Option<String>,
     may_control: bool,
     subscriptions: NotificationSet,
@@ -32,11 +52,61 @@ pub(super) struct Sessions {
     /// No session goes idle before this (a lower bound, refreshed by [`close_idle`](Self::close_idle)), so the
     /// core's next deadline stays O(1).
     idle_check: Option<Instant>,
+    /// Sessions opened and not yet authenticated, oldest first, with their auth deadline (entries of sessions
+    /// that authenticated or closed since are skipped when met).
+    unauthenticated: VecDeque<(Instant, SessionId)>,
 }
 
 impl Sessions {
     pub(super) fn new(config: Arc<GatewayConfig>) -> Self {
-        Sessions { config, next_session: 1, open: BTreeMap::new(), lock: None, idle_check: None }
+        Sessions { config, next_session: 1, open: BTreeMap::new(), lock: None, idle_check: None, unauthenticated: VecDeque::new() }
+    }
+
+    /// Where a session connects from.
+    pub(super) fn peer(&self, session: SessionId) -> Option<SocketAddr> {
+        self.open.get(&session).map(|s| s.peer)
+    }
+
+    /// When the oldest unauthenticated session's time is up.
+    pub(super) fn auth_check(&self) -> Option<Instant> {
+        self.unauthenticated.front().map(|(at, _)| *at)
+    }
+
+    fn unauthenticated_count(&mut self) -> usize {
+        let open = &self.open;
+        self.unauthenticated.retain(|(_, s)| open.get(s).is_some_and(|s| s.profile.is_none()));
+        self.unauthenticated.len()
+    }
+
+    /// Closes the sessions whose auth deadline has passed (rule 2).
+    pub(super) fn close_unauthenticated(&mut self, now: Instant, out: &mut Vec<Action>) {
+        while let Some(&(at, session)) = self.unauthenticated.front() {
+            if at > now {
+                break;
+            }
+            self.unauthenticated.pop_front();
+            if self.open.get(&session).is_some_and(|s| s.profile.is_none()) {
+                let text = format!("no CONNECT within {} s; closing", self.config.auth_timeout_s);
+                self.refuse_and_close(session, KoCode::NotConnected, text, CloseReason::AuthTimeout, out);
+            }
+        }
+    }
+
+    /// A `KO RCP <code> <text>` line, then the close.
+    fn refuse_and_close(&mut self, session: SessionId, code: KoCode, text: String, reason: CloseReason, out: &mut Vec<Action>) {
+        self.send(out, session, None, encode::Refusal { code, text }.to_string());
+        self.close(session, reason, out);
+    }
+
+    /// A `BAD_SECRET` answer for `id`; the session's last one closes it (rule 3).
+    pub(super) fn bad_secret(&mut self, session: SessionId, id: CommandId, text: String, out: &mut Vec<Action>) {
+        self.reply(out, session, Reply::ko(id, KoCode::BadSecret, text));
+        let Some(state) = self.open.get_mut(&session) else { return };
+        state.bad_secrets += 1;
+        if state.bad_secrets >= self.config.max_bad_secrets {
+            let text = format!("{} wrong secrets; closing", state.bad_secrets);
+            self.refuse_and_close(session, KoCode::BadSecret, text, CloseReason::BadSecrets, out);
+        }
     }
 
     pub(super) fn len(&self) -> usize {
@@ -56,12 +126,30 @@ impl Sessions {
         self.idle_check
     }
 
-    /// A new connection: gives it an id and sends the greeting.
-    pub(super) fn open(&mut self, now: Instant, out: &mut Vec<Action>) -> SessionId {
+    /// A new connection from `peer`: gives it an id and sends the greeting; beyond the unauthenticated half of
+    /// the slots, the oldest unauthenticated session makes room (rule 1).
+    pub(super) fn open(&mut self, now: Instant, peer: SocketAddr, out: &mut Vec<Action>) -> SessionId {
+        while self.unauthenticated_count() >= self.config.max_unauthenticated() {
+            let Some((_, oldest)) = self.unauthenticated.pop_front() else { break };
+            let text = format!("{} connections are waiting for CONNECT; the oldest is closed", self.config.max_unauthenticated());
+            self.refuse_and_close(oldest, KoCode::Unavailable, text, CloseReason::Evicted, out);
+        }
         let session = SessionId(self.next_session);
         self.next_session += 1;
         let subscriptions = self.config.default_subscription_set();
-        self.open.insert(session, Session { profile: None, may_control: false, subscriptions, last_input: now, order: Default::default() });
+        let state = Session {
+            peer,
+            bad_secrets: 0,
+            profile: None,
+            may_control: false,
+            subscriptions,
+            last_input: now,
+            order: Default::default(),
+        };
+        self.open.insert(session, state);
+        self.unauthenticated.push_back((now + self.config.auth_timeout(), session));
+        // The transcript (and so the bag) says where each session came from.
+        out.push(Action::Opened { session, peer });
         let deadline = now + self.config.idle_timeout();
         self.idle_check = Some(self.idle_check.map_or(deadline, |d| d.min(deadline)));
         let profiles: Vec<&str> = self.config.profiles.keys().map(String::as_str).collect();
@@ -132,8 +220,8 @@ impl Sessions {
         profile: &str,
         secret: Option<&str>,
         out: &mut Vec<Action>,
-    ) -> Result<(), Refusal> {
-        let Some(state) = self.open.get(&session) else { return Ok(()) };
+    ) -> Result<Connected, Refusal> {
+        let Some(state) = self.open.get(&session) else { return Ok(Connected::BadSecret) };
         if let Some(current) = &state.profile {
             return Err(Refusal::new(KoCode::AlreadyConnected, format!("already connected as {current}; DISCONNECT first")));
         }
@@ -144,17 +232,19 @@ impl Sessions {
         if let Some(expected) = &config.secret {
             if !secret.is_some_and(|given| same_secret(given, expected)) {
                 let text = format!("profile {profile} needs its secret: CONNECT {profile} <secret>");
-                return Err(Refusal::new(KoCode::BadSecret, text));
+                self.bad_secret(session, id, text, out);
+                return Ok(Connected::BadSecret);
             }
         }
         let may_control = config.may_control;
+        let connected = if config.secret.is_some() { Connected::Verified } else { Connected::Open };
         if let Some(state) = self.open.get_mut(&session) {
             state.profile = Some(profile.to_owned());
             state.may_control = may_control;
         }
         let role = if may_control { "CONTROL" } else { "QUERY" };
         self.reply(out, session, Reply::completed(id, Some(format!("SESSION {} PROFILE {profile} {role}", session.0))));
-        Ok(())
+        Ok(connected)
     }
 
     /// CONTROL BEGIN: takes the lock when nobody holds it, and tells the others.

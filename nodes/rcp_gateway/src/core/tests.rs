@@ -10,7 +10,7 @@ use super::*;
 use crate::config::{FailurePolicy, GatewayConfig, StrategyPolicy};
 use crate::robot::{MotionFeedback, MotionGoal, ParamValue, PoseEstimate, RobotError, RobotView};
 
-struct View {
+pub(super) struct View {
     pose: Option<PoseEstimate>,
 }
 
@@ -30,18 +30,18 @@ impl RobotView for View {
     }
 }
 
-struct Harness {
-    core: GatewayCore,
-    now: Instant,
+pub(super) struct Harness {
+    pub(super) core: GatewayCore,
+    pub(super) now: Instant,
     view: View,
 }
 
-fn config() -> GatewayConfig {
+pub(super) fn config() -> GatewayConfig {
     GatewayConfig { queue_capacity: 3, idle_timeout_s: 60.0, ..GatewayConfig::default() }
 }
 
 impl Harness {
-    fn new(config: GatewayConfig) -> Self {
+    pub(super) fn new(config: GatewayConfig) -> Self {
         Harness {
             core: GatewayCore::new(Arc::new(config)),
             now: Instant::now(),
@@ -49,16 +49,21 @@ impl Harness {
         }
     }
 
-    fn open(&mut self) -> SessionId {
+    pub(super) fn open(&mut self) -> SessionId {
+        self.open_from("127.0.0.1:50000").0
+    }
+
+    /// A new connection from `peer`, and what opening it did.
+    pub(super) fn open_from(&mut self, peer: &str) -> (SessionId, Vec<Action>) {
         let mut out = Vec::new();
-        let session = self.core.open_session(self.now, &mut out);
+        let session = self.core.open_session(self.now, peer.parse().expect("peer address"), &mut out);
         let greeting = texts(&out, session);
         assert!(greeting[0].starts_with("OK RCP "), "{greeting:?}");
-        session
+        (session, out)
     }
 
     /// A session connected as `profile` (operator with its secret).
-    fn connected(&mut self, profile: &str) -> SessionId {
+    pub(super) fn connected(&mut self, profile: &str) -> SessionId {
         let session = self.open();
         let line = if profile == "operator" { "CONNECT operator hoap3".to_owned() } else { format!("CONNECT {profile}") };
         let out = self.line(session, &line);
@@ -66,26 +71,26 @@ impl Harness {
         session
     }
 
-    fn controlling(&mut self) -> SessionId {
+    pub(super) fn controlling(&mut self) -> SessionId {
         let session = self.connected("operator");
         let out = self.line(session, "CONTROL BEGIN");
         assert_eq!(replies(&out, session)[0].1, ReplyBody::Completed(None));
         session
     }
 
-    fn line(&mut self, session: SessionId, text: &str) -> Vec<Action> {
+    pub(super) fn line(&mut self, session: SessionId, text: &str) -> Vec<Action> {
         let mut out = Vec::new();
         self.core.on_line(session, FrameEvent::Line(text.as_bytes().to_vec()), self.now, &self.view, &mut out);
         out
     }
 
-    fn robot(&mut self, reply: RobotReply) -> Vec<Action> {
+    pub(super) fn robot(&mut self, reply: RobotReply) -> Vec<Action> {
         let mut out = Vec::new();
         self.core.on_robot(reply, self.now, &mut out);
         out
     }
 
-    fn advance(&mut self, by: Duration) -> Vec<Action> {
+    pub(super) fn advance(&mut self, by: Duration) -> Vec<Action> {
         self.now += by;
         let mut out = Vec::new();
         self.core.tick(self.now, &mut out);
@@ -93,7 +98,7 @@ impl Harness {
     }
 }
 
-fn texts(out: &[Action], session: SessionId) -> Vec<String> {
+pub(super) fn texts(out: &[Action], session: SessionId) -> Vec<String> {
     out.iter()
         .filter_map(|a| match a {
             Action::Send { session: s, text, .. } if *s == session => Some(text.clone()),
@@ -102,7 +107,7 @@ fn texts(out: &[Action], session: SessionId) -> Vec<String> {
         .collect()
 }
 
-fn replies(out: &[Action], session: SessionId) -> Vec<(CommandId, ReplyBody)> {
+pub(super) fn replies(out: &[Action], session: SessionId) -> Vec<(CommandId, ReplyBody)> {
     texts(out, session)
         .iter()
         .filter_map(|t| match decode_server_line(t) {
@@ -112,14 +117,14 @@ fn replies(out: &[Action], session: SessionId) -> Vec<(CommandId, ReplyBody)> {
         .collect()
 }
 
-fn ko_code(out: &[Action], session: SessionId) -> KoCode {
+pub(super) fn ko_code(out: &[Action], session: SessionId) -> KoCode {
     match replies(out, session).as_slice() {
         [(_, ReplyBody::Ko { code, .. })] => *code,
         other => panic!("expected one KO, got {other:?}"),
     }
 }
 
-fn requests(out: &[Action]) -> Vec<RobotRequest> {
+pub(super) fn requests(out: &[Action]) -> Vec<RobotRequest> {
     out.iter()
         .filter_map(|a| match a {
             Action::Robot(r) => Some(r.clone()),
