@@ -22,11 +22,13 @@ import yaml
 from conftest import BIN_DIR, CONFIG, free_domain, wait_for
 from rcp_client import RcpClient
 from test_arm_node import write_scenario as write_arm_scenario
-from test_mission import SECRET, assert_motion_sequence, grab_through_the_dialogue
+from test_mission import assert_motion_sequence, grab_through_the_dialogue
 
 ROBOT_IP = "10.77.0.1"
 GROUND_IP = "10.77.0.2"
 DELAY_S = 1.0                  # each way
+# The gateway listens beyond loopback here, which it refuses with the shipped secret: the operator's own one.
+SECRET = "two-hosts-secret"
 CLONE_NEWNET = 0x40000000
 HERE = Path(__file__).parent
 
@@ -137,7 +139,8 @@ def test_robot_and_ground_on_two_hosts_joined_by_a_veth_pair(two_hosts, procs, d
 
     launcher = procs.start("rcp_launch", "--config", str(scenario), "--only",
                            "joint_state_sim,gait_planner,arm_planner,rcp_gateway", "--no-record", "--no-build",
-                           "--bin-dir", str(BIN_DIR), domain=robot_domain, netns=two_hosts["robot"])
+                           "--bin-dir", str(BIN_DIR), domain=robot_domain, netns=two_hosts["robot"],
+                           env={"RCP_GATEWAY_SECRET_OPERATOR": SECRET})
     wait_for(lambda: "RCP gateway listening" in procs.log_of(launcher) or launcher.poll() is not None, 90,
              "the gateway listening on the robot host")
     assert launcher.poll() is None, procs.log_of(launcher)
