@@ -4,7 +4,8 @@
 //!
 //! What is pure: [`core::GatewayCore`] is the whole protocol as a sans-IO state machine (lines, robot answers and
 //! "now" in, actions out), tested without sockets or clocks; [`config`], [`reply_order`], the per-connection
-//! [`limits`] and the ROS-side models in [`ros`] (sensor caches, stillness, detection and link trackers, the parameter mapping) are pure too.
+//! [`limits`] and the ROS-side models in [`ros`] (sensor caches, stillness, detection and link trackers, the
+//! parameter mapping) are pure too.
 //!
 //! Where the I/O edge is: [`server`] owns the sockets, the tasks and the clock and carries out the core's actions;
 //! the robot is reached through the [`robot::RobotPort`] trait, whose calls resolve within their limits by
