@@ -8,7 +8,7 @@
 //! 2. Every `BAD_SECRET` counts against the peer's address (its IP, whatever port it comes from). Once it has
 //!    `free` failures, each CONNECT with a secret from it waits: `delay` at the first, doubled at each failure
 //!    after, never more than `max_delay`. Attempts of one peer are served one after the other, so parallel
-//!    connections do not multiply the guesses.
+//!    connections do not multiply the guesses, but none waits more than `max_delay` from its arrival.
 //! 3. A right secret forgives the peer; a peer with no failure for `10 * max_delay` is forgotten, and at most
 //!    [`MAX_PEERS`] are remembered (the oldest failure is forgotten first), so the table stays bounded.
 
@@ -89,8 +89,11 @@ impl PeerPenalties {
             return None;
         }
         let delay = self.delay_after(failures);
+        let max_delay = self.max_delay;
         let p = self.peers.get_mut(&peer)?;
-        let due = p.next_free.max(now) + delay;
+        // No attempt waits longer than the cap, however many queue: behind the delay relay every session comes
+        // from the relay's address, and an operator's CONNECT must not wait for an attacker's whole backlog.
+        let due = (p.next_free.max(now) + delay).min(now + max_delay);
         p.next_free = due;
         Some(due)
     }
@@ -169,6 +172,11 @@ mod tests {
         p.failed(peer, t1);
         p.failed(peer, t1);
         assert_eq!(p.admit(peer, t1 + ms(10_000)), Some(t1 + ms(14_000)), "capped at 4 s");
+        // However many wait before it, an attempt is due within the cap of its arrival.
+        for _ in 0..5 {
+            p.admit(peer, t1 + ms(10_000));
+        }
+        assert_eq!(p.admit(peer, t1 + ms(10_000)), Some(t1 + ms(14_000)));
         p.succeeded(peer);
         assert_eq!(p.admit(peer, t1), None, "a right secret forgives");
     }
