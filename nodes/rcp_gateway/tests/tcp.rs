@@ -286,6 +286,34 @@ async fn transcript_holds_every_line_with_ids_and_no_secret() {
     assert!(seen.iter().all(|e| e.session == seen[0].session && !e.text.contains("hoap3")));
 }
 
+/// Issue 15: a session beyond its line rate is read later (every line still answered, in order), and a STOP from
+/// another session meanwhile goes ahead of it.
+#[tokio::test]
+async fn a_session_over_its_line_rate_is_read_later_and_another_sessions_stop_goes_first() {
+    let config = rcp_gateway::GatewayConfig { line_rate_hz: 20.0, line_burst: 2, ..test_config() };
+    let gw = start(config, Arc::new(NoTranscript)).await;
+    let mut flood = Client::connected(gw.addr, "observer").await;
+    let mut op = Client::connected(gw.addr, "operator").await;
+    // The CONNECT took a token of the burst: let the bucket refill first.
+    tokio::time::sleep(Duration::from_millis(150)).await;
+    let t0 = Instant::now();
+    flood.send_raw("QUERY POSITION\n".repeat(12).as_bytes()).await;
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let stop = op.ask("DIRECT STOP").await;
+    let stopped_after = t0.elapsed();
+    assert!(stop.ends_with("COMPLETED"), "{stop}");
+    let mut ids = Vec::new();
+    for _ in 0..12 {
+        ids.push(id_of(&flood.next_reply("a throttled answer").await));
+    }
+    let flood_after = t0.elapsed();
+    // 2 at once, then 10 at 20 a second: half a second.
+    assert!(flood_after >= Duration::from_millis(450), "12 lines answered after {flood_after:?}");
+    assert!(stopped_after < Duration::from_millis(250), "the STOP waited {stopped_after:?}");
+    assert!(id_of(&stop) < ids[11], "the STOP was handled before the flood's last lines: {stop} vs {ids:?}");
+    assert!(ids.windows(2).all(|w| w[0] < w[1]), "in order: {ids:?}");
+}
+
 #[tokio::test]
 async fn graceful_shutdown_tells_everyone_and_returns() {
     let mut gw = start(test_config(), Arc::new(NoTranscript)).await;
