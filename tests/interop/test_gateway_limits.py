@@ -1,13 +1,15 @@
 """rcp_gateway's limits on every connection (issue 15), against the real binary: the refusal to serve the shipped
-secret beyond loopback, secrets from a file, the auth deadline, bad secrets closing a session and delaying the
+secret beyond loopback, secrets from a file, no secret in --print-default-config, the auth deadline, bad secrets closing a session and delaying the
 address, idle unauthenticated sockets that cannot keep an operator out, an observer's flood that neither delays
 the operator's DIRECT STOP nor makes its SET time out, and CONNECT lines redacted on /rcp/transcript as the
 recorder's bag holds it, with each session's peer address."""
+import os
 import socket
+import subprocess
 import threading
 import time
 
-from conftest import free_tcp_port, wait_for
+from conftest import binary, free_tcp_port, wait_for
 from mcap_ros2.decoder import DecoderFactory
 from rcp_client import RcpClient
 from test_recorder import bag_dir, mcap_messages, start_recorder, stop
@@ -69,6 +71,17 @@ def test_a_secret_from_a_file_may_be_served_beyond_loopback(procs, domain_id, tm
         assert c.call("CONNECT operator file-secret", 10).endswith("PROFILE operator CONTROL")
     finally:
         c.close()
+
+
+def test_print_default_config_shows_no_secret(tmp_path):
+    (tmp_path / "operator.secret").write_text("from-a-file\n")
+    (tmp_path / "gateway.yaml").write_text("profiles:\n  operator: { secret_file: operator.secret, may_control: true }\n")
+    for args, env in (([], {"RCP_GATEWAY_SECRET_OPERATOR": SECRET}),
+                      (["--gateway-config", str(tmp_path / "gateway.yaml")], {})):
+        out = subprocess.run([str(binary("rcp_gateway")), *args, "--print-default-config"], capture_output=True,
+                             text=True, timeout=30, env={**os.environ, **env}, check=True).stdout
+        assert "secret: '***'" in out, out
+        assert SECRET not in out and "from-a-file" not in out and "hoap3" not in out, out
 
 
 def test_a_session_that_does_not_authenticate_in_time_is_closed_with_a_ko_line(procs, domain_id, tmp_path):
