@@ -1,8 +1,8 @@
 """rcp_gateway's limits on every connection (issue 15), against the real binary: the refusal to serve the shipped
-secret beyond loopback, secrets from a file, no secret in --print-default-config, the auth deadline, bad secrets closing a session and delaying the
-address, idle unauthenticated sockets that cannot keep an operator out, an observer's flood that neither delays
-the operator's DIRECT STOP nor makes its SET time out, and CONNECT lines redacted on /rcp/transcript as the
-recorder's bag holds it, with each session's peer address."""
+secret beyond loopback, secrets from a file, no secret in --print-default-config, the auth deadline, bad secrets
+closing a session and delaying the address, idle unauthenticated sockets that cannot keep an operator out, an
+observer's flood that neither delays the operator's DIRECT STOP nor makes its SET time out, and CONNECT lines
+redacted on /rcp/transcript as the recorder's bag holds it, with each session's peer address."""
 import os
 import socket
 import subprocess
