@@ -211,7 +211,9 @@ def stop_floor(c: RcpClient, round_no: int) -> tuple[float, tuple[float, float],
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="kills of each node; more than max_restarts (5) of one node within restart_window_s (60 s), "
+                         "as with --only and 6 rounds, and the launcher rightly gives that node up")
     ap.add_argument("--only", help="comma-separated nodes to kill (default: all)")
     ap.add_argument("--keep", action="store_true", help="keep the run's folder (logs, bags) and print its path")
     args = ap.parse_args()
