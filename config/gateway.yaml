@@ -3,7 +3,8 @@
 # `rcp_gateway --print-default-config` prints the config in use. Every key is optional (the built-in defaults
 # are exactly this file); an unknown key is an error. Field meanings: docs/rcp-protocol.md, "Limits".
 listen: 127.0.0.1:4747          # `--listen ADDR` overrides it (tests use a free port)
-max_sessions: 64                # at most half of them unauthenticated: one more closes the oldest of those
+max_sessions: 64                # at most half of them unauthenticated (one more closes the oldest of those), a quarter
+                                # of profiles without a secret: a quarter is always left to an operator with the secret
 auth_timeout_s: 10.0            # no CONNECT within this: KO RCP NOT_CONNECTED, then closed
 max_bad_secrets: 3              # BAD_SECRET answers before the session is closed
 bad_secret_delay_s: 1.0         # then each CONNECT with a secret from that peer address waits this, doubling,
@@ -24,7 +25,7 @@ strategy:
   timeout_s: 120.0
   on_timeout: take_best         # or: fail
 on_failure: halt                # a queued motion that fails aborts the queue behind it; or: continue
-default_subscriptions: [control, link, fault]
+default_subscriptions: [object, control, link, fault]
 # CONNECT <profile> [<secret>]. The operator's shipped secret only guards against mistakes on loopback (the gateway
 # refuses to listen beyond loopback while a profile has it): set your own here, in a file (`secret_file: PATH`,
 # first line, relative to this folder, instead of `secret`), or in the environment as RCP_GATEWAY_SECRET_<PROFILE>

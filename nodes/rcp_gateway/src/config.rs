@@ -318,7 +318,7 @@ impl Default for GatewayConfig {
             progress_interval_s: 1.0,
             strategy: StrategyConfig::default(),
             on_failure: FailurePolicy::Halt,
-            default_subscriptions: vec![SubscriptionKind::Control, SubscriptionKind::Link, SubscriptionKind::Fault],
+            default_subscriptions: vec![SubscriptionKind::Object, SubscriptionKind::Control, SubscriptionKind::Link, SubscriptionKind::Fault],
             profiles,
             params,
         }
@@ -487,6 +487,13 @@ impl GatewayConfig {
     /// The most unauthenticated sessions at once: half the slots.
     pub fn max_unauthenticated(&self) -> usize {
         (self.max_sessions / 2).max(1)
+    }
+
+    /// The most sessions of profiles without a secret at once: a quarter of the slots. With the unauthenticated
+    /// half, anybody who can reach the port holds at most three quarters of them, so an operator with the secret
+    /// always finds one.
+    pub fn max_open_profile_sessions(&self) -> usize {
+        (self.max_sessions / 4).max(1)
     }
 
     /// `idle_timeout_s` as a duration (valid after [`validate`](Self::validate)).

@@ -211,9 +211,10 @@ async fn malformed_lines_never_close_the_session() {
 async fn session_limit_refuses_with_a_line() {
     let config = rcp_gateway::GatewayConfig { max_sessions: 2, ..test_config() };
     let gw = start(config, Arc::new(NoTranscript)).await;
-    // Authenticated: an unauthenticated one would make room for the next connection (issue 15).
+    // Authenticated: an unauthenticated one would make room for the next connection (issue 15); of two slots,
+    // one may be an observer's (a quarter, rounded up to one).
     let _a = Client::connected(gw.addr, "observer").await;
-    let b = Client::connected(gw.addr, "observer").await;
+    let b = Client::connected(gw.addr, "operator").await;
     let stream = tokio::net::TcpStream::connect(gw.addr).await.expect("connects");
     let mut reader = tokio::io::BufReader::new(stream);
     let mut line = String::new();

@@ -166,3 +166,25 @@ fn every_connect_is_redacted_in_the_transcript_and_each_session_says_where_it_ca
         assert!(texts(&out, s).iter().all(|t| !t.contains("hoap3") && !t.contains("0af3")), "{typed:?}: {out:?}");
     }
 }
+
+#[test]
+fn sessions_without_a_secret_hold_at_most_a_quarter_of_the_slots_so_an_operator_always_gets_in() {
+    // Eight slots: at most two observers (no secret), at most four waiting for CONNECT.
+    let mut h = Harness::new(limits());
+    let observers: Vec<SessionId> = (0..3).map(|_| h.open()).collect();
+    for s in &observers[..2] {
+        assert!(texts(&h.line(*s, "CONNECT observer"), *s)[0].contains("COMPLETED SESSION"));
+    }
+    let out = h.line(observers[2], "CONNECT observer");
+    assert_eq!(ko_code(&out, observers[2]), KoCode::Unavailable);
+    assert!(texts(&out, observers[2])[0].contains("sessions of profiles without a secret"), "{:?}", texts(&out, observers[2]));
+    assert!(!h.core.sessions.is_connected(observers[2]), "refused: still waiting for CONNECT, so rule 1 may close it");
+    // Two more waiting for CONNECT and the operator's own: 2 observers + 4 waiting of 8 slots.
+    let _waiting: Vec<SessionId> = (0..2).map(|_| h.open()).collect();
+    let operator = h.open();
+    assert_eq!(h.core.session_count(), 6);
+    assert!(texts(&h.line(operator, "CONNECT operator hoap3"), operator)[0].contains("COMPLETED SESSION"));
+    // An observer that leaves makes room for the next.
+    h.line(observers[0], "DISCONNECT");
+    assert!(texts(&h.line(observers[2], "CONNECT observer"), observers[2])[0].contains("COMPLETED SESSION"));
+}

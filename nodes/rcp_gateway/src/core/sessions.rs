@@ -6,6 +6,9 @@
 //!    the oldest unauthenticated session (`KO RCP UNAVAILABLE ...`), so idle sockets never keep an operator out.
 //! 2. A session not CONNECTed within `auth_timeout_s` gets `KO RCP NOT_CONNECTED ...` and is closed.
 //! 3. The `max_bad_secrets`-th `BAD_SECRET` of a session is followed by `KO RCP BAD_SECRET ...` and the close.
+//! 4. At most [`GatewayConfig::max_open_profile_sessions`] (a quarter of the slots) are connected to profiles that
+//!    need no secret: one more such CONNECT is `KO ... UNAVAILABLE` and the session stays unauthenticated. With
+//!    rule 1, a quarter of the slots is always left to sessions that know a secret.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::net::SocketAddr;
@@ -208,6 +211,10 @@ impl Sessions {
         self.idle_check = self.open.values().map(|s| s.last_input + idle).min();
     }
 
+    fn needs_no_secret(&self, profile: &str) -> bool {
+        self.config.profiles.get(profile).is_some_and(|p| p.secret.is_none())
+    }
+
     pub(super) fn is_connected(&self, session: SessionId) -> bool {
         self.open.get(&session).is_some_and(|s| s.profile.is_some())
     }
@@ -234,6 +241,16 @@ impl Sessions {
                 let text = format!("profile {profile} needs its secret: CONNECT {profile} <secret>");
                 self.bad_secret(session, id, text, out);
                 return Ok(Connected::BadSecret);
+            }
+        }
+        if config.secret.is_none() {
+            let max = self.config.max_open_profile_sessions();
+            let open = self.open.values().filter(|s| s.profile.as_ref().is_some_and(|p| self.needs_no_secret(p))).count();
+            if open >= max {
+                return Err(Refusal::new(
+                    KoCode::Unavailable,
+                    format!("{open} sessions of profiles without a secret are connected, the most there may be; try later or use a profile with its secret"),
+                ));
             }
         }
         let may_control = config.may_control;
