@@ -1,6 +1,7 @@
 """rcp_gateway's limits on every connection (issue 15), against the real binary: the refusal to serve the shipped
 secret beyond loopback, secrets from a file, no secret in --print-default-config, the auth deadline, bad secrets
-closing a session and delaying the address, idle unauthenticated sockets that cannot keep an operator out, an
+closing a session and delaying the address, idle unauthenticated sockets and observers that cannot keep an operator
+out, an
 observer's flood that neither delays the operator's DIRECT STOP nor makes its SET time out, and CONNECT lines
 redacted on /rcp/transcript as the recorder's bag holds it, with each session's peer address."""
 import os
@@ -154,6 +155,43 @@ def test_idle_unauthenticated_sockets_do_not_keep_an_operator_out(procs, domain_
         c = operator(port)
         c.close()
     finally:
+        for s in idle:
+            s.close()
+
+
+def test_observers_and_idle_sockets_together_do_not_keep_an_operator_out(procs, domain_id, tmp_path):
+    """The observer profile needs no secret: anyone may connect as one. A quarter of the slots is theirs at most,
+    half may wait for CONNECT, and the last quarter is left to a session with a secret."""
+    _, port = start_gateway(procs, domain_id, tmp_path, "max_sessions: 16\n")
+    observers, idle = [], []
+    try:
+        for _ in range(4):
+            o = RcpClient("127.0.0.1", port)
+            assert "PROFILE observer QUERY" in o.call("CONNECT observer", 10)
+            observers.append(o)
+        fifth = RcpClient("127.0.0.1", port)
+        refused = fifth.call("CONNECT observer", 10)
+        assert refused.startswith("KO COMMAND") and " UNAVAILABLE 4 sessions of profiles without a secret" in refused, refused
+        idle.append(fifth)
+        for _ in range(7):
+            idle.append(socket.create_connection(("127.0.0.1", port), timeout=10))
+        # 4 observers and 8 sessions waiting for CONNECT: the operator still gets in, and may take control.
+        c = operator(port)
+        c.close()
+        # An observer that leaves makes room for another (shut down first: the client's reader thread would
+        # otherwise keep the socket open).
+        gone = observers.pop()
+        gone.sock.shutdown(socket.SHUT_RDWR)
+        gone.close()
+
+        def next_observer():
+            o = RcpClient("127.0.0.1", port)
+            observers.append(o)
+            return "PROFILE observer QUERY" in o.call("CONNECT observer", 10)
+        wait_for(next_observer, 10, "a freed observer slot")
+    finally:
+        for o in observers:
+            o.close()
         for s in idle:
             s.close()
 
