@@ -186,6 +186,19 @@ def wait_for(cond, timeout: float, what: str, interval: float = 0.05):
     raise AssertionError(f"timed out after {timeout:.1f}s waiting for {what}")
 
 
+def wait_listening(procs, proc, port: int, timeout: float, what: str):
+    """Waits until something accepts TCP connections on 127.0.0.1:`port`; fails with `proc`'s log if `proc`
+    (the process that should be listening, or the launcher that starts it) ends first."""
+    def accepting():
+        assert proc.poll() is None, procs.log_of(proc)
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            return True
+        except OSError:
+            return False
+    wait_for(accepting, timeout, what)
+
+
 @pytest.fixture
 def rclpy_node(domain_id):
     """A real rclpy node (Kilted, Fast DDS) in the test's own domain.

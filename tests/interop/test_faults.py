@@ -12,7 +12,7 @@ import threading
 import time
 
 import pytest
-from conftest import BIN_DIR, RclpyPeer, free_tcp_port, wait_for
+from conftest import BIN_DIR, RclpyPeer, free_tcp_port, wait_for, wait_listening
 from rcp_client import RcpClient
 
 SECRET = "fault-test"
@@ -65,15 +65,7 @@ class Stack:
     def start_gateway(self):
         proc = self.procs.start("rcp_gateway", "--listen", f"127.0.0.1:{self.port}", "--gateway-config",
                                 str(self.config), domain=self.domain, env={"RCP_GATEWAY_SECRET_OPERATOR": SECRET})
-
-        def accepting():
-            assert proc.poll() is None, self.procs.log_of(proc)
-            try:
-                socket.create_connection(("127.0.0.1", self.port), timeout=0.5).close()
-                return True
-            except OSError:
-                return False
-        wait_for(accepting, 20, f"rcp_gateway accepting on port {self.port}")
+        wait_listening(self.procs, proc, self.port, 20, f"rcp_gateway accepting on port {self.port}")
         return proc
 
     def operator(self) -> RcpClient:

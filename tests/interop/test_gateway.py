@@ -7,7 +7,7 @@ import socket
 import time
 
 import pytest
-from conftest import BIN_DIR, free_tcp_port, spin_until, wait_for
+from conftest import BIN_DIR, free_tcp_port, spin_until, wait_for, wait_listening
 from rcp_client import RcpClient
 
 ROBOT_TIMEOUT_S = 2.0          # the gateway config the fixture writes
@@ -44,15 +44,7 @@ def start_gateway(procs, domain_id, tmp_path, *, sim=True):
     port = free_tcp_port()
     proc = procs.start("rcp_gateway", "--listen", f"127.0.0.1:{port}", "--gateway-config", str(config),
                        domain=domain_id, env={"RCP_GATEWAY_SECRET_OPERATOR": SECRET})
-
-    def accepting():
-        assert proc.poll() is None, procs.log_of(proc)
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-            return True
-        except OSError:
-            return False
-    wait_for(accepting, 20, f"rcp_gateway accepting on port {port}")
+    wait_listening(procs, proc, port, 20, f"rcp_gateway accepting on port {port}")
     return Gateway(procs, domain_id, port, proc)
 
 

@@ -10,7 +10,7 @@ import subprocess
 import threading
 import time
 
-from conftest import binary, free_tcp_port, wait_for
+from conftest import binary, free_tcp_port, wait_for, wait_listening
 from mcap_ros2.decoder import DecoderFactory
 from rcp_client import RcpClient
 from test_recorder import bag_dir, mcap_messages, start_recorder, stop
@@ -26,14 +26,7 @@ def start_gateway(procs, domain, tmp_path, config: str = "", *, listen="127.0.0.
     proc = procs.start("rcp_gateway", "--listen", f"{listen}:{port}", "--gateway-config", str(path), domain=domain,
                        env={"RCP_GATEWAY_SECRET_OPERATOR": SECRET} if env is None else env)
     if wait:
-        def accepting():
-            assert proc.poll() is None, procs.log_of(proc)
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-                return True
-            except OSError:
-                return False
-        wait_for(accepting, 20, f"rcp_gateway accepting on port {port}")
+        wait_listening(procs, proc, port, 20, f"rcp_gateway accepting on port {port}")
     return proc, port
 
 

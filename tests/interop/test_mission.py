@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import BIN_DIR, CONFIG, REPO, binary, free_domain, free_domains, free_tcp_port, wait_for
+from conftest import BIN_DIR, CONFIG, REPO, binary, free_domain, free_domains, free_tcp_port, wait_for, wait_listening
 from rcp_client import RcpClient
 from test_arm_node import ArmClient
 from test_arm_node import write_scenario as write_arm_scenario
@@ -160,16 +160,8 @@ def mission(procs, tmp_path, request):
     m = write_mission(tmp_path, domain_id, ground, antenna_in_reach=getattr(request, "param", False))
     launcher = procs.start("rcp_launch", "--config", str(m["scenario"]), "--no-build", "--bin-dir", str(BIN_DIR),
                            domain=domain_id)
-
-    def port_open(port):
-        assert launcher.poll() is None, procs.log_of(launcher)
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-            return True
-        except OSError:
-            return False
-    wait_for(lambda: port_open(m["gateway_port"]), 60, "the gateway's RCP port")
-    wait_for(lambda: port_open(m["relay_port"]), 60, "the relay's delayed RCP port")
+    wait_listening(procs, launcher, m["gateway_port"], 60, "the gateway's RCP port")
+    wait_listening(procs, launcher, m["relay_port"], 60, "the relay's delayed RCP port")
     arm = ArmClient(domain_id, tmp_path / "arm_client.log")
     try:
         truth = Truth(arm)
