@@ -786,7 +786,18 @@ async fn run_goal<A: MotionAction>(
             }
         };
         tokio::select! {
-            ended = &mut result => break outcome_of::<A>(p.name, ended),
+            ended = &mut result => {
+                let outcome = outcome_of::<A>(p.name, ended);
+                if matches!(outcome, Err(RobotError::Failed { .. })) {
+                    // A planner gives a goal up when the simulator stops beating, and the gateway watches the
+                    // same beats: both see the silence within a beat of each other. Named the one way whoever
+                    // noticed first, the operator always reads `UNAVAILABLE /joint_state_sim ...`.
+                    if let Ok(lost) = timeout(LOSS_AGREEMENT, lost_soon(&started_with, &mut peers)).await {
+                        break Err(lost);
+                    }
+                }
+                break outcome;
+            }
             changed = peers.changed() => {
                 let lost = lost_dependency(&started_with, &peers.borrow_and_update(), StdInstant::now());
                 if let Some(lost) = lost.filter(|_| changed.is_ok()) {
@@ -840,6 +851,22 @@ async fn run_goal<A: MotionAction>(
         tokio::select! {
             () = cancel_one(p, goal_id, Duration::from_secs(1)) => {}
             () = restarted => debug!(action = p.name, "cancel left: the planner restarted, its new process runs no goal"),
+        }
+    }
+}
+
+/// How long a goal that failed waits for the gateway's own heartbeat watch to name a node it depends on as lost:
+/// two beats, far more than the watches of two nodes on one set of beats differ by.
+const LOSS_AGREEMENT: Duration = Duration::from_millis(2 * heartbeat::PERIOD.as_millis() as u64);
+
+/// The first node of `started_with` the gateway's heartbeat watch calls gone, as soon as it does.
+async fn lost_soon(started_with: &[(String, String)], peers: &mut watch::Receiver<Peers>) -> RobotError {
+    loop {
+        if let Some(lost) = lost_dependency(started_with, &peers.borrow_and_update(), StdInstant::now()) {
+            return lost;
+        }
+        if peers.changed().await.is_err() {
+            return std::future::pending().await;
         }
     }
 }
@@ -1125,5 +1152,22 @@ mod tests {
         assert!(matches!(lost_dependency(&started, &peers, t0), Some(RobotError::Restarted { node, pid: 9 }) if node == "/gait_planner"));
         // A node the motion did not start with (it did not beat then) is not waited on.
         assert_eq!(lost_dependency(&[], &peers, t0), None);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_loss_the_gateway_sees_a_beat_after_the_planner_is_still_named_as_the_loss() {
+        let up = Liveness::Up { node: "/joint_state_sim".into(), incarnation: "s".into(), pid: 9, restarted: false };
+        let started = vec![("/joint_state_sim".to_owned(), "s".to_owned())];
+        let (tx, mut rx) = watch::channel(Peers::new());
+        tx.send_modify(|p| p.apply(&up, StdInstant::now()));
+        // Still beating: nothing to name within the agreement window.
+        assert!(timeout(LOSS_AGREEMENT, lost_soon(&started, &mut rx)).await.is_err());
+        // Called lost 50 ms after the planner's failure came in: the loss is what the goal ends with.
+        let lost = Liveness::Lost { node: "/joint_state_sim".into(), incarnation: "s".into(), pid: 9, silent: LOSS_AGREEMENT * 4 };
+        let watcher = tokio::spawn(async move { timeout(LOSS_AGREEMENT, lost_soon(&started, &mut rx)).await });
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        tx.send_modify(|p| p.apply(&lost, StdInstant::now()));
+        let named = watcher.await.unwrap();
+        assert!(matches!(named, Ok(RobotError::Lost { ref node, .. }) if node == "/joint_state_sim"), "{named:?}");
     }
 }
