@@ -26,6 +26,19 @@ strategy:
   on_timeout: take_best         # or: fail
 on_failure: halt                # a queued motion that fails aborts the queue behind it; or: continue
 default_subscriptions: [object, control, link, fault]
+# RCP over TLS (README, "RCP over TLS"): the same protocol on a second port, served when cert and key are set (or
+# with --tls-cert/--tls-key). Files are relative to this folder. Beyond loopback with the shipped secret, the
+# gateway serves TLS only with client_ca.
+tls:
+  listen: 127.0.0.1:4749          # --tls-listen ADDR
+  cert: null                      # PEM chain, the gateway's own certificate first
+  key: null
+  client_ca: null                 # with it: a client needs a certificate signed by this CA (refused in the handshake)
+  crl: null                       # revoked client certificates (PEM); a change is read within reload_s, and a
+  reload_s: 5.0                   # session whose certificate it revokes is told and closed
+  handshake_timeout_s: 10.0
+  profiles: {}                    # certificate subject, as `openssl x509 -noout -subject -nameopt RFC2253` prints
+                                  # it -> profile: its CONNECT <profile> needs no secret
 # CONNECT <profile> [<secret>]. The operator's shipped secret only guards against mistakes on loopback (the gateway
 # refuses to listen beyond loopback while a profile has it): set your own here, in a file (`secret_file: PATH`,
 # first line, relative to this folder, instead of `secret`), or in the environment as RCP_GATEWAY_SECRET_<PROFILE>

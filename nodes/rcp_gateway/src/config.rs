@@ -9,6 +9,7 @@ use rcp_protocol::{NotificationKind, NotificationSet, MAX_LINE_BYTES};
 use serde::{Deserialize, Serialize};
 
 use crate::robot::{ParamKind, ParamTarget};
+use crate::tls::TlsConfig;
 
 /// Prefix of the environment variables that override profile secrets (see
 /// [`GatewayConfig::apply_secret_overrides`]).
@@ -78,6 +79,8 @@ pub struct GatewayConfig {
     pub profiles: BTreeMap<String, ProfileConfig>,
     /// RCP parameter names (QUERY PARAM / SET) and the ROS parameters behind them.
     pub params: BTreeMap<String, ParamSpec>,
+    /// RCP over TLS, beside the plain port.
+    pub tls: TlsConfig,
 }
 
 /// What happens when no USE STRATEGY arrives in time.
@@ -217,6 +220,20 @@ pub enum ConfigError {
         /// Why.
         reason: String,
     },
+    /// TLS beyond loopback without client certificates while a profile has the shipped secret.
+    #[error(
+        "tls.listen {listen} is not a loopback address, clients need no certificate and profile {profile} still has the \
+         shipped secret {DEFAULT_SECRET:?}: set tls.client_ca, or profiles.{profile}.secret_file (or \
+         {SECRET_ENV_PREFIX}{env_suffix}), or listen on 127.0.0.1"
+    )]
+    DefaultSecretOverTls {
+        /// The TLS listen address.
+        listen: SocketAddr,
+        /// The profile.
+        profile: String,
+        /// The profile's name upper-cased, as its environment variable ends.
+        env_suffix: String,
+    },
     /// Plain TCP beyond loopback while a profile has the shipped secret.
     #[error(
         "listen {listen} is not a loopback address and profile {profile} still has the shipped secret {DEFAULT_SECRET:?}: \
@@ -321,6 +338,7 @@ impl Default for GatewayConfig {
             default_subscriptions: vec![SubscriptionKind::Object, SubscriptionKind::Control, SubscriptionKind::Link, SubscriptionKind::Fault],
             profiles,
             params,
+            tls: TlsConfig::default(),
         }
     }
 }
@@ -339,6 +357,7 @@ impl GatewayConfig {
     pub fn from_yaml_in(text: &str, dir: &Path) -> Result<Self, ConfigError> {
         let mut config: GatewayConfig = serde_yaml::from_str(text)?;
         config.read_secret_files(dir)?;
+        config.tls.resolve_in(dir);
         config.validate()?;
         Ok(config)
     }
@@ -373,17 +392,19 @@ impl GatewayConfig {
     /// Refuses plain TCP beyond loopback while a profile has the shipped secret: anyone on the network could
     /// drive the robot with it.
     pub fn check_exposure(&self) -> Result<(), ConfigError> {
-        if self.listen.ip().is_loopback() {
+        let Some((name, _)) = self.profiles.iter().find(|(_, p)| p.secret.as_deref() == Some(DEFAULT_SECRET)) else {
             return Ok(());
+        };
+        let (profile, env_suffix) = (name.clone(), name.to_ascii_uppercase());
+        if !self.listen.ip().is_loopback() {
+            return Err(ConfigError::DefaultSecretExposed { listen: self.listen, profile, env_suffix });
         }
-        match self.profiles.iter().find(|(_, p)| p.secret.as_deref() == Some(DEFAULT_SECRET)) {
-            Some((name, _)) => Err(ConfigError::DefaultSecretExposed {
-                listen: self.listen,
-                profile: name.clone(),
-                env_suffix: name.to_ascii_uppercase(),
-            }),
-            None => Ok(()),
+        // TLS hides the secret on the wire, but a shipped secret is known to everyone: only client certificates
+        // keep strangers out then.
+        if self.tls.enabled() && !self.tls.listen.ip().is_loopback() && self.tls.client_ca.is_none() {
+            return Err(ConfigError::DefaultSecretOverTls { listen: self.tls.listen, profile, env_suffix });
         }
+        Ok(())
     }
 
     /// The config with every secret replaced by [`REDACTED_SECRET`], for printing.
@@ -438,6 +459,7 @@ impl GatewayConfig {
         if self.output_queue_lines == 0 {
             return invalid("output_queue_lines", "must be at least 1");
         }
+        self.tls.validate(&self.profiles)?;
         for name in self.profiles.keys() {
             if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c.is_ascii_uppercase()) {
                 return invalid("profiles", "names are lower case without spaces (CONNECT lower-cases them)");

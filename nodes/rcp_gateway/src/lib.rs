@@ -20,6 +20,7 @@ pub mod reply_order;
 pub mod robot;
 pub mod ros;
 pub mod server;
+pub mod tls;
 pub mod transcript;
 
 pub use config::{ConfigError, GatewayConfig, ParamSpec, ProfileConfig, StrategyConfig, StrategyPolicy};
@@ -29,4 +30,5 @@ pub use robot::{
 };
 pub use ros::{run_node, GatewayParams, NodeConfig, NodeError, RosRobot, RosRobotConfig};
 pub use server::{run, Gateway, GatewayError};
+pub use tls::TlsConfig;
 pub use transcript::{ChannelTranscript, Direction, NoTranscript, TranscriptEntry, TranscriptSink};

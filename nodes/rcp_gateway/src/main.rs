@@ -21,6 +21,22 @@ struct Args {
     /// TCP address to serve on, e.g. 127.0.0.1:4747 (port 0: any free port, logged at start).
     #[arg(long, value_name = "ADDR")]
     listen: Option<std::net::SocketAddr>,
+    /// Serve RCP over TLS on this address too (default 127.0.0.1:4749; needs --tls-cert and --tls-key).
+    #[arg(long, value_name = "ADDR")]
+    tls_listen: Option<std::net::SocketAddr>,
+    /// The gateway's TLS certificate chain (PEM), its own certificate first.
+    #[arg(long, value_name = "FILE", requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// The private key of --tls-cert (PEM).
+    #[arg(long, value_name = "FILE", requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
+    /// TLS clients must present a certificate signed by this CA (PEM); the config's `tls.profiles` maps
+    /// certificate subjects to profiles.
+    #[arg(long, value_name = "FILE")]
+    tls_client_ca: Option<PathBuf>,
+    /// Revoked client certificates (PEM CRL), re-read when the file changes.
+    #[arg(long, value_name = "FILE", requires = "tls_client_ca")]
+    tls_crl: Option<PathBuf>,
     /// Print the gateway config in use (defaults, file and overrides applied) as YAML, secrets as `***`, and exit.
     #[arg(long)]
     print_default_config: bool,
@@ -53,6 +69,16 @@ async fn run_main() -> anyhow::Result<()> {
     }
     if let Some(listen) = args.listen {
         gateway.listen = listen;
+    }
+    // Command-line files are relative to the working directory, as a shell user expects.
+    let tls = &mut gateway.tls;
+    if let Some(listen) = args.tls_listen {
+        tls.listen = listen;
+    }
+    for (file, given) in [(&mut tls.cert, args.tls_cert), (&mut tls.key, args.tls_key), (&mut tls.client_ca, args.tls_client_ca), (&mut tls.crl, args.tls_crl)] {
+        if given.is_some() {
+            *file = given;
+        }
     }
     for profile in gateway.apply_secret_overrides(|var| std::env::var(var).ok()) {
         tracing::info!(%profile, "profile secret taken from the environment");

@@ -12,19 +12,20 @@ use std::time::{Duration, SystemTime};
 
 use rcp_protocol::encode::Refusal;
 use rcp_protocol::{parse_line, Command, CommandId, FrameEvent, LineFramer};
-use tokio::io::AsyncWriteExt;
-use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::net::tcp::OwnedReadHalf;
 use tokio::net::{TcpListener, TcpStream};
-use tokio::sync::{broadcast, mpsc, oneshot, Semaphore};
+use tokio::sync::{broadcast, mpsc, oneshot, watch, Semaphore};
 use tokio::time::{sleep_until, timeout, Instant, Sleep};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use tracing::{debug, info, info_span, warn, Instrument};
 
 use crate::config::GatewayConfig;
-use crate::core::{Action, CloseReason, GatewayCore, RobotReply, RobotRequest, SessionId};
+use crate::core::{Action, Certificate, CloseReason, GatewayCore, RobotReply, RobotRequest, SessionId};
 use crate::limits::LineRate;
 use crate::robot::{MotionEvent, MotionGoal, RobotPort};
+use crate::tls::TlsState;
 use crate::transcript::{Direction, TranscriptEntry, TranscriptSink};
 
 /// Lines from all readers waiting for the state task. Bounded: a flood from clients slows their reading, not
@@ -47,6 +48,9 @@ pub enum GatewayError {
     /// The config does not hold together.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    /// A TLS file could not be used.
+    #[error("TLS: {0}")]
+    Tls(#[from] rcp_tls::TlsError),
     /// The listen address could not be bound.
     #[error("cannot listen on {addr}")]
     Bind {
@@ -62,6 +66,7 @@ pub enum GatewayError {
 #[derive(Debug)]
 pub struct Gateway<R> {
     listener: TcpListener,
+    tls: Option<TlsPort>,
     config: Arc<GatewayConfig>,
     robot: Arc<R>,
     transcript: Arc<dyn TranscriptSink>,
@@ -73,12 +78,27 @@ impl std::fmt::Debug for dyn TranscriptSink {
     }
 }
 
+/// The TLS listener and what its handshakes use.
+#[derive(Debug)]
+struct TlsPort {
+    listener: TcpListener,
+    state: TlsState,
+}
+
 enum Input {
-    Open { peer: SocketAddr, out: mpsc::Sender<String>, abort: CancellationToken, reply: oneshot::Sender<SessionId> },
+    Open {
+        peer: SocketAddr,
+        certificate: Option<Certificate>,
+        out: mpsc::Sender<String>,
+        abort: CancellationToken,
+        reply: oneshot::Sender<SessionId>,
+    },
     /// The `seq`-th line of the session (from 1): a STOP may come on the STOP queue ahead of lines of other
     /// sessions, never ahead of its own session's earlier lines.
     Line { session: SessionId, seq: u64, event: FrameEvent },
     Closed { session: SessionId },
+    /// A new CRL revokes the session's certificate.
+    Revoked { session: SessionId },
 }
 
 /// The two ways into the state task: every line in order, and STOP lines, which it takes first.
@@ -122,9 +142,24 @@ impl<R: RobotPort> Gateway<R> {
     pub async fn bind(config: GatewayConfig, robot: Arc<R>, transcript: Arc<dyn TranscriptSink>) -> Result<Self, GatewayError> {
         config.validate()?;
         config.check_exposure()?;
+        let tls = match config.tls.files() {
+            Some(files) => {
+                // Every file is read before anything listens: a wrong path ends the start with its name.
+                let state = TlsState::load(&files)?;
+                let addr = config.tls.listen;
+                let listener = TcpListener::bind(addr).await.map_err(|source| GatewayError::Bind { addr, source })?;
+                Some(TlsPort { listener, state })
+            }
+            None => None,
+        };
         let listener =
             TcpListener::bind(config.listen).await.map_err(|source| GatewayError::Bind { addr: config.listen, source })?;
-        Ok(Gateway { listener, config: Arc::new(config), robot, transcript })
+        Ok(Gateway { listener, tls, config: Arc::new(config), robot, transcript })
+    }
+
+    /// The TLS port actually bound, when TLS is served.
+    pub fn local_tls_addr(&self) -> Option<SocketAddr> {
+        self.tls.as_ref().and_then(|t| t.listener.local_addr().ok())
     }
 
     /// The address actually bound (the port when the config said 0).
@@ -135,8 +170,22 @@ impl<R: RobotPort> Gateway<R> {
     /// Serves until `shutdown` resolves; then stops accepting, cancels running motions, tells every session and
     /// closes it, and returns once every session task has ended.
     pub async fn run(self, shutdown: impl Future<Output = ()> + Send) -> Result<(), GatewayError> {
-        let Gateway { listener, config, robot, transcript } = self;
+        let Gateway { listener, tls, config, robot, transcript } = self;
         info!(addr = %listener.local_addr().map_or(config.listen, |a| a), "RCP gateway listening");
+        let (tls_listener, tls_state) = match tls {
+            Some(TlsPort { listener, state }) => {
+                info!(
+                    addr = %listener.local_addr().map_or(config.tls.listen, |a| a),
+                    client_certificates = state.verifier.is_some(),
+                    "RCP gateway listening for TLS"
+                );
+                (Some(listener), Some(watch::channel(state).0))
+            }
+            None => (None, None),
+        };
+        // At most half the slots may be mid-handshake: a client that never finishes one holds its slot only
+        // for the handshake timeout, and never all of them.
+        let handshakes = Arc::new(Semaphore::new((config.max_sessions / 2).max(1)));
         let stop = CancellationToken::new();
         let connections = TaskTracker::new();
         let (input_tx, input_rx) = mpsc::channel(INPUT_QUEUE);
@@ -144,10 +193,38 @@ impl<R: RobotPort> Gateway<R> {
         let input_tx = Inputs { lines: input_tx, stops: stop_tx };
         let state = tokio::spawn(state_task(config.clone(), robot.clone(), transcript, input_rx, stop_rx, stop.clone()));
         let sessions = Arc::new(Semaphore::new(config.max_sessions));
+        if let (Some(files), Some(state)) = (config.tls.files(), &tls_state) {
+            connections.spawn(crate::tls::reload(files, config.tls.reload_interval(), state.clone(), stop.clone()));
+        }
         tokio::pin!(shutdown);
         loop {
             tokio::select! {
                 () = &mut shutdown => break,
+                accepted = accept_tls(tls_listener.as_ref()) => {
+                    let (stream, peer) = match accepted {
+                        Ok(pair) => pair,
+                        Err(e) => {
+                            warn!(error = %e, "TLS accept failed");
+                            continue;
+                        }
+                    };
+                    let _ = stream.set_nodelay(true);
+                    keep_alive(&stream, config.keepalive());
+                    let (Some(state), Ok(permit), Ok(handshake)) =
+                        (&tls_state, sessions.clone().try_acquire_owned(), handshakes.clone().try_acquire_owned())
+                    else {
+                        // No plaintext refusal on a TLS port: the client could not read it.
+                        debug!(%peer, "TLS connection refused: no free slot");
+                        continue;
+                    };
+                    let input = input_tx.clone();
+                    let config = config.clone();
+                    let state = state.subscribe();
+                    connections.spawn(async move {
+                        tls_connection(stream, peer, config, input, state, handshake).instrument(info_span!("session", %peer, tls = true)).await;
+                        drop(permit);
+                    });
+                }
                 accepted = listener.accept() => {
                     let (stream, peer) = match accepted {
                         Ok(pair) => pair,
@@ -164,7 +241,10 @@ impl<R: RobotPort> Gateway<R> {
                             let input = input_tx.clone();
                             let config = config.clone();
                             connections.spawn(async move {
-                                connection(stream, peer, config, input).instrument(info_span!("session", %peer)).await;
+                                let (reader, writer) = stream.into_split();
+                                connection(reader, writer, peer, None, config, input, CancellationToken::new())
+                                    .instrument(info_span!("session", %peer))
+                                    .await;
                                 drop(permit);
                             });
                         }
@@ -177,6 +257,7 @@ impl<R: RobotPort> Gateway<R> {
             }
         }
         drop(listener);
+        drop(tls_listener);
         stop.cancel();
         drop(input_tx);
         if let Err(e) = state.await {
@@ -206,18 +287,131 @@ async fn refuse(mut stream: TcpStream, max: usize) {
     let _ = timeout(REFUSAL_TIMEOUT, stream.shutdown()).await;
 }
 
-/// One client: registers with the state task, then reads and frames lines until EOF, error or the writer's end.
-async fn connection(stream: TcpStream, peer: SocketAddr, config: Arc<GatewayConfig>, input: Inputs) {
-    let (reader, writer) = stream.into_split();
+/// The TLS port's next connection; never, without one.
+async fn accept_tls(listener: Option<&TcpListener>) -> std::io::Result<(TcpStream, SocketAddr)> {
+    match listener {
+        Some(listener) => listener.accept().await,
+        None => std::future::pending().await,
+    }
+}
+
+/// One TLS client: the handshake within its timeout, then a session as on the plain port, with the certificate's
+/// subject and profile; a new CRL that revokes the certificate ends the session.
+async fn tls_connection(
+    stream: TcpStream,
+    peer: SocketAddr,
+    config: Arc<GatewayConfig>,
+    input: Inputs,
+    mut state: watch::Receiver<TlsState>,
+    handshake: tokio::sync::OwnedSemaphorePermit,
+) {
+    let acceptor = state.borrow_and_update().acceptor.clone();
+    let tls = match timeout(config.tls.handshake_timeout(), acceptor.accept(stream)).await {
+        Ok(Ok(tls)) => tls,
+        Ok(Err(e)) => {
+            // A client without a valid certificate, a plaintext client, a scanner: logged, never a session.
+            info!(error = %e, "TLS handshake refused");
+            return;
+        }
+        Err(_) => {
+            info!(timeout_s = config.tls.handshake_timeout_s, "TLS handshake not finished in time; closed");
+            return;
+        }
+    };
+    drop(handshake);
+    let chain: Vec<_> = tls.get_ref().1.peer_certificates().map(<[_]>::to_vec).unwrap_or_default();
+    let certificate = match chain.first().map(rcp_tls::subject) {
+        Some(Ok(subject)) => {
+            let profile = config.tls.profiles.get(&subject).cloned();
+            info!(%subject, profile = profile.as_deref().unwrap_or("-"), "TLS client certificate");
+            Some(Certificate { subject, profile })
+        }
+        Some(Err(e)) => {
+            warn!(error = %e, "TLS client certificate has no readable subject; closed");
+            return;
+        }
+        None => None,
+    };
+    let revoked = CancellationToken::new();
+    let watch_revocation = {
+        let revoked = revoked.clone();
+        let subject = certificate.as_ref().map(|c| c.subject.clone());
+        async move {
+            if chain.is_empty() {
+                return std::future::pending::<()>().await;
+            }
+            while state.changed().await.is_ok() {
+                let Some(verifier) = state.borrow_and_update().verifier.clone() else { continue };
+                if let Err(e) = rcp_tls::still_valid(&*verifier, &chain) {
+                    warn!(subject = subject.as_deref().unwrap_or(""), error = %e, "TLS client certificate no longer valid: closing the session");
+                    revoked.cancel();
+                    break;
+                }
+            }
+            std::future::pending::<()>().await;
+        }
+    };
+    let (reader, writer) = tokio::io::split(tls);
+    tokio::select! {
+        () = connection(reader, writer, peer, certificate, config, input, revoked) => {}
+        // Never: the watch ends only by cancelling the session, which the connection ends on.
+        () = watch_revocation => {}
+    }
+}
+
+/// A session's incoming bytes: plain TCP (which holds no buffer while idle), or any stream (TLS over TCP).
+trait SessionRead: Send {
+    /// Waits for bytes and gives what came to `framer`: how many, 0 at the end of the stream.
+    fn read_into(&mut self, framer: &mut LineFramer) -> impl Future<Output = std::io::Result<usize>> + Send;
+}
+
+impl SessionRead for OwnedReadHalf {
+    async fn read_into(&mut self, framer: &mut LineFramer) -> std::io::Result<usize> {
+        loop {
+            self.readable().await?;
+            // The chunk lives only between awaits, so an idle session holds no read buffer.
+            let mut chunk = [0u8; READ_CHUNK];
+            match self.try_read(&mut chunk) {
+                Ok(n) => {
+                    framer.push(&chunk[..n]);
+                    return Ok(n);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => continue,
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
+impl<S: AsyncRead + Send> SessionRead for tokio::io::ReadHalf<S> {
+    async fn read_into(&mut self, framer: &mut LineFramer) -> std::io::Result<usize> {
+        let mut chunk = [0u8; READ_CHUNK];
+        let n = self.read(&mut chunk).await?;
+        framer.push(&chunk[..n]);
+        Ok(n)
+    }
+}
+
+/// One client: registers with the state task, then reads and frames lines until EOF, error, the writer's end, or
+/// `revoked`.
+async fn connection<W: AsyncWrite + Unpin + Send + 'static>(
+    reader: impl SessionRead,
+    writer: W,
+    peer: SocketAddr,
+    certificate: Option<Certificate>,
+    config: Arc<GatewayConfig>,
+    input: Inputs,
+    revoked: CancellationToken,
+) {
     let (out_tx, out_rx) = mpsc::channel(config.output_queue_lines);
     let abort = CancellationToken::new();
     let (reply_tx, reply_rx) = oneshot::channel();
-    if input.lines.send(Input::Open { peer, out: out_tx, abort: abort.clone(), reply: reply_tx }).await.is_err() {
+    if input.lines.send(Input::Open { peer, certificate, out: out_tx, abort: abort.clone(), reply: reply_tx }).await.is_err() {
         return;
     }
     let Ok(session) = reply_rx.await else { return };
     debug!(session = session.0, "session opened");
-    let (done_tx, done_rx) = oneshot::channel();
+    let (done_tx, mut done_rx) = oneshot::channel();
     let write_timeout = config.write_timeout();
     tokio::spawn(
         async move {
@@ -227,46 +421,37 @@ async fn connection(stream: TcpStream, peer: SocketAddr, config: Arc<GatewayConf
         .in_current_span(),
     );
     let rate = LineRate::new(config.line_rate_hz, config.line_burst, Instant::now().into_std());
-    read_lines(reader, session, config.max_line_bytes, rate, &input, done_rx).await;
-    let _ = input.lines.send(Input::Closed { session }).await;
+    tokio::select! {
+        () = read_lines(reader, session, config.max_line_bytes, rate, &input, &mut done_rx) => {
+            let _ = input.lines.send(Input::Closed { session }).await;
+        }
+        () = revoked.cancelled() => {
+            // The core tells the session why and closes it; the writer flushes that and ends.
+            let _ = input.lines.send(Input::Revoked { session }).await;
+            let _ = timeout(write_timeout, done_rx).await;
+        }
+    }
     debug!(session = session.0, "session closed");
 }
 
 /// Frames the session's lines and hands them on: a STOP at once by the STOP queue, every other line within the
 /// session's line rate (beyond it the reader waits, and the client's further lines wait in its socket).
 async fn read_lines(
-    reader: OwnedReadHalf,
+    mut reader: impl SessionRead,
     session: SessionId,
     max_line_bytes: usize,
     mut rate: LineRate,
     input: &Inputs,
-    mut writer_done: oneshot::Receiver<()>,
+    writer_done: &mut oneshot::Receiver<()>,
 ) {
     let mut framer = LineFramer::new(max_line_bytes);
     let mut seq = 0u64;
     loop {
-        tokio::select! {
-            ready = reader.readable() => {
-                if ready.is_err() {
-                    return;
-                }
-            }
-            _ = &mut writer_done => return,
-        }
-        // The chunk lives only between awaits, so an idle session holds no read buffer.
-        let ended = {
-            let mut chunk = [0u8; READ_CHUNK];
-            match reader.try_read(&mut chunk) {
-                Ok(0) => true,
-                Ok(n) => {
-                    framer.push(&chunk[..n]);
-                    false
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => continue,
-                Err(_) => true,
-            }
+        let read = tokio::select! {
+            read = reader.read_into(&mut framer) => read,
+            _ = &mut *writer_done => return,
         };
-        if ended {
+        if !matches!(read, Ok(n) if n > 0) {
             // A last line without newline (e.g. `printf 'STOP' | nc`) still gets its answer.
             if let Some(event) = framer.finish() {
                 let _ = input.lines.send(Input::Line { session, seq: seq + 1, event }).await;
@@ -281,7 +466,7 @@ async fn read_lines(
                 if let Some(wait) = rate.take(Instant::now().into_std()) {
                     tokio::select! {
                         () = tokio::time::sleep(wait) => {}
-                        _ = &mut writer_done => return,
+                        _ = &mut *writer_done => return,
                     }
                 }
                 &input.lines
@@ -296,7 +481,7 @@ async fn read_lines(
 /// Writes queued lines in batches until the queue closes (normal end: everything is flushed) or `abort` fires
 /// (overflow: drop at once).
 async fn write_lines(
-    mut writer: OwnedWriteHalf,
+    mut writer: impl AsyncWrite + Unpin,
     mut lines: mpsc::Receiver<String>,
     abort: CancellationToken,
     write_timeout: Duration,
@@ -319,7 +504,8 @@ async fn write_lines(
         let written = tokio::select! {
             biased;
             () = abort.cancelled() => return,
-            written = timeout(write_timeout, writer.write_all(&batch)) => written,
+            // A TLS writer holds records until flushed; plain TCP's flush does nothing.
+            written = timeout(write_timeout, async { writer.write_all(&batch).await?; writer.flush().await }) => written,
         };
         if !matches!(written, Ok(Ok(()))) {
             return;
@@ -407,8 +593,11 @@ impl<R: RobotPort> Shell<R> {
     fn on_input(&mut self, input: Input) {
         let now = Instant::now().into_std();
         match input {
-            Input::Open { peer, out, abort, reply } => {
-                let session = self.core.open_session(now, peer, &mut self.out);
+            Input::Open { peer, certificate, out, abort, reply } => {
+                let session = match certificate {
+                    Some(certificate) => self.core.open_certified_session(now, peer, certificate, &mut self.out),
+                    None => self.core.open_session(now, peer, &mut self.out),
+                };
                 self.sessions.insert(session, SessionIo { out, abort, handled: 0, early: Vec::new() });
                 if reply.send(session).is_err() {
                     self.core.close_session(session, CloseReason::Dropped, &mut self.out);
@@ -416,6 +605,7 @@ impl<R: RobotPort> Shell<R> {
             }
             Input::Line { session, seq, event } => self.on_line(session, seq, event, now),
             Input::Closed { session } => self.core.close_session(session, CloseReason::Dropped, &mut self.out),
+            Input::Revoked { session } => self.core.close_session(session, CloseReason::Revoked, &mut self.out),
         }
     }
 
@@ -467,8 +657,12 @@ impl<R: RobotPort> Shell<R> {
                     Action::Received { session, command, text } => {
                         self.record(session, Direction::In, Some(command), &text);
                     }
-                    Action::Opened { session, peer } => {
-                        self.record(session, Direction::In, None, &format!("<connection from {peer}>"));
+                    Action::Opened { session, peer, subject } => {
+                        let text = match subject {
+                            Some(subject) => format!("<connection from {peer}, TLS certificate {subject}>"),
+                            None => format!("<connection from {peer}>"),
+                        };
+                        self.record(session, Direction::In, None, &text);
                     }
                     Action::Close { session } => {
                         // Dropping the sender lets the writer flush what is queued and end.

@@ -33,6 +33,17 @@ pub enum CloseReason {
     BadSecrets,
     /// Closed to make room for a newer unauthenticated connection.
     Evicted,
+    /// Its TLS client certificate was revoked (a new CRL) while it was open.
+    Revoked,
+}
+
+/// A TLS client's certificate, verified against the client CA during the handshake.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Certificate {
+    /// Its subject, RFC 2253 as openssl prints it.
+    pub subject: String,
+    /// The profile the config maps the subject to: `CONNECT <profile>` needs no secret then.
+    pub profile: Option<String>,
 }
 
 impl CloseReason {
@@ -47,6 +58,7 @@ impl CloseReason {
             CloseReason::AuthTimeout => "AUTH_TIMEOUT",
             CloseReason::BadSecrets => "BAD_SECRETS",
             CloseReason::Evicted => "EVICTED",
+            CloseReason::Revoked => "REVOKED",
         }
     }
 }
@@ -185,6 +197,8 @@ pub enum Action {
         session: SessionId,
         /// Its peer address.
         peer: SocketAddr,
+        /// The subject of its TLS client certificate, if it has one.
+        subject: Option<String>,
     },
     /// Flush what was queued for the session, then close it.
     Close {

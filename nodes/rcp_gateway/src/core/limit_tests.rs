@@ -149,7 +149,7 @@ fn commands_waiting_on_the_robot_are_bounded_per_session_and_stop_is_never_busy(
 fn every_connect_is_redacted_in_the_transcript_and_each_session_says_where_it_came_from() {
     let mut h = Harness::new(limits());
     let (s, out) = h.open_from("192.0.2.5:40312");
-    assert!(matches!(out[0], Action::Opened { session, peer } if session == s && peer.to_string() == "192.0.2.5:40312"));
+    assert!(matches!(out[0], Action::Opened { session, peer, subject: None } if session == s && peer.to_string() == "192.0.2.5:40312"));
     for (typed, recorded) in [
         ("connect   operator hoap3", "connect operator ***"),
         ("CONECT operator hoap3", "CONECT operator ***"),
@@ -187,4 +187,49 @@ fn sessions_without_a_secret_hold_at_most_a_quarter_of_the_slots_so_an_operator_
     // An observer that leaves makes room for the next.
     h.line(observers[0], "DISCONNECT");
     assert!(texts(&h.line(observers[2], "CONNECT observer"), observers[2])[0].contains("COMPLETED SESSION"));
+}
+
+fn certified(h: &mut Harness, subject: &str, profile: Option<&str>) -> (SessionId, Vec<Action>) {
+    let mut out = Vec::new();
+    let certificate = super::Certificate { subject: subject.into(), profile: profile.map(str::to_owned) };
+    let session = h.core.open_certified_session(h.now, "192.0.2.9:50001".parse().expect("peer"), certificate, &mut out);
+    (session, out)
+}
+
+#[test]
+fn a_certificate_mapped_to_a_profile_stands_for_its_secret_and_nothing_more() {
+    let mut h = Harness::new(limits());
+    let (s, out) = certified(&mut h, "CN=alice,O=Ground", Some("operator"));
+    assert!(
+        matches!(&out[0], Action::Opened { session, subject: Some(subject), .. } if *session == s && subject == "CN=alice,O=Ground"),
+        "{out:?}"
+    );
+    let greeting = texts(&out, s);
+    assert!(greeting[0].ends_with("; your certificate is profile operator: CONNECT operator"), "{greeting:?}");
+    assert_eq!(texts(&h.line(s, "CONNECT operator"), s), ["OK COMMAND 1 COMPLETED SESSION 1 PROFILE operator CONTROL"]);
+    // A certificate mapped to the observer profile gives no way into the operator's without its secret.
+    let (o, _) = certified(&mut h, "CN=bob", Some("observer"));
+    let got = replies(&h.line(o, "CONNECT operator"), o);
+    assert!(matches!(&got[0].1, ReplyBody::Ko { code: KoCode::BadSecret, .. }), "{got:?}");
+    assert!(texts(&h.line(o, "CONNECT operator hoap3"), o)[0].contains("COMPLETED SESSION"), "the secret still works");
+    // A verified certificate that maps to nothing: CONNECT as on the plain port.
+    let (n, out) = certified(&mut h, "CN=carol", None);
+    assert!(!texts(&out, n)[0].contains("your certificate"));
+    let got = replies(&h.line(n, "CONNECT operator"), n);
+    assert!(matches!(&got[0].1, ReplyBody::Ko { code: KoCode::BadSecret, .. }), "{got:?}");
+}
+
+#[test]
+fn a_session_whose_certificate_is_revoked_is_told_and_loses_control() {
+    let mut h = Harness::new(limits());
+    let (s, _) = certified(&mut h, "CN=alice", Some("operator"));
+    h.line(s, "CONNECT operator");
+    h.line(s, "CONTROL BEGIN");
+    let watcher = h.connected("observer");
+    h.line(watcher, "SUBSCRIBE CONTROL");
+    let mut out = Vec::new();
+    h.core.close_session(s, super::CloseReason::Revoked, &mut out);
+    assert_eq!(texts(&out, s), ["NOTIFY SESSION CLOSING certificate revoked"]);
+    assert!(closed(&out, s));
+    assert!(texts(&out, watcher).iter().any(|t| t.contains("CONTROL RELEASED") && t.contains("REVOKED")), "{out:?}");
 }

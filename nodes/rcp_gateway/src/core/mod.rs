@@ -24,7 +24,7 @@ use rcp_protocol::encode::{Notification, Reply, ReplyBody};
 use rcp_protocol::{parse_line, Command, CommandId, FrameEvent, KoCode};
 use tracing::warn;
 
-pub use contract::{Action, CloseReason, RobotReply, RobotRequest, SessionId};
+pub use contract::{Action, Certificate, CloseReason, RobotReply, RobotRequest, SessionId};
 
 use crate::config::GatewayConfig;
 use crate::limits::PeerPenalties;
@@ -155,7 +155,19 @@ impl GatewayCore {
     /// A new connection from `peer`: gives it an id and sends the greeting (and may close the oldest session
     /// still waiting for CONNECT, see `sessions`).
     pub fn open_session(&mut self, now: Instant, peer: SocketAddr, out: &mut Vec<Action>) -> SessionId {
-        self.sessions.open(now, peer, out)
+        self.sessions.open(now, peer, None, out)
+    }
+
+    /// A new TLS connection whose client certificate was verified: as [`open_session`](Self::open_session), and
+    /// a certificate mapped to a profile makes `CONNECT <profile>` need no secret.
+    pub fn open_certified_session(
+        &mut self,
+        now: Instant,
+        peer: SocketAddr,
+        certificate: Certificate,
+        out: &mut Vec<Action>,
+    ) -> SessionId {
+        self.sessions.open(now, peer, Some(certificate), out)
     }
 
     /// One framed line (or overlong report) from a session.

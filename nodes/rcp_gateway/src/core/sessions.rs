@@ -18,7 +18,7 @@ use std::time::Instant;
 use rcp_protocol::encode::{self, Greeting, Notification, Reply};
 use rcp_protocol::{CommandId, KoCode, NotificationSet};
 
-use super::{Action, CloseReason, Refusal, SessionId};
+use super::{Action, Certificate, CloseReason, Refusal, SessionId};
 use crate::config::GatewayConfig;
 use crate::reply_order::ReplyOrder;
 
@@ -36,6 +36,8 @@ pub(super) enum Connected {
 #[derive(Debug)]
 struct Session {
     peer: SocketAddr,
+    /// The profile the session's TLS client certificate is mapped to.
+    certified: Option<String>,
     bad_secrets: u32,
     profile: Option<String>,
     may_control: bool,
@@ -131,7 +133,7 @@ impl Sessions {
 
     /// A new connection from `peer`: gives it an id and sends the greeting; beyond the unauthenticated half of
     /// the slots, the oldest unauthenticated session makes room (rule 1).
-    pub(super) fn open(&mut self, now: Instant, peer: SocketAddr, out: &mut Vec<Action>) -> SessionId {
+    pub(super) fn open(&mut self, now: Instant, peer: SocketAddr, certificate: Option<Certificate>, out: &mut Vec<Action>) -> SessionId {
         while self.unauthenticated_count() >= self.config.max_unauthenticated() {
             let Some((_, oldest)) = self.unauthenticated.pop_front() else { break };
             let text = format!("{} connections are waiting for CONNECT; the oldest is closed", self.config.max_unauthenticated());
@@ -140,8 +142,10 @@ impl Sessions {
         let session = SessionId(self.next_session);
         self.next_session += 1;
         let subscriptions = self.config.default_subscription_set();
+        let certified = certificate.as_ref().and_then(|c| c.profile.clone());
         let state = Session {
             peer,
+            certified: certified.clone(),
             bad_secrets: 0,
             profile: None,
             may_control: false,
@@ -152,14 +156,15 @@ impl Sessions {
         self.open.insert(session, state);
         self.unauthenticated.push_back((now + self.config.auth_timeout(), session));
         // The transcript (and so the bag) says where each session came from.
-        out.push(Action::Opened { session, peer });
+        out.push(Action::Opened { session, peer, subject: certificate.map(|c| c.subject) });
         let deadline = now + self.config.idle_timeout();
         self.idle_check = Some(self.idle_check.map_or(deadline, |d| d.min(deadline)));
         let profiles: Vec<&str> = self.config.profiles.keys().map(String::as_str).collect();
-        let greeting = Greeting {
-            version: rcp_protocol::PROTOCOL_VERSION.into(),
-            text: format!("rcp_gateway ready, session {}; CONNECT <profile> [<secret>], profiles {}", session.0, profiles.join(", ")),
-        };
+        let mut text = format!("rcp_gateway ready, session {}; CONNECT <profile> [<secret>], profiles {}", session.0, profiles.join(", "));
+        if let Some(profile) = &certified {
+            text.push_str(&format!("; your certificate is profile {profile}: CONNECT {profile}"));
+        }
+        let greeting = Greeting { version: rcp_protocol::PROTOCOL_VERSION.into(), text };
         self.send(out, session, None, greeting.to_string());
         session
     }
@@ -176,8 +181,13 @@ impl Sessions {
     /// Ends a session: tells it why when the gateway ends it, releases the lock it held, and asks the server to
     /// close it.
     pub(super) fn close(&mut self, session: SessionId, reason: CloseReason, out: &mut Vec<Action>) {
-        if reason == CloseReason::IdleTimeout || reason == CloseReason::Shutdown {
-            let reason = if reason == CloseReason::Shutdown { "gateway shutting down" } else { "idle timeout" };
+        let told = match reason {
+            CloseReason::Shutdown => Some("gateway shutting down"),
+            CloseReason::IdleTimeout => Some("idle timeout"),
+            CloseReason::Revoked => Some("certificate revoked"),
+            _ => None,
+        };
+        if let Some(reason) = told {
             self.send(out, session, None, Notification::SessionClosing { reason: reason.into() }.to_string());
         }
         if self.open.remove(&session).is_none() {
@@ -236,16 +246,22 @@ impl Sessions {
             let names: Vec<&str> = self.config.profiles.keys().map(String::as_str).collect();
             return Err(Refusal::new(KoCode::UnknownProfile, format!("no profile {profile:?}; profiles: {}", names.join(", "))));
         };
-        if let Some(expected) = &config.secret {
+        // A certificate the config maps to this profile stands for its secret.
+        let certified = secret.is_none() && state.certified.as_deref() == Some(profile);
+        if let Some(expected) = config.secret.as_ref().filter(|_| !certified) {
             if !secret.is_some_and(|given| same_secret(given, expected)) {
                 let text = format!("profile {profile} needs its secret: CONNECT {profile} <secret>");
                 self.bad_secret(session, id, text, out);
                 return Ok(Connected::BadSecret);
             }
         }
-        if config.secret.is_none() {
+        if config.secret.is_none() && !certified {
             let max = self.config.max_open_profile_sessions();
-            let open = self.open.values().filter(|s| s.profile.as_ref().is_some_and(|p| self.needs_no_secret(p))).count();
+            let open = self
+                .open
+                .values()
+                .filter(|s| s.certified != s.profile && s.profile.as_ref().is_some_and(|p| self.needs_no_secret(p)))
+                .count();
             if open >= max {
                 return Err(Refusal::new(
                     KoCode::Unavailable,
@@ -254,7 +270,7 @@ impl Sessions {
             }
         }
         let may_control = config.may_control;
-        let connected = if config.secret.is_some() { Connected::Verified } else { Connected::Open };
+        let connected = if config.secret.is_some() || certified { Connected::Verified } else { Connected::Open };
         if let Some(state) = self.open.get_mut(&session) {
             state.profile = Some(profile.to_owned());
             state.may_control = may_control;
