@@ -201,3 +201,29 @@ def test_a_missing_certificate_file_ends_the_start_with_its_name(procs, domain_i
     assert proc.wait(timeout=20) != 0
     log = procs.log_of(proc)
     assert "nope.pem" in log and "panicked" not in log, log
+
+
+def test_the_relay_delays_a_tls_session_unread_and_the_certificate_check_stays_end_to_end(procs, domain_id, tmp_path,
+                                                                                          pki):
+    proc, port, tls_port = gateway_with_tls(procs, domain_id, tmp_path, pki, client_ca=True)
+    relay_port, delay_s = free_tcp_port(), 0.4
+    config = tmp_path / "relay.yaml"
+    config.write_text(f"dds_enabled: false\nuplink: {{ delay_s: {delay_s} }}\ndownlink: {{ delay_s: {delay_s} }}\n"
+                      f"rcp: {{ enabled: false }}\n")
+    relay = procs.start("delay_relay", "--relay-config", str(config), "--tls-listen", f"127.0.0.1:{relay_port}",
+                        "--tls-gateway", f"127.0.0.1:{tls_port}", domain=domain_id)
+    wait_listening(procs, relay, relay_port, 20, "the relay's TLS port")
+    c = tls_client(relay_port, pki, "alice")
+    try:
+        # The gateway saw alice's certificate through the relay: the handshake is end to end.
+        assert c.greeting.endswith("your certificate is profile operator: CONNECT operator"), c.greeting
+        sent = time.monotonic()
+        assert c.call("CONNECT operator", 10).endswith("PROFILE operator CONTROL")
+        assert time.monotonic() - sent >= 2 * delay_s
+    finally:
+        c.close()
+    # Without a certificate the gateway refuses it, through the relay too.
+    with pytest.raises((ssl.SSLError, ConnectionError, AssertionError)):
+        tls_client(relay_port, pki).close()
+    assert "KO LINK" not in procs.log_of(relay)
+    assert relay.poll() is None and proc.poll() is None

@@ -23,6 +23,9 @@ pub struct Config {
     /// Robot to ground (telemetry).
     pub downlink: DirectionConfig,
     pub rcp: RcpPortConfig,
+    /// The delayed TLS port: TLS connections' bytes to the gateway's TLS port, delayed unread (off by default,
+    /// as the gateway's TLS port is; no loss, and `max_line_bytes` is the chunk size).
+    pub rcp_tls: RcpPortConfig,
     /// Bounds of what each direction may hold (each direction gets its own store).
     pub store: StoreConfig,
     /// History depth of the relay's readers and writers (discovery does not carry the writer's).
@@ -109,6 +112,13 @@ impl Default for Config {
                 ..DirectionConfig::default()
             },
             rcp: RcpPortConfig::default(),
+            rcp_tls: RcpPortConfig {
+                enabled: false,
+                listen: SocketAddr::from(([127, 0, 0, 1], 4750)),
+                gateway: SocketAddr::from(([127, 0, 0, 1], 4749)),
+                max_line_bytes: 16 * 1024,
+                ..RcpPortConfig::default()
+            },
             store: StoreConfig::default(),
             qos_depth: 10,
             dead_reader_timeout_s: 0.5,
@@ -144,6 +154,9 @@ impl Default for RcpPortConfig {
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
+    /// A lost chunk of a TLS stream breaks the whole connection.
+    #[error("rcp_tls.apply_loss: a TLS stream cannot lose bytes (a lost chunk ends the connection); set it false")]
+    TlsLoss,
     #[error("reading {path}: {source}")]
     Read { path: String, source: std::io::Error },
     #[error("parsing {path}: {source}")]
@@ -189,10 +202,16 @@ impl Config {
             ("qos_depth", self.qos_depth as f64),
             ("rcp.max_line_bytes", self.rcp.max_line_bytes as f64),
             ("rcp.max_connections", self.rcp.max_connections as f64),
+            ("rcp_tls.connect_timeout_s", self.rcp_tls.connect_timeout_s),
+            ("rcp_tls.max_line_bytes", self.rcp_tls.max_line_bytes as f64),
+            ("rcp_tls.max_connections", self.rcp_tls.max_connections as f64),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(ConfigError::NotPositive { name, value });
             }
+        }
+        if self.rcp_tls.apply_loss {
+            return Err(ConfigError::TlsLoss);
         }
         Ok(())
     }

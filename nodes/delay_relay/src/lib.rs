@@ -60,13 +60,14 @@ pub async fn run(config: Config, shutdown: CancellationToken) -> Result<(), RunE
     let (uplink_watch, uplink_rx) = watch::channel(config.uplink.link());
     let (downlink_watch, downlink_rx) = watch::channel(config.downlink.link());
 
-    let rcp = if config.rcp.enabled {
-        let listener = rcp_port::bind(&config.rcp).await?;
-        let links = rcp_port::LinkSettings { uplink: uplink_rx, downlink: downlink_rx, epoch: tokio_epoch, seed };
-        Some(tokio::spawn(rcp_port::serve(listener, config.rcp.clone(), links, shutdown.clone())))
-    } else {
-        None
-    };
+    let links = rcp_port::LinkSettings { uplink: uplink_rx, downlink: downlink_rx, epoch: tokio_epoch, seed };
+    let mut rcp = Vec::new();
+    for (port, framing) in [(&config.rcp, rcp_port::Framing::Lines), (&config.rcp_tls, rcp_port::Framing::Bytes)] {
+        if port.enabled {
+            let listener = rcp_port::bind(port).await?;
+            rcp.push(tokio::spawn(rcp_port::serve(listener, port.clone(), framing, links.clone(), shutdown.clone())));
+        }
+    }
 
     if config.dds_enabled {
         let start = |direction, d: &config::DirectionConfig, seed| {
@@ -94,8 +95,8 @@ pub async fn run(config: Config, shutdown: CancellationToken) -> Result<(), RunE
         shutdown.cancelled().await;
         drop((uplink_watch, downlink_watch));
     }
-    if let Some(rcp) = rcp {
-        let _ = rcp.await;
+    for port in rcp {
+        let _ = port.await;
     }
     info!("delay relay stopped");
     Ok(())

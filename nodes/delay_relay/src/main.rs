@@ -30,6 +30,12 @@ struct Args {
     /// The gateway's address (overrides the config).
     #[arg(long)]
     gateway: Option<std::net::SocketAddr>,
+    /// Delayed TLS port address: serves it (the bytes of TLS connections, unread) beside the line port.
+    #[arg(long, value_name = "ADDR")]
+    tls_listen: Option<std::net::SocketAddr>,
+    /// The gateway's TLS port (default 127.0.0.1:4749); with --tls-listen.
+    #[arg(long, value_name = "ADDR", requires = "tls_listen")]
+    tls_gateway: Option<std::net::SocketAddr>,
     /// Print the default relay configuration as YAML and exit.
     #[arg(long)]
     print_default_config: bool,
@@ -108,6 +114,13 @@ fn resolve_config(args: &Args) -> anyhow::Result<delay_relay::Config> {
     }
     if let Some(a) = args.gateway {
         config.rcp.gateway = a;
+    }
+    if let Some(a) = args.tls_listen {
+        config.rcp_tls.enabled = true;
+        config.rcp_tls.listen = a;
+    }
+    if let Some(a) = args.tls_gateway {
+        config.rcp_tls.gateway = a;
     }
     config.validate()?;
     Ok(config)

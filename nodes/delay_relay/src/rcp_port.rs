@@ -5,11 +5,16 @@
 //! delay, a gateway line reaches the client after the downlink delay, in order, held through
 //! outages. A closed side is part of the stream too: it is passed on after the lines before it.
 //! The relay speaks for itself only in lines beginning `KO LINK`, sent at once to the client.
+//!
+//! The TLS port ([`Framing::Bytes`]) delays the bytes of a TLS connection to the gateway's TLS port without
+//! reading them: chunks instead of lines, never a loss (a lost chunk would break the TLS stream), and, since
+//! nothing can be said inside someone else's TLS stream, a refusal closes the connection instead of a `KO LINK`
+//! line. The certificate check stays end to end, between the operator and the gateway.
 
 use std::sync::Arc;
 use std::time::Duration;
 
-use tokio::io::{AsyncBufReadExt, AsyncRead, AsyncWrite, AsyncWriteExt, BufReader};
+use tokio::io::{AsyncBufReadExt, AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufReader};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, watch, Semaphore};
 use tokio::time::Instant;
@@ -29,6 +34,15 @@ const TAG_EOF: u8 = 1;
 const READ_AHEAD_LINES: usize = 64;
 /// How much of a refused line the error repeats.
 const PREVIEW_BYTES: usize = 40;
+
+/// What the port's streams are cut into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Framing {
+    /// RCP lines, and the relay's own `KO LINK` lines in band.
+    Lines,
+    /// Opaque bytes (TLS), in chunks of at most `max_line_bytes`.
+    Bytes,
+}
 
 /// The live settings of both directions and the instant their time counts from.
 #[derive(Debug, Clone)]
@@ -52,10 +66,19 @@ pub async fn bind(config: &RcpPortConfig) -> Result<TcpListener, RcpPortError> {
 }
 
 /// Serves connections on `listener` until `shutdown`.
-pub async fn serve(listener: TcpListener, config: RcpPortConfig, links: LinkSettings, shutdown: CancellationToken) {
+pub async fn serve(
+    listener: TcpListener,
+    config: RcpPortConfig,
+    framing: Framing,
+    links: LinkSettings,
+    shutdown: CancellationToken,
+) {
     let slots = Arc::new(Semaphore::new(config.max_connections));
     let mut next_id: u64 = 0;
-    info!(addr = ?listener.local_addr().ok(), gateway = %config.gateway, "delayed RCP port listening");
+    match framing {
+        Framing::Lines => info!(addr = ?listener.local_addr().ok(), gateway = %config.gateway, "delayed RCP port listening"),
+        Framing::Bytes => info!(addr = ?listener.local_addr().ok(), gateway = %config.gateway, "delayed RCP TLS port listening"),
+    }
     loop {
         let accepted = tokio::select! {
             () = shutdown.cancelled() => break,
@@ -72,15 +95,19 @@ pub async fn serve(listener: TcpListener, config: RcpPortConfig, links: LinkSett
         };
         next_id += 1;
         let Ok(permit) = Arc::clone(&slots).try_acquire_owned() else {
-            let line = format!("KO LINK BUSY {} connections already open\n", config.max_connections);
-            let _ = client.write_all(line.as_bytes()).await;
+            if framing == Framing::Lines {
+                let line = format!("KO LINK BUSY {} connections already open\n", config.max_connections);
+                let _ = client.write_all(line.as_bytes()).await;
+            } else {
+                info!(%peer, max = config.max_connections, "TLS connection refused: every slot is taken");
+            }
             continue;
         };
         let (config, links, shutdown) = (config.clone(), links.clone(), shutdown.clone());
         let span = tracing::info_span!("rcp_link", conn = next_id, %peer);
         tokio::spawn(
             async move {
-                connection(client, &config, links, next_id, &shutdown).await;
+                connection(client, &config, framing, links, next_id, &shutdown).await;
                 drop(permit);
             }
             .instrument(span),
@@ -88,9 +115,9 @@ pub async fn serve(listener: TcpListener, config: RcpPortConfig, links: LinkSett
     }
 }
 
-fn effective(params: &LinkParams, config: &RcpPortConfig) -> LinkParams {
+fn effective(params: &LinkParams, config: &RcpPortConfig, framing: Framing) -> LinkParams {
     let mut p = params.clone();
-    if !config.apply_loss {
+    if !config.apply_loss || framing == Framing::Bytes {
         p.loss = 0.0;
     }
     p
@@ -99,6 +126,7 @@ fn effective(params: &LinkParams, config: &RcpPortConfig) -> LinkParams {
 async fn connection(
     mut client: TcpStream,
     config: &RcpPortConfig,
+    framing: Framing,
     mut links: LinkSettings,
     id: u64,
     shutdown: &CancellationToken,
@@ -111,8 +139,10 @@ async fn connection(
     {
         Ok(Ok(s)) => s,
         Ok(Err(e)) => {
-            let line = format!("KO LINK GATEWAY_UNREACHABLE the gateway at {} refused: {e}\n", config.gateway);
-            let _ = client.write_all(line.as_bytes()).await;
+            if framing == Framing::Lines {
+                let line = format!("KO LINK GATEWAY_UNREACHABLE the gateway at {} refused: {e}\n", config.gateway);
+                let _ = client.write_all(line.as_bytes()).await;
+            }
             info!(error = %e, "gateway unreachable");
             return;
         }
@@ -121,7 +151,9 @@ async fn connection(
                 "KO LINK GATEWAY_UNREACHABLE no answer from the gateway at {} within {} s\n",
                 config.gateway, config.connect_timeout_s
             );
-            let _ = client.write_all(line.as_bytes()).await;
+            if framing == Framing::Lines {
+                let _ = client.write_all(line.as_bytes()).await;
+            }
             info!("gateway connect timed out");
             return;
         }
@@ -132,8 +164,8 @@ async fn connection(
     // of stream always has room.
     let store = StoreConfig::memory_only(config.buffer_bytes.saturating_add(64), usize::MAX);
     let seed = links.seed.wrapping_add(id.wrapping_mul(2));
-    let up = Link::new(effective(&links.uplink.borrow_and_update(), config), store.clone(), seed);
-    let down = Link::new(effective(&links.downlink.borrow_and_update(), config), store, seed + 1);
+    let up = Link::new(effective(&links.uplink.borrow_and_update(), config, framing), store.clone(), seed);
+    let down = Link::new(effective(&links.downlink.borrow_and_update(), config, framing), store, seed + 1);
     let (Ok(up), Ok(down)) = (up, down) else {
         let _ = client.write_all(b"KO LINK INTERNAL link parameters refused\n").await;
         return;
@@ -142,10 +174,16 @@ async fn connection(
     let (gateway_r, gateway_w) = gateway.into_split();
     let (client_tx, client_rx) = mpsc::channel(READ_AHEAD_LINES);
     let (gateway_tx, gateway_rx) = mpsc::channel(READ_AHEAD_LINES);
-    let readers = [
-        tokio::spawn(read_lines(client_r, config.max_line_bytes, client_tx)),
-        tokio::spawn(read_lines(gateway_r, config.max_line_bytes, gateway_tx)),
-    ];
+    let readers = match framing {
+        Framing::Lines => [
+            tokio::spawn(read_lines(client_r, config.max_line_bytes, client_tx)),
+            tokio::spawn(read_lines(gateway_r, config.max_line_bytes, gateway_tx)),
+        ],
+        Framing::Bytes => [
+            tokio::spawn(read_chunks(client_r, config.max_line_bytes, client_tx)),
+            tokio::spawn(read_chunks(gateway_r, config.max_line_bytes, gateway_tx)),
+        ],
+    };
     let mut proxy = Proxy {
         up,
         down,
@@ -153,6 +191,7 @@ async fn connection(
         gateway_w,
         buffer_bytes: config.buffer_bytes,
         epoch: links.epoch,
+        framing,
     };
     proxy.run(client_rx, gateway_rx, &mut links, config, shutdown).await;
     for r in readers {
@@ -168,6 +207,7 @@ struct Proxy<W1, W2> {
     gateway_w: W2,
     buffer_bytes: u64,
     epoch: Instant,
+    framing: Framing,
 }
 
 impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
@@ -199,7 +239,7 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
             tokio::select! {
                 () = shutdown.cancelled() => return,
                 line = client_rx.recv(), if client_open => match line {
-                    Some(line) => self.submit_up(line).await,
+                    Some(line) => if self.submit_up(line).await.is_break() { return },
                     None => {
                         client_open = false;
                         let now = self.now();
@@ -207,7 +247,7 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
                     }
                 },
                 line = gateway_rx.recv(), if gateway_open => match line {
-                    Some(line) => self.submit_down(line).await,
+                    Some(line) => if self.submit_down(line).await.is_break() { return },
                     None => {
                         gateway_open = false;
                         let now = self.now();
@@ -216,14 +256,14 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
                 },
                 changed = links.uplink.changed(), if up_watch => match changed {
                     Ok(()) => {
-                        let p = effective(&links.uplink.borrow_and_update(), config);
+                        let p = effective(&links.uplink.borrow_and_update(), config, self.framing);
                         if let Err(e) = self.up.set_params(p) { warn!(error = %e, "uplink change refused"); }
                     }
                     Err(_) => up_watch = false,
                 },
                 changed = links.downlink.changed(), if down_watch => match changed {
                     Ok(()) => {
-                        let p = effective(&links.downlink.borrow_and_update(), config);
+                        let p = effective(&links.downlink.borrow_and_update(), config, self.framing);
                         if let Err(e) = self.down.set_params(p) { warn!(error = %e, "downlink change refused"); }
                     }
                     Err(_) => down_watch = false,
@@ -236,7 +276,23 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
         }
     }
 
-    async fn submit_up(&mut self, line: Vec<u8>) {
+    /// The relay's own word to the client: a `KO LINK` line, or, inside a TLS stream where it cannot speak, the
+    /// end of the connection (`Break`).
+    async fn refuse(&mut self, line: String) -> std::ops::ControlFlow<()> {
+        match self.framing {
+            Framing::Lines => {
+                let _ = self.client_w.write_all(line.as_bytes()).await;
+                std::ops::ControlFlow::Continue(())
+            }
+            Framing::Bytes => {
+                let reason = line.split(';').next().unwrap_or_default();
+                warn!(reason, "closing the TLS connection: the link cannot carry its bytes");
+                std::ops::ControlFlow::Break(())
+            }
+        }
+    }
+
+    async fn submit_up(&mut self, line: Vec<u8>) -> std::ops::ControlFlow<()> {
         let held = self.up.stats().held_bytes;
         let refusal = if held + line.len() as u64 + 1 > self.buffer_bytes {
             Some(format!(
@@ -257,12 +313,13 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
                 Submitted::Dropped(DropReason::Loss) | Submitted::Scheduled { .. } => None,
             }
         };
-        if let Some(r) = refusal {
-            let _ = self.client_w.write_all(r.as_bytes()).await;
+        match refusal {
+            Some(r) => self.refuse(r).await,
+            None => std::ops::ControlFlow::Continue(()),
         }
     }
 
-    async fn submit_down(&mut self, line: Vec<u8>) {
+    async fn submit_down(&mut self, line: Vec<u8>) -> std::ops::ControlFlow<()> {
         let held = self.down.stats().held_bytes;
         let full = held + line.len() as u64 + 1 > self.buffer_bytes;
         let now = self.now();
@@ -276,8 +333,9 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
                 self.buffer_bytes,
                 preview(&line)
             );
-            let _ = self.client_w.write_all(r.as_bytes()).await;
+            return self.refuse(r).await;
         }
+        std::ops::ControlFlow::Continue(())
     }
 
     /// Writes out what is due; `Break` once the gateway's end of stream reached the client.
@@ -320,6 +378,21 @@ fn tagged(line: &[u8]) -> Vec<u8> {
 fn preview(line: &[u8]) -> String {
     let text = String::from_utf8_lossy(&line[..line.len().min(PREVIEW_BYTES)]);
     text.trim_end().to_owned()
+}
+
+/// Reads whatever comes, in chunks of at most `max` bytes, until end of stream.
+async fn read_chunks<R: AsyncRead + Unpin>(mut r: R, max: usize, tx: mpsc::Sender<Vec<u8>>) {
+    let mut chunk = vec![0u8; max.max(1)];
+    loop {
+        match r.read(&mut chunk).await {
+            Ok(n) if n > 0 => {
+                if tx.send(chunk[..n].to_vec()).await.is_err() {
+                    return;
+                }
+            }
+            _ => return,
+        }
+    }
 }
 
 /// Reads lines of at most `max` bytes (a longer one goes in pieces) until end of stream.

@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use delay_relay::config::RcpPortConfig;
-use delay_relay::rcp_port::{serve, LinkSettings};
+use delay_relay::rcp_port::{serve, Framing, LinkSettings};
 use delay_relay::{LinkParams, OutageWindow};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
@@ -48,6 +48,16 @@ struct Port {
 }
 
 async fn start_port(gateway: SocketAddr, up: LinkParams, down: LinkParams, tweak: impl FnOnce(&mut RcpPortConfig)) -> Port {
+    start_port_framed(gateway, up, down, Framing::Lines, tweak).await
+}
+
+async fn start_port_framed(
+    gateway: SocketAddr,
+    up: LinkParams,
+    down: LinkParams,
+    framing: Framing,
+    tweak: impl FnOnce(&mut RcpPortConfig),
+) -> Port {
     let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port");
     let addr = listener.local_addr().expect("port addr");
     let mut config = RcpPortConfig { listen: addr, gateway, ..RcpPortConfig::default() };
@@ -56,7 +66,7 @@ async fn start_port(gateway: SocketAddr, up: LinkParams, down: LinkParams, tweak
     let (downlink, down_rx) = watch::channel(down);
     let shutdown = CancellationToken::new();
     let links = LinkSettings { uplink: up_rx, downlink: down_rx, epoch: Instant::now(), seed: 1 };
-    tokio::spawn(serve(listener, config, links, shutdown.clone()));
+    tokio::spawn(serve(listener, config, framing, links, shutdown.clone()));
     Port { addr, uplink, _downlink: downlink, shutdown }
 }
 
@@ -283,4 +293,86 @@ async fn run_serves_the_port_in_process_and_stops_on_shutdown() {
     shutdown.cancel();
     let result = timeout(Duration::from_secs(10), relay).await.expect("run returns after shutdown");
     assert!(matches!(result, Ok(Ok(()))), "{result:?}");
+}
+
+/// The rcp_tls crate's openssl-made test certificates.
+fn tls_fixture(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../rcp_tls/tests/fixtures").join(name)
+}
+
+/// A TLS gateway stand-in: the fake gateway's dialogue inside TLS (server certificate only).
+async fn fake_tls_gateway() -> SocketAddr {
+    let files = rcp_tls::ServerFiles { cert: tls_fixture("gateway.pem"), key: tls_fixture("gateway.key"), client_ca: None, crl: None };
+    let acceptor = rcp_tls::TlsAcceptor::from(files.config().expect("server config"));
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind gateway");
+    let addr = listener.local_addr().expect("gateway addr");
+    tokio::spawn(async move {
+        while let Ok((sock, _)) = listener.accept().await {
+            let _ = sock.set_nodelay(true);
+            let acceptor = acceptor.clone();
+            tokio::spawn(async move {
+                let Ok(tls) = acceptor.accept(sock).await else { return };
+                let (r, mut w) = tokio::io::split(tls);
+                let mut lines = BufReader::new(r).lines();
+                let _ = w.write_all(b"OK RCP fake gateway\n").await;
+                let _ = w.flush().await;
+                let mut n = 0;
+                while let Ok(Some(line)) = lines.next_line().await {
+                    n += 1;
+                    let _ = w.write_all(format!("OK COMMAND {n} COMPLETED {line}\n").as_bytes()).await;
+                    let _ = w.flush().await;
+                }
+            });
+        }
+    });
+    addr
+}
+
+async fn tls_connect(addr: SocketAddr) -> tokio_rustls::client::TlsStream<TcpStream> {
+    let files = rcp_tls::ClientFiles { ca: tls_fixture("ca.pem"), cert: None, key: None };
+    let connector = rcp_tls::TlsConnector::from(files.config().expect("client config"));
+    let sock = TcpStream::connect(addr).await.expect("connect to the TLS port");
+    sock.set_nodelay(true).expect("nodelay");
+    connector.connect(rcp_tls::server_name("127.0.0.1").expect("name"), sock).await.expect("handshake through the link")
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_tls_connection_crosses_the_link_unread_and_delayed() {
+    let port = start_port_framed(fake_tls_gateway().await, delay(2.0), delay(2.0), Framing::Bytes, |_| {}).await;
+    let t0 = Instant::now();
+    let tls = tls_connect(port.addr).await;
+    // TLS 1.3: ClientHello up, ServerHello..Finished down: one round trip at least.
+    assert!(t0.elapsed() >= Duration::from_secs(4), "handshake in {:?}", t0.elapsed());
+    let (r, mut w) = tokio::io::split(tls);
+    let mut lines = BufReader::new(r).lines();
+    let greeting = timeout(PATIENCE, lines.next_line()).await.expect("greeting in time").expect("read").expect("a line");
+    assert_eq!(greeting, "OK RCP fake gateway");
+    let sent = Instant::now();
+    w.write_all(b"QUERY POSITION\n").await.expect("send");
+    w.flush().await.expect("flush");
+    let reply = timeout(PATIENCE, lines.next_line()).await.expect("reply in time").expect("read").expect("a line");
+    assert_eq!(reply, "OK COMMAND 1 COMPLETED QUERY POSITION");
+    let rtt = sent.elapsed();
+    assert!(rtt >= Duration::from_secs(4) && rtt < Duration::from_millis(4010), "reply after {rtt:?}");
+    port.shutdown.cancel();
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_tls_connection_the_link_cannot_carry_is_closed_not_written_into() {
+    // A gateway that is down: the relay says nothing inside the client's would-be TLS stream.
+    let gone = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let addr = gone.local_addr().expect("addr");
+    drop(gone);
+    let port = start_port_framed(addr, delay(0.5), delay(0.5), Framing::Bytes, |_| {}).await;
+    let mut sock = TcpStream::connect(port.addr).await.expect("connect");
+    let mut got = Vec::new();
+    let n = timeout(PATIENCE, tokio::io::AsyncReadExt::read_to_end(&mut sock, &mut got)).await.expect("closed in time");
+    assert!(n.is_ok() && got.is_empty(), "{:?}", String::from_utf8_lossy(&got));
+    // A link whose buffer cannot hold one chunk: the connection is closed, no KO LINK line is written.
+    let port = start_port_framed(fake_tls_gateway().await, delay(0.5), delay(0.5), Framing::Bytes, |c| c.buffer_bytes = 64).await;
+    let mut sock = TcpStream::connect(port.addr).await.expect("connect");
+    sock.write_all(&[0x16; 512]).await.expect("send");
+    let mut got = Vec::new();
+    let _ = timeout(PATIENCE, tokio::io::AsyncReadExt::read_to_end(&mut sock, &mut got)).await.expect("closed in time");
+    assert!(!String::from_utf8_lossy(&got).contains("KO LINK"), "{:?}", String::from_utf8_lossy(&got));
 }
