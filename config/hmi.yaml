@@ -16,3 +16,7 @@ token_file: null
 secret_file: null
 max_connections: 8              # pages open at once; one more gets HTTP 503
 max_message_bytes: 65536        # largest WebSocket message a page may send
+# Set, gateway and gateway_direct are TLS ports (e.g. 127.0.0.1:4750, the relay's delayed TLS port, and
+# 127.0.0.1:4749, the gateway's), spoken to with these files (relative to this folder):
+# gateway_tls: { ca: ca.pem, cert: hmi.pem, key: hmi.key }    (cert and key only for a gateway that asks)
+gateway_tls: null

@@ -227,3 +227,31 @@ def test_the_relay_delays_a_tls_session_unread_and_the_certificate_check_stays_e
         tls_client(relay_port, pki).close()
     assert "KO LINK" not in procs.log_of(relay)
     assert relay.poll() is None and proc.poll() is None
+
+
+def test_the_hmi_speaks_tls_to_the_gateway_with_its_own_certificate(procs, domain_id, tmp_path, pki):
+    from test_hmi_access import Ws, start_hmi, write_config
+
+    certs(pki, "client", "hmi")
+    extra = f"  profiles:\n    \"{subject(pki / 'hmi.pem')}\": operator\n"
+    config, tls_port = tls_config(pki, client_ca=True)
+    config = config.replace("  profiles:\n", extra, 1)
+    proc, _ = start_gateway(procs, domain_id, tmp_path, config)
+    wait_listening(procs, proc, tls_port, 20, "the TLS port")
+    addr = f"127.0.0.1:{tls_port}"
+    hmi_config = write_config(tmp_path, addr, addr,
+                              gateway_tls=f"{{ ca: {pki / 'ca.pem'}, cert: {pki / 'hmi.pem'}, key: {pki / 'hmi.key'} }}")
+    port = free_tcp_port()
+    _, token = start_hmi(procs, tmp_path, port, "--hmi-config", hmi_config)
+    page = Ws(port, f"Origin: http://127.0.0.1:{port}", f"Authorization: Bearer {token}")
+    try:
+        assert page.status == 101
+        page.until("hello", lambda m: m["type"] == "hello")
+        # No secret anywhere: the HMI's certificate is the operator profile's.
+        page.send_text('{"type": "connect", "addr": "%s", "profile": "operator", "control": true}' % addr)
+        done = page.until("the CONNECT's answer", lambda m: m["type"] == "rcp" and m["dir"] == "in"
+                          and "COMMAND" in m["text"])
+        assert " COMPLETED SESSION " in done["text"] and done["text"].endswith("PROFILE operator CONTROL"), done
+    finally:
+        page.close()
+    assert f"subject={subject(pki / 'hmi.pem')}" in procs.log_of(proc)

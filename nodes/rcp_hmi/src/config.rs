@@ -42,6 +42,29 @@ pub struct HmiSettings {
     pub max_connections: usize,
     /// Largest message a page may send on the WebSocket.
     pub max_message_bytes: usize,
+    /// Set: `gateway` and `gateway_direct` are TLS ports (the relay's delayed TLS port, the gateway's own), and
+    /// the HMI speaks TLS to them with these files.
+    pub gateway_tls: Option<GatewayTls>,
+}
+
+/// How the HMI speaks TLS to the gateway; files relative to the config file's folder.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GatewayTls {
+    /// The CA that signed the gateway's certificate (PEM).
+    pub ca: PathBuf,
+    /// The HMI's client certificate (PEM), for a gateway that asks for one...
+    #[serde(default)]
+    pub cert: Option<PathBuf>,
+    /// ...and its key.
+    #[serde(default)]
+    pub key: Option<PathBuf>,
+}
+
+impl GatewayTls {
+    pub fn files(&self) -> rcp_tls::ClientFiles {
+        rcp_tls::ClientFiles { ca: self.ca.clone(), cert: self.cert.clone(), key: self.key.clone() }
+    }
 }
 
 impl Default for HmiSettings {
@@ -55,6 +78,7 @@ impl Default for HmiSettings {
             secret_file: None,
             max_connections: 8,
             max_message_bytes: 65_536,
+            gateway_tls: None,
         }
     }
 }
@@ -65,7 +89,12 @@ impl HmiSettings {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_owned(), source })?;
         let mut s = Self::from_yaml(&text).map_err(|reason| ConfigError::Parse { path: path.to_owned(), reason })?;
         let dir = path.parent().unwrap_or(Path::new(""));
-        for file in [&mut s.token_file, &mut s.secret_file].into_iter().flatten() {
+        let tls = s.gateway_tls.as_mut().map(|t| (&mut t.ca, &mut t.cert, &mut t.key));
+        let (ca, cert, key) = match tls {
+            Some((ca, cert, key)) => (Some(ca), cert.as_mut(), key.as_mut()),
+            None => (None, None, None),
+        };
+        for file in [s.token_file.as_mut(), s.secret_file.as_mut(), ca, cert, key].into_iter().flatten() {
             if file.is_relative() {
                 *file = dir.join(&*file);
             }

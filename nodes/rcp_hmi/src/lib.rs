@@ -29,6 +29,9 @@ pub const DEFAULT_LISTEN: &str = "127.0.0.1:8047";
 
 #[derive(Debug, thiserror::Error)]
 pub enum HmiError {
+    /// The `gateway_tls` files cannot be used.
+    #[error("gateway_tls: {0}")]
+    Tls(#[from] rcp_tls::TlsError),
     #[error(transparent)]
     Common(#[from] CommonError),
     #[error("cannot listen on {addr}: {source}")]
@@ -107,6 +110,8 @@ pub struct Running {
 /// Binds, subscribes and serves until `shutdown`; returns once listening (port 0 gets a free port).
 pub async fn start(config: HmiConfig, shutdown: Shutdown) -> Result<Running, HmiError> {
     let s = &config.settings;
+    // Read before anything listens: a wrong file ends the start with its name.
+    let gateway_tls = s.gateway_tls.as_ref().map(|t| t.files().config()).transpose()?;
     let listener = tokio::net::TcpListener::bind(s.listen).await.map_err(|source| HmiError::Listen { addr: s.listen, source })?;
     let addr = listener.local_addr().map_err(|source| HmiError::Listen { addr: s.listen, source })?;
     let delayed = protocol::GatewayChoice { name: "delayed", addr: s.gateway.clone() };
@@ -141,6 +146,7 @@ pub async fn start(config: HmiConfig, shutdown: Shutdown) -> Result<Running, Hmi
         max_message_bytes: s.max_message_bytes,
         gateways: gateways.into_iter().map(|g| g.addr).collect(),
         operator_secret: config.operator_secret.clone().map(|s| s.0),
+        gateway_tls,
     });
     state.hub.publish_json("scenario", &telemetry::scenario_json(&config.scenario));
     let node = match config.node {

@@ -15,7 +15,6 @@ use axum::Router;
 use rcp_common::{qos, read, RosNode, Shutdown};
 use rcp_protocol::{FrameEvent, LineFramer};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::tcp::OwnedWriteHalf;
 use tokio::net::TcpStream;
 use tokio::sync::mpsc;
 
@@ -56,7 +55,12 @@ pub(crate) struct AppState {
     /// The addresses a page may connect to.
     pub(crate) gateways: Vec<String>,
     pub(crate) operator_secret: Option<String>,
+    /// Set: the gateway addresses are TLS ports, and this is how to speak to them.
+    pub(crate) gateway_tls: Option<Arc<rcp_tls::rustls::ClientConfig>>,
 }
+
+/// The writing half of a connection to the gateway, plain or TLS.
+type GatewayWriter = Box<dyn tokio::io::AsyncWrite + Send + Unpin>;
 
 pub(crate) fn router(state: Arc<AppState>) -> Router {
     Router::new()
@@ -142,11 +146,20 @@ fn now_ms() -> u64 {
 }
 
 /// What the TCP side reports to the page task; the generation tells a stale connection's events apart.
-#[derive(Debug)]
 enum TcpEvent {
-    Up(OwnedWriteHalf),
+    Up(GatewayWriter),
     Line(String),
     Down(String),
+}
+
+impl std::fmt::Debug for TcpEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TcpEvent::Up(_) => f.write_str("Up"),
+            TcpEvent::Line(l) => f.debug_tuple("Line").field(l).finish(),
+            TcpEvent::Down(r) => f.debug_tuple("Down").field(r).finish(),
+        }
+    }
 }
 
 /// Drives one page: its WebSocket, its RCP session, its share of the telemetry.
@@ -163,7 +176,7 @@ async fn page_task(mut ws: WebSocket, state: Arc<AppState>) {
     let mut session = Session::new(state.gateways.clone(), state.operator_secret.clone());
     let (tcp_tx, mut tcp_rx) = mpsc::channel::<(u64, TcpEvent)>(TCP_EVENTS);
     let mut generation = 0u64;
-    let mut writer: Option<OwnedWriteHalf> = None;
+    let mut writer: Option<GatewayWriter> = None;
     let mut reader: Option<tokio::task::JoinHandle<()>> = None;
     let mut retry: Option<std::pin::Pin<Box<tokio::time::Sleep>>> = None;
     loop {
@@ -212,13 +225,14 @@ async fn page_task(mut ws: WebSocket, state: Arc<AppState>) {
                         if let Some(r) = reader.take() {
                             r.abort();
                         }
-                        reader = Some(tokio::spawn(connect(addr, generation, tcp_tx.clone())));
+                        reader = Some(tokio::spawn(connect(addr, state.gateway_tls.clone(), generation, tcp_tx.clone())));
                     }
                     Action::Send(line) => {
                         let Some(w) = writer.as_mut() else { continue };
                         let mut bytes = line.into_bytes();
                         bytes.push(b'\n');
-                        match tokio::time::timeout(WRITE_TIMEOUT, w.write_all(&bytes)).await {
+                        // A TLS writer holds records until flushed.
+                        match tokio::time::timeout(WRITE_TIMEOUT, async { w.write_all(&bytes).await?; w.flush().await }).await {
                             Ok(Ok(())) => {}
                             Ok(Err(e)) => {
                                 writer = None;
@@ -270,37 +284,59 @@ async fn send_telemetry(ws: &mut WebSocket, t: Telemetry) -> Result<(), axum::Er
     }
 }
 
-/// Opens the connection and reads it until it ends, reporting to the page task.
-async fn connect(addr: String, generation: u64, tx: mpsc::Sender<(u64, TcpEvent)>) {
-    let stream = match tokio::time::timeout(CONNECT_TIMEOUT, TcpStream::connect(&addr)).await {
-        Ok(Ok(s)) => s,
-        Ok(Err(e)) => {
-            let _ = tx.send((generation, TcpEvent::Down(format!("cannot connect to {addr}: {e}")))).await;
-            return;
-        }
-        Err(_) => {
-            let _ = tx.send((generation, TcpEvent::Down(format!("no answer from {addr} within 3 s")))).await;
-            return;
+/// Opens the connection (with its TLS handshake when the gateways are TLS ports) and reads it until it ends,
+/// reporting to the page task.
+async fn connect(
+    addr: String,
+    tls: Option<Arc<rcp_tls::rustls::ClientConfig>>,
+    generation: u64,
+    tx: mpsc::Sender<(u64, TcpEvent)>,
+) {
+    let down = |text: String| {
+        let tx = tx.clone();
+        async move {
+            let _ = tx.send((generation, TcpEvent::Down(text))).await;
         }
     };
+    let stream = match tokio::time::timeout(CONNECT_TIMEOUT, TcpStream::connect(&addr)).await {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => return down(format!("cannot connect to {addr}: {e}")).await,
+        Err(_) => return down(format!("no answer from {addr} within 3 s")).await,
+    };
     let _ = stream.set_nodelay(true);
-    let (mut read, write) = stream.into_split();
+    let (read, write): (Box<dyn tokio::io::AsyncRead + Send + Unpin>, GatewayWriter) = match tls {
+        None => {
+            let (read, write) = stream.into_split();
+            (Box::new(read), Box::new(write))
+        }
+        Some(config) => {
+            let host = addr.rsplit_once(':').map_or(addr.as_str(), |(host, _)| host);
+            let name = match rcp_tls::server_name(host) {
+                Ok(name) => name,
+                Err(e) => return down(format!("TLS to {addr}: {e}")).await,
+            };
+            let handshake = rcp_tls::TlsConnector::from(config).connect(name, stream);
+            match tokio::time::timeout(CONNECT_TIMEOUT, handshake).await {
+                Ok(Ok(tls)) => {
+                    let (read, write) = tokio::io::split(tls);
+                    (Box::new(read), Box::new(write))
+                }
+                Ok(Err(e)) => return down(format!("TLS handshake with {addr} failed: {e}")).await,
+                Err(_) => return down(format!("no TLS handshake with {addr} within 3 s")).await,
+            }
+        }
+    };
     if tx.send((generation, TcpEvent::Up(write))).await.is_err() {
         return;
     }
+    let mut read = read;
     let mut framer = LineFramer::new(MAX_LINE_BYTES);
     let mut buf = vec![0u8; 8192];
     loop {
         let n = match read.read(&mut buf).await {
-            Ok(0) => {
-                let _ = tx.send((generation, TcpEvent::Down("closed by the gateway".into()))).await;
-                return;
-            }
+            Ok(0) => return down("closed by the gateway".into()).await,
             Ok(n) => n,
-            Err(e) => {
-                let _ = tx.send((generation, TcpEvent::Down(format!("connection broken: {e}")))).await;
-                return;
-            }
+            Err(e) => return down(format!("connection broken: {e}")).await,
         };
         framer.push(&buf[..n]);
         while let Some(ev) = framer.next_event() {
