@@ -7,9 +7,12 @@
 //!   certificate comes from the mission's own CA), and optionally the client's own certificate and key.
 //! - [`subject`]: a certificate's subject as RFC 2253 text (`CN=alice,O=Ground`), exactly what
 //!   `openssl x509 -noout -subject -nameopt RFC2253` prints after `subject=`.
+//! - [`blocking`]: TLS over a blocking socket read and written from two threads (the `rcp` console).
 //! - [`FileStamps`]: whether files changed since last looked at, for reloading a CRL without a restart.
 //!
 //! The crypto provider is rustls' `ring`, chosen explicitly so that no process-wide default is needed.
+
+pub mod blocking;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -156,3 +156,47 @@ fn stamps_tell_a_rewritten_file() {
     std::fs::write(&path, "longer").expect("write");
     assert!(stamps.changed());
 }
+
+#[test]
+fn a_blocking_client_reads_on_one_thread_and_writes_on_another() {
+    use std::io::{BufRead, BufReader, Write};
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("addr");
+    listener.set_nonblocking(true).expect("nonblocking");
+    let acceptor = TlsAcceptor::from(server(true, false).config().expect("server config"));
+    let server = std::thread::spawn(move || {
+        runtime.block_on(async move {
+            let listener = tokio::net::TcpListener::from_std(listener).expect("listener");
+            let (sock, _) = listener.accept().await.expect("accept");
+            let mut tls = acceptor.accept(sock).await.expect("handshake");
+            tls.write_all(b"OK RCP hello\n").await.expect("greet");
+            tls.flush().await.expect("flush");
+            let mut line = [0u8; 5];
+            tls.read_exact(&mut line).await.expect("read");
+            tls.write_all(&line).await.expect("echo");
+            tls.shutdown().await.expect("close_notify");
+        })
+    });
+    let sock = std::net::TcpStream::connect(addr).expect("connect");
+    let config = client(Some("alice")).config().expect("client config");
+    let (reader, mut writer) =
+        blocking::connect(sock, config, server_name("127.0.0.1").expect("name"), std::time::Duration::from_secs(10)).expect("handshake");
+    let lines = std::thread::spawn(move || BufReader::new(reader).lines().collect::<Result<Vec<_>, _>>());
+    writer.write_all(b"STOP\n").expect("write");
+    let got = lines.join().expect("reader thread").expect("clean close");
+    assert_eq!(got, ["OK RCP hello", "STOP"]);
+    server.join().expect("server thread");
+    writer.close();
+}
+
+#[test]
+fn a_blocking_handshake_that_never_comes_times_out() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let sock = std::net::TcpStream::connect(listener.local_addr().expect("addr")).expect("connect");
+    let config = client(None).config().expect("client config");
+    let e = blocking::connect(sock, config, server_name("127.0.0.1").expect("name"), std::time::Duration::from_millis(200))
+        .expect_err("nobody answers");
+    assert_eq!(e.kind(), std::io::ErrorKind::TimedOut, "{e}");
+    assert!(e.to_string().contains("no TLS handshake within 0.2 s"), "{e}");
+}
