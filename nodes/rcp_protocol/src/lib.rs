@@ -3,7 +3,8 @@
 //! Nothing here touches a socket or a clock: [`LineFramer`] turns bytes into lines, [`parse_line`] turns a line
 //! into a [`Command`] or a [`ParseError`] (which maps to a [`KoCode`]), and the types of [`encode`] print every
 //! line the robot side sends. [`decode`] reads those lines back, for clients and tests. [`redact`] hides the
-//! secret of a CONNECT line wherever a line is written down.
+//! secret of a CONNECT line wherever a line is written down. [`grammar::FORMS`] is the grammar as data (every
+//! command form with a one-line description), for clients' help and completion; the parser's tests check it.
 //! The grammar is documented in `docs/rcp-protocol.md` at the root of the repository.
 
 pub mod code;
@@ -11,6 +12,7 @@ pub mod command;
 pub mod decode;
 pub mod encode;
 pub mod framer;
+pub mod grammar;
 pub mod parse;
 pub mod redact;
 
