@@ -1,14 +1,21 @@
-//! Interactive mode: a line editor with history; gateway lines are printed above the input line as they come,
-//! so a notification arriving while the operator types does not break what is being typed.
+//! Interactive mode: a line editor with history and Tab completion; gateway lines are printed above the input
+//! line as they come, so a notification arriving while the operator types does not break what is being typed.
+//! `help` is answered by the console itself, from the protocol's grammar table.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::{mpsc, Arc, Mutex};
 
+use rustyline::completion::{Completer, Pair};
 use rustyline::error::ReadlineError;
+use rustyline::highlight::Highlighter;
+use rustyline::hint::Hinter;
 use rustyline::history::FileHistory;
-use rustyline::{Editor, ExternalPrinter};
+use rustyline::validate::Validator;
+use rustyline::{CompletionType, Editor, ExternalPrinter, Helper};
 
+use crate::complete::{self, Seen};
 use crate::conn::{Connection, ServerEvent};
+use crate::help::{self, ConsoleLine};
 use crate::secret::redact;
 use crate::style;
 use crate::CliError;
@@ -16,13 +23,49 @@ use crate::CliError;
 pub const PROMPT: &str = "rcp> ";
 /// How long the console waits for the greeting before it shows the prompt.
 const GREETING_WAIT: std::time::Duration = std::time::Duration::from_millis(1500);
-const HELP: &str = "Type RCP commands (CONNECT operator <secret>, CONTROL BEGIN, MOVE WALKING FORWARD 2 STEPS, ...). \
-Up/down: history (a CONNECT is kept there with its secret as ***). /quit or Ctrl-D: leave. Ctrl-C: clear the line.";
+const HELP: &str = "Type RCP commands (CONNECT operator <secret>, CONTROL BEGIN, MOVE WALKING FORWARD 2 STEPS, ...); \
+help: the commands; Tab: complete. Up/down: history (a CONNECT is kept there with its secret as ***). \
+/quit or Ctrl-D: leave. Ctrl-C: clear the line.";
+
+/// The line editor's completion hook, over what the session heard (the printer thread feeds it).
+#[derive(Debug)]
+struct ConsoleHelper {
+    seen: Arc<Mutex<Seen>>,
+}
+
+impl Completer for ConsoleHelper {
+    type Candidate = Pair;
+
+    fn complete(&self, line: &str, pos: usize, _ctx: &rustyline::Context<'_>) -> rustyline::Result<(usize, Vec<Pair>)> {
+        let Ok(seen) = self.seen.lock() else { return Ok((pos, vec![])) };
+        let (start, found) = complete::complete(line.get(..pos).unwrap_or(line), &seen);
+        Ok((start, found.into_iter().map(|c| Pair { display: c.display, replacement: c.replacement }).collect()))
+    }
+}
+
+impl Hinter for ConsoleHelper {
+    type Hint = String;
+}
+impl Highlighter for ConsoleHelper {}
+impl Validator for ConsoleHelper {}
+impl Helper for ConsoleHelper {}
 
 /// Runs the console until the operator leaves or the connection ends.
 pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lines: &[String], colour: bool, history: Option<std::path::PathBuf>) -> Result<(), CliError> {
-    let config = rustyline::Config::builder().auto_add_history(false).max_history_size(1000).map_err(|e| CliError::Terminal { reason: e.to_string() })?.build();
-    let mut rl: Editor<(), FileHistory> = Editor::with_config(config).map_err(|e| CliError::Terminal { reason: e.to_string() })?;
+    let config = rustyline::Config::builder()
+        .auto_add_history(false)
+        .completion_type(CompletionType::List)
+        .max_history_size(1000)
+        .map_err(|e| CliError::Terminal { reason: e.to_string() })?
+        .build();
+    let mut rl: Editor<ConsoleHelper, FileHistory> = Editor::with_config(config).map_err(|e| CliError::Terminal { reason: e.to_string() })?;
+    let seen = Arc::new(Mutex::new(Seen::new()));
+    rl.set_helper(Some(ConsoleHelper { seen: seen.clone() }));
+    let hear = move |line: &str| {
+        if let Ok(mut s) = seen.lock() {
+            s.observe(line);
+        }
+    };
     if let Some(h) = &history {
         let _ = rl.load_history(h);
         forget_secrets(&mut rl);
@@ -31,7 +74,10 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     // since a line handed to the external printer before the first prompt was seen to vanish now and then.
     // Through a delayed link it may come later, and then goes through the printer like every other line.
     match events.recv_timeout(GREETING_WAIT) {
-        Ok(ServerEvent::Line(line)) => println!("{}", style::render(&style::sanitise(&line), colour)),
+        Ok(ServerEvent::Line(line)) => {
+            hear(&line);
+            println!("{}", style::render(&style::sanitise(&line), colour));
+        }
         Ok(ServerEvent::Overlong) => println!("(a gateway line too long to show was dropped)"),
         Ok(ServerEvent::Closed(reason)) => {
             let why = reason.unwrap_or_else(|| "closed by the gateway".into());
@@ -49,6 +95,7 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
             for ev in events {
                 let text = match ev {
                     ServerEvent::Line(line) => {
+                        hear(&line);
                         let mut text = style::render(&style::sanitise(&line), colour);
                         if let Ok(rcp_protocol::ServerLine::SelectStrategy(s)) = rcp_protocol::decode_server_line(&line) {
                             if let Some(best) = s.strategies.first() {
@@ -88,8 +135,14 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
                 if line.trim().is_empty() {
                     continue;
                 }
-                if line == "/quit" || line == "/exit" {
-                    break;
+                match help::console_line(line) {
+                    ConsoleLine::Quit => break,
+                    ConsoleLine::Help(words) => {
+                        let _ = rl.add_history_entry(line);
+                        print!("{}", help::help(&words));
+                        continue;
+                    }
+                    ConsoleLine::Send => {}
                 }
                 // The line goes out as typed; the history keeps it without its secret.
                 let _ = rl.add_history_entry(redact(line).as_ref());
@@ -109,7 +162,7 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
 
 /// Redacts the entries a history file brought in: one written before `rcp` redacted its entries may hold
 /// CONNECT lines with their secrets, and it is saved again on leaving.
-fn forget_secrets(rl: &mut Editor<(), FileHistory>) {
+fn forget_secrets(rl: &mut Editor<ConsoleHelper, FileHistory>) {
     let entries: Vec<String> = rl.history().iter().cloned().collect();
     if entries.iter().all(|e| matches!(redact(e), std::borrow::Cow::Borrowed(_))) {
         return;

@@ -1,7 +1,7 @@
 //! `rcp`, the operator's terminal client for the Robot Command Protocol: the alternative to telnet, with line
-//! editing, history, replies coloured by OK/KO and notifications printed above the line being typed; and, when
-//! its input is not a terminal, a batch mode that sends the input's lines and prints every reply until each
-//! command has its final one.
+//! editing, history, Tab completion, `help` from the protocol's grammar table, replies coloured by OK/KO and
+//! notifications printed above the line being typed; and, when its input is not a terminal, a batch mode that
+//! sends the input's lines and prints every reply until each command has its final one.
 //!
 //! Nothing `rcp` writes down holds a secret: history entries and echoed lines go through [`secret::redact`].
 //!
@@ -9,7 +9,9 @@
 //! state) is shared with the web HMI.
 
 pub mod batch;
+pub mod complete;
 pub mod conn;
+pub mod help;
 pub mod interactive;
 pub mod secret;
 pub mod style;
@@ -91,12 +93,12 @@ impl Config {
 
 /// Connects and runs the console or the batch.
 pub fn run(config: Config) -> Result<Outcome, CliError> {
+    let colour = config.colour.unwrap_or_else(|| std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none());
     let interactive = match config.mode {
         Mode::Interactive => true,
         Mode::Batch => false,
         Mode::Auto => std::io::stdin().is_terminal(),
     };
-    let colour = config.colour.unwrap_or_else(|| std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none());
     if interactive {
         let (tx, rx) = mpsc::channel::<conn::ServerEvent>();
         let mut c = conn::Connection::open(&config.addr, config.connect_timeout, tx)?;

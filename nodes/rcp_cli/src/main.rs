@@ -7,8 +7,9 @@ use std::time::Duration;
 use clap::Parser;
 use rcp_cli::{batch::BatchOptions, Config, Mode, Outcome, DEFAULT_ADDR, DIRECT_ADDR};
 
-/// Terminal client for the robot's RCP gateway. Interactive on a terminal (history, coloured replies,
-/// notifications above the input line); with piped input it sends each line and prints the replies until every
+/// Terminal client for the robot's RCP gateway. Interactive on a terminal (history, Tab completion of keywords,
+/// object ids and strategies, `help` and `help <COMMAND>`, coloured replies, notifications above the input line);
+/// with piped input it sends each line and prints the replies until every
 /// command has its final one.
 ///
 /// Exit status: 0 done, 1 could not connect or run, 2 commands still open at the end, 3 a KO with --fail-on-ko.

@@ -1,7 +1,8 @@
 //! The `rcp` binary against a small in-test TCP server that plays gateway lines: batch mode waits for every
 //! command's final reply, answers strategy choices when asked, reports open commands, KOs and lost
 //! connections in its exit status; and, in a real terminal (tmux), notifications print above the line being
-//! typed without breaking it, and history recalls earlier lines.
+//! typed without breaking it, history recalls earlier lines, `help` answers from the grammar table without
+//! sending anything, and Tab completes keywords, the object ids and strategies heard.
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::{TcpListener, TcpStream};
@@ -385,5 +386,102 @@ fn interactive_console_prompts_for_the_secret_and_keeps_it_out_of_the_history() 
     assert!(saved.lines().any(|l| l == "CONNECT operator ***") && saved.contains("QUERY POSITION"), "{saved}");
     for secret in ["hunter2", "0a1b", "old-secret", "typed-secret"] {
         assert!(!saved.contains(secret), "{secret} in the history: {saved}");
+    }
+}
+
+/// The gateway of the completion tests: a query brings a notification of the antenna, a GRAB asks for a strategy.
+fn grabbing_robot(l: &str, id: u64) -> Vec<Step> {
+    if l.starts_with("QUERY POSITION") {
+        vec![line(format!("OK COMMAND {id} COMPLETED POSITION 1.000 0.000 0.900")), line("NOTIFY OBJECT DETECTED OBJECT(antenna) 2.216 0.170")]
+    } else if l.starts_with("GRAB") {
+        vec![line(format!("OK COMMAND {id} QUEUED")), line(format!("SELECT STRATEGY FOR {id} [right_arm, left_arm]"))]
+    } else if l.starts_with("USE STRATEGY FOR") {
+        let grab = l.split_whitespace().nth(3).unwrap_or("0").to_owned();
+        vec![line(format!("OK COMMAND {id} COMPLETED")), line(format!("OK COMMAND {grab} STARTED")), line(format!("OK COMMAND {grab} COMPLETED ARM left"))]
+    } else {
+        robot(l, id)
+    }
+}
+
+/// The prompt line of the pane, without tmux's trailing blanks.
+fn prompt_line(pane: &str) -> String {
+    pane.lines().rev().find(|l| l.starts_with("rcp>")).unwrap_or("").trim_end().to_owned()
+}
+
+fn wait_prompt(session: &str, expected: &str) {
+    wait_pane(session, &format!("the prompt {expected:?}"), |p| prompt_line(p) == expected);
+}
+
+#[test]
+fn interactive_console_helps_and_completes_from_the_grammar_and_what_it_heard() {
+    assert!(Command::new("tmux").arg("-V").output().is_ok(), "tmux is needed for the interactive test (tests/run_all.sh installs it)");
+    let (addr, rx) = fake_gateway(1, grabbing_robot);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let session = format!("rcp-complete-{}", std::process::id());
+    let _guard = TmuxSession(session.clone());
+    let cmd = format!("{BIN} {addr} --colour never --history {}", dir.path().join("history").display());
+    tmux(&["new-session", "-d", "-s", &session, "-x", "150", "-y", "40", &cmd]);
+    wait_prompt(&session, "rcp>");
+    let keys = |k: &[&str]| {
+        for key in k {
+            tmux(&["send-keys", "-t", &session, key]);
+        }
+    };
+    let typed = |text: &str| tmux(&["send-keys", "-t", &session, "-l", text]);
+
+    // help is the console's own, from the grammar table: nothing goes to the gateway.
+    typed("help GRAB");
+    keys(&["Enter"]);
+    let pane = wait_pane(&session, "the help of GRAB", |p| p.contains("e.g. GRAB OBJECT(antenna)"));
+    assert!(pane.lines().any(|l| l.trim_end() == "GRAB OBJECT(<id>)"), "{pane}");
+    assert!(pane.contains("a motion: OK COMMAND <id> QUEUED"), "{pane}");
+    typed("help");
+    keys(&["Enter"]);
+    let pane = wait_pane(&session, "the list of commands", |p| p.contains("USE STRATEGY FOR <cmd_id> <strategy>"));
+    assert!(pane.contains("Tab completes"), "{pane}");
+
+    // Keywords complete from the grammar, word by word.
+    typed("Q");
+    keys(&["Tab"]);
+    wait_prompt(&session, "rcp> QUERY");
+    typed("POS");
+    keys(&["Tab"]);
+    wait_prompt(&session, "rcp> QUERY POSITION");
+    keys(&["Enter"]);
+    assert_eq!(wait_line(&rx, "the first line typed"), "QUERY POSITION", "help went to the gateway");
+    wait_pane(&session, "the antenna's notification", |p| p.contains("NOTIFY OBJECT DETECTED OBJECT(antenna)"));
+
+    // The object id heard in the notification completes.
+    typed("gr");
+    keys(&["Tab"]);
+    wait_prompt(&session, "rcp> GRAB");
+    typed("an");
+    keys(&["Tab"]);
+    wait_prompt(&session, "rcp> GRAB OBJECT(antenna)");
+    keys(&["Enter"]);
+    assert_eq!(wait_line(&rx, "the completed GRAB"), "GRAB OBJECT(antenna)");
+    wait_pane(&session, "the strategy request", |p| p.contains("SELECT STRATEGY FOR 2 [right_arm, left_arm]"));
+
+    // USE STRATEGY FOR, the waiting GRAB's id and the strategies it was offered complete.
+    for (text, shown) in [("us", "rcp> USE"), ("s", "rcp> USE STRATEGY"), ("f", "rcp> USE STRATEGY FOR"), ("", "rcp> USE STRATEGY FOR 2"), ("l", "rcp> USE STRATEGY FOR 2 left_arm")] {
+        if !text.is_empty() {
+            typed(text);
+        }
+        keys(&["Tab"]);
+        wait_prompt(&session, shown);
+    }
+    keys(&["Enter"]);
+    assert_eq!(wait_line(&rx, "the completed USE STRATEGY"), "USE STRATEGY FOR 2 left_arm");
+    wait_pane(&session, "the grab's end", |p| p.contains("OK COMMAND 2 COMPLETED ARM left"));
+    typed("/quit");
+    keys(&["Enter"]);
+}
+
+#[test]
+fn help_describes_the_console() {
+    let out = Command::new(BIN).arg("--help").output().expect("rcp --help");
+    let help = String::from_utf8_lossy(&out.stdout);
+    for needle in ["Tab completion", "help <COMMAND>"] {
+        assert!(help.contains(needle), "{needle} not in\n{help}");
     }
 }
