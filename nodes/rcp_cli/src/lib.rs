@@ -1,7 +1,9 @@
 //! `rcp`, the operator's terminal client for the Robot Command Protocol: the alternative to telnet, with line
 //! editing, history, Tab completion, `help` from the protocol's grammar table, replies coloured by OK/KO and
-//! notifications printed above the line being typed; and, when its input is not a terminal, a batch mode that
-//! sends the input's lines and prints every reply until each command has its final one.
+//! notifications printed above the line being typed; when its input is not a terminal, a batch mode that sends
+//! the input's lines and prints every reply until each command has its final one; and `--script`, which runs a
+//! mission script line by line ([`script`]: each motion waited for, the first KO stops it, strategy requests
+//! answered, a summary table at the end).
 //!
 //! Nothing `rcp` writes down holds a secret: history entries and echoed lines go through [`secret::redact`].
 //!
@@ -13,6 +15,8 @@ pub mod complete;
 pub mod conn;
 pub mod help;
 pub mod interactive;
+pub mod script;
+pub mod script_shell;
 pub mod secret;
 pub mod style;
 pub mod track;
@@ -34,6 +38,23 @@ pub enum CliError {
     Secret(#[from] secret::SecretError),
     #[error("terminal: {reason}")]
     Terminal { reason: String },
+    #[error("reading the script {name}: {source}")]
+    ScriptRead {
+        name: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("script {name}, {source}")]
+    Script {
+        name: String,
+        #[source]
+        source: script::ScriptError,
+    },
+    #[error("--strategy ask needs a terminal to ask on (/dev/tty: {source}); give --strategy best or a strategy's name")]
+    NoTerminal {
+        #[source]
+        source: std::io::Error,
+    },
     #[error("writing the output: {source}")]
     Output {
         #[source]
@@ -63,6 +84,8 @@ pub struct Config {
     /// `None`: colour when stdout is a terminal and `NO_COLOR` is unset.
     pub colour: Option<bool>,
     pub batch: batch::BatchOptions,
+    /// `--script`: run it instead of the console or the batch.
+    pub script: Option<script_shell::ScriptConfig>,
     pub history: Option<std::path::PathBuf>,
 }
 
@@ -73,6 +96,8 @@ pub enum Outcome {
     Done { any_ko: bool },
     /// A batch ended with commands still open (wait over, or connection closed).
     Incomplete { open: usize, closed: Option<String> },
+    /// How a script ended (its summary and any stop already printed).
+    Script(script::ScriptOutcome),
 }
 
 impl Config {
@@ -91,9 +116,20 @@ impl Config {
     }
 }
 
-/// Connects and runs the console or the batch.
+/// Connects and runs the console, the batch or the script.
 pub fn run(config: Config) -> Result<Outcome, CliError> {
     let colour = config.colour.unwrap_or_else(|| std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none());
+    if let Some(sc) = &config.script {
+        // Read and checked, and the terminal found, before connecting: a typo or a missing terminal moves nothing.
+        let mut lines: Vec<script::ScriptLine> = config.first_lines().iter().map(|l| script::ScriptLine::preamble(l)).collect();
+        lines.extend(sc.source.read()?);
+        let terminal = match sc.options.strategy {
+            script::StrategyPolicy::Ask => Some(script_shell::Terminal::open()?),
+            _ => None,
+        };
+        let outcome = script_shell::run(&config.addr, config.connect_timeout, lines, sc.options.clone(), terminal.as_ref(), colour)?;
+        return Ok(Outcome::Script(outcome));
+    }
     let interactive = match config.mode {
         Mode::Interactive => true,
         Mode::Batch => false,

@@ -5,14 +5,19 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Parser;
+use rcp_cli::script::{ScriptOptions, ScriptOutcome, StrategyPolicy};
+use rcp_cli::script_shell::{ScriptConfig, ScriptSource};
 use rcp_cli::{batch::BatchOptions, Config, Mode, Outcome, DEFAULT_ADDR, DIRECT_ADDR};
 
 /// Terminal client for the robot's RCP gateway. Interactive on a terminal (history, Tab completion of keywords,
 /// object ids and strategies, `help` and `help <COMMAND>`, coloured replies, notifications above the input line);
-/// with piped input it sends each line and prints the replies until every
-/// command has its final one.
+/// with piped input it sends each line and prints the replies until every command has its final one; with
+/// --script it runs a mission script: each line waits for the one before it to end (a motion's COMPLETED or KO)
+/// unless that line ends with " &", the first KO stops it, and a summary table ends it.
 ///
-/// Exit status: 0 done, 1 could not connect or run, 2 commands still open at the end, 3 a KO with --fail-on-ko.
+/// Exit status: 0 done, 1 could not connect or run (or the script does not parse), 2 commands still open at the
+/// end (the wait ran out, the connection ended), 3 a KO with --fail-on-ko, or in a script a KO, a command
+/// interrupted by another session, or a strategy not offered.
 #[derive(Debug, Parser)]
 #[command(name = "rcp", version, about)]
 struct Args {
@@ -42,7 +47,22 @@ struct Args {
     /// Interactive mode even without a terminal.
     #[arg(long)]
     interactive: bool,
-    /// Batch: seconds to wait after the input ends for the open commands' final replies.
+    /// Run the RCP script FILE ("-": read stdin to its end first): one command a line, "#" comments and blank lines
+    /// skipped, every line checked before the first is sent. Each line is sent once the one before it has its
+    /// final answer, unless that one ends with " &"; the first KO stops the script (see --keep-going). Every line
+    /// sent and received is printed; the summary table (line, id, command, outcome, time) goes to stderr.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["batch", "interactive"])]
+    script: Option<String>,
+    /// Script: go on after a KO (the exit status still says a command failed).
+    #[arg(long, requires = "script")]
+    keep_going: bool,
+    /// Script: how to answer the robot's SELECT STRATEGY: "best" (the first offered; the default), "ask" (on the
+    /// terminal, even with the script on stdin), or a strategy's name (a GRAB not offered it is sent STOP, and
+    /// the script stops).
+    #[arg(long, value_name = "best|ask|NAME", requires = "script")]
+    strategy: Option<String>,
+    /// Batch: seconds to wait after the input ends for the open commands' final replies. Script: the longest the
+    /// gateway may stay silent while a command is open (raise it for long motions over a slow link).
     #[arg(long, default_value_t = 120.0)]
     wait_s: f64,
     /// Batch: answer SELECT STRATEGY with the best strategy offered.
@@ -100,6 +120,14 @@ fn run_main(args: Args) -> Result<ExitCode, rcp_cli::CliError> {
             _ => None,
         },
         batch: BatchOptions { wait: seconds(args.wait_s), auto_strategy: args.auto_strategy, echo: args.echo, colour: false },
+        script: args.script.as_deref().map(|s| ScriptConfig {
+            source: ScriptSource::from_arg(s),
+            options: ScriptOptions {
+                strategy: args.strategy.as_deref().map_or(StrategyPolicy::Best, StrategyPolicy::from_arg),
+                keep_going: args.keep_going,
+                silence_limit: seconds(args.wait_s),
+            },
+        }),
         history: args.history.or_else(|| std::env::var_os("HOME").map(|h| std::path::Path::new(&h).join(".rcp_history"))),
     };
     Ok(match rcp_cli::run(config)? {
@@ -109,5 +137,8 @@ fn run_main(args: Args) -> Result<ExitCode, rcp_cli::CliError> {
             eprintln!("rcp: {open} command(s) without a final reply{}", closed.map(|c| format!(" ({c})")).unwrap_or_default());
             ExitCode::from(2)
         }
+        Outcome::Script(ScriptOutcome::Completed) => ExitCode::SUCCESS,
+        Outcome::Script(ScriptOutcome::Failed) => ExitCode::from(3),
+        Outcome::Script(ScriptOutcome::Incomplete) => ExitCode::from(2),
     })
 }

@@ -1,8 +1,10 @@
 //! The `rcp` binary against a small in-test TCP server that plays gateway lines: batch mode waits for every
 //! command's final reply, answers strategy choices when asked, reports open commands, KOs and lost
-//! connections in its exit status; and, in a real terminal (tmux), notifications print above the line being
-//! typed without breaking it, history recalls earlier lines, `help` answers from the grammar table without
-//! sending anything, and Tab completes keywords, the object ids and strategies heard.
+//! connections in its exit status; `--script` waits for each motion unless its line ends with ` &`, stops at the
+//! first KO, answers strategy requests by its policy and ends with a summary; and, in a real terminal (tmux),
+//! notifications print above the line being typed without breaking it, history recalls earlier lines, `help`
+//! answers from the grammar table without sending anything, Tab completes keywords, the object ids and
+//! strategies heard, and a script asks the operator for a strategy.
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::{TcpListener, TcpStream};
@@ -389,6 +391,116 @@ fn interactive_console_prompts_for_the_secret_and_keeps_it_out_of_the_history() 
     }
 }
 
+// ---- --script ----
+
+fn write_script(dir: &tempfile::TempDir, text: &str) -> String {
+    let path = dir.path().join("mission.rcp");
+    std::fs::write(&path, text).expect("script");
+    path.to_string_lossy().into_owned()
+}
+
+/// The index of the first stdout line that `pred` holds for, naming what is missing.
+fn position(out: &str, what: &str, pred: impl Fn(&str) -> bool) -> usize {
+    out.lines().position(pred).unwrap_or_else(|| panic!("no {what} in\n{out}"))
+}
+
+#[test]
+fn a_script_waits_for_each_motion_unless_the_line_ends_with_an_ampersand() {
+    let (addr, rx) = fake_gateway(1, robot);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let script = write_script(&dir, "# look, then walk\nMOVE WALKING FORWARD 2 STEPS\nQUERY POSITION\n\nMOVE WALKING FORWARD 3 STEPS &\nQUERY POSITION\n");
+    let (code, out, err) = run_batch(&addr, &["--script", &script], "");
+    assert_eq!(code, 0, "stdout {out}\nstderr {err}");
+    assert_eq!(received(&rx), vec!["MOVE WALKING FORWARD 2 STEPS", "QUERY POSITION", "MOVE WALKING FORWARD 3 STEPS", "QUERY POSITION"]);
+    // The first query goes out only after the first walk completed; the second while the second walk runs.
+    let first_walk_done = position(&out, "the first walk's end", |l| l == "OK COMMAND 1 COMPLETED");
+    let first_query = position(&out, "the first query", |l| l == "> QUERY POSITION");
+    assert!(first_walk_done < first_query, "{out}");
+    let second_query = out.lines().collect::<Vec<_>>().iter().rposition(|l| *l == "> QUERY POSITION").expect("second query");
+    let second_walk_done = position(&out, "the second walk's end", |l| l == "OK COMMAND 3 COMPLETED");
+    assert!(second_query < second_walk_done, "the & line was waited for:\n{out}");
+    assert!(position(&out, "the second answer", |l| l.starts_with("OK COMMAND 4 COMPLETED POSITION")) < second_walk_done, "{out}");
+    // The summary: every command, its outcome and duration, on stderr.
+    let table: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert!(table[0].starts_with("line") && table[0].contains("outcome") && table[0].ends_with("time"), "{err}");
+    assert_eq!(table.len(), 5, "{err}");
+    assert!(table[1].contains("MOVE WALKING FORWARD 2 STEPS") && table[1].contains("COMPLETED") && table[1].ends_with(" s"), "{err}");
+    assert!(table[1].trim_start().starts_with("2 "), "line numbers are the script's: {err}");
+}
+
+#[test]
+fn a_script_stops_at_the_first_ko_unless_told_to_keep_going() {
+    let fails = |l: &str, id: u64| {
+        if l.starts_with("GOTO") {
+            vec![line(format!("OK COMMAND {id} QUEUED")), Step::Pause(Duration::from_millis(100)), line(format!("KO COMMAND {id} REJECTED unknown object \"rover\""))]
+        } else {
+            robot(l, id)
+        }
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let script = write_script(&dir, "QUERY POSITION\nGOTO OBJECT(rover)\nMOVE WALKING FORWARD 2 STEPS\n");
+    let (addr, rx) = fake_gateway(1, fails);
+    let (code, out, err) = run_batch(&addr, &["--profile", "operator", "--secret", "hoap3", "--script", &script], "");
+    assert_eq!(code, 3, "stdout {out}\nstderr {err}");
+    assert_eq!(received(&rx), vec!["CONNECT operator hoap3", "QUERY POSITION", "GOTO OBJECT(rover)"]);
+    assert!(out.contains("KO COMMAND 3 REJECTED unknown object \"rover\""), "{out}");
+    assert!(out.contains("> CONNECT operator ***") && !out.contains("hoap3") && !err.contains("hoap3"), "{out}{err}");
+    assert!(err.contains("rcp: stopped at line 2 (GOTO OBJECT(rover)): KO COMMAND 3 REJECTED"), "{err}");
+    let unsent = err.lines().find(|l| l.contains("MOVE WALKING FORWARD 2 STEPS")).expect("the unsent line in the summary");
+    assert!(unsent.contains("not sent"), "{err}");
+
+    let (addr, rx) = fake_gateway(1, fails);
+    let (code, out, err) = run_batch(&addr, &["--script", &script, "--keep-going"], "");
+    assert_eq!(code, 3, "a KO is a failure even when going on: {out}{err}");
+    assert_eq!(received(&rx), vec!["QUERY POSITION", "GOTO OBJECT(rover)", "MOVE WALKING FORWARD 2 STEPS"]);
+    assert!(!err.contains("not sent") && !err.contains("rcp: stopped"), "{err}");
+}
+
+#[test]
+fn a_script_from_stdin_answers_the_strategy_request_by_the_policy() {
+    let grab = |l: &str, id: u64| {
+        if l.starts_with("GRAB") {
+            vec![line(format!("OK COMMAND {id} QUEUED")), line(format!("SELECT STRATEGY FOR {id} [right_arm, left_arm]"))]
+        } else if l.starts_with("USE STRATEGY FOR 2 ") {
+            vec![line(format!("OK COMMAND {id} COMPLETED")), line("OK COMMAND 2 STARTED"), Step::Pause(Duration::from_millis(100)), line("OK COMMAND 2 COMPLETED ARM x")]
+        } else {
+            robot(l, id)
+        }
+    };
+    for (policy, sent) in [("best", "USE STRATEGY FOR 2 right_arm"), ("left_arm", "USE STRATEGY FOR 2 left_arm")] {
+        let (addr, rx) = fake_gateway(1, grab);
+        let (code, out, err) = run_batch(&addr, &["--script", "-", "--strategy", policy], "CONTROL BEGIN\nGRAB OBJECT(antenna)\nQUERY POSITION\n");
+        assert_eq!(code, 0, "{policy}: stdout {out}\nstderr {err}");
+        assert_eq!(received(&rx), vec!["CONTROL BEGIN", "GRAB OBJECT(antenna)", sent, "QUERY POSITION"], "{policy}");
+        assert!(position(&out, "the grab's end", |l| l == "OK COMMAND 2 COMPLETED ARM x") < position(&out, "the query", |l| l == "> QUERY POSITION"), "{out}");
+    }
+    // A strategy that is not offered: the GRAB is stopped, and the script with it.
+    let (addr, rx) = fake_gateway(1, move |l, id| if l == "STOP" { vec![line("OK COMMAND 2 INTERRUPTEDBY 3"), line(format!("OK COMMAND {id} COMPLETED"))] } else { grab(l, id) });
+    let (code, out, err) = run_batch(&addr, &["--script", "-", "--strategy", "both_arms"], "CONTROL BEGIN\nGRAB OBJECT(antenna)\nQUERY POSITION\n");
+    assert_eq!(code, 3, "stdout {out}\nstderr {err}");
+    assert_eq!(received(&rx), vec!["CONTROL BEGIN", "GRAB OBJECT(antenna)", "STOP"]);
+    assert!(err.contains("offered [right_arm, left_arm], not both_arms"), "{err}");
+}
+
+#[test]
+fn a_script_that_does_not_parse_sends_nothing() {
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("addr").to_string();
+    listener.set_nonblocking(true).expect("nonblocking");
+    let (code, out, err) = run_batch(&addr, &["--script", "-"], "QUERY POSITION\nMOVE WALKING FORWARD 2 STEP\n");
+    assert_eq!(code, 1, "{out}{err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("rcp: error: script stdin, line 2: \"MOVE WALKING FORWARD 2 STEP\" is no RCP command"), "{err}");
+    assert!(listener.accept().is_err(), "the script connected although it does not parse");
+    let (code, _, err) = run_batch(&addr, &["--script", "/nonexistent/mission.rcp"], "");
+    assert_eq!(code, 1);
+    assert!(err.starts_with("rcp: error: reading the script /nonexistent/mission.rcp: "), "{err}");
+    // The options that only mean something for a script say so.
+    let (code, _, err) = run_batch(&addr, &["--keep-going"], "");
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--script"), "{err}");
+}
+
 /// The gateway of the completion tests: a query brings a notification of the antenna, a GRAB asks for a strategy.
 fn grabbing_robot(l: &str, id: u64) -> Vec<Step> {
     if l.starts_with("QUERY POSITION") {
@@ -478,10 +590,35 @@ fn interactive_console_helps_and_completes_from_the_grammar_and_what_it_heard() 
 }
 
 #[test]
-fn help_describes_the_console() {
+fn a_script_asks_the_operator_for_the_strategy_on_the_terminal() {
+    assert!(Command::new("tmux").arg("-V").output().is_ok(), "tmux is needed for the interactive test (tests/run_all.sh installs it)");
+    let (addr, rx) = fake_gateway(1, grabbing_robot);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let script = write_script(&dir, "GRAB OBJECT(antenna)\nQUERY POSITION\n");
+    let session = format!("rcp-ask-{}", std::process::id());
+    let _guard = TmuxSession(session.clone());
+    // The script comes on stdin, the question goes to the terminal; the shell shows the exit status after.
+    let cmd = format!("sh -c '{BIN} {addr} --colour never --script - --strategy ask < {script}; echo EXIT=$?; sleep 60'");
+    tmux(&["new-session", "-d", "-s", &session, "-x", "150", "-y", "40", &cmd]);
+    let question = "GRAB 1 asks for a strategy: 1 right_arm, 2 left_arm (best first); name or number, Enter for right_arm:";
+    wait_pane(&session, "the question", |p| p.contains(question));
+    assert_eq!(wait_line(&rx, "the GRAB"), "GRAB OBJECT(antenna)");
+    tmux(&["send-keys", "-t", &session, "-l", "both"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    wait_pane(&session, "the question again", |p| p.matches(question).count() == 2);
+    tmux(&["send-keys", "-t", &session, "-l", "2"]);
+    tmux(&["send-keys", "-t", &session, "Enter"]);
+    assert_eq!(wait_line(&rx, "the choice"), "USE STRATEGY FOR 1 left_arm");
+    assert_eq!(wait_line(&rx, "the next line"), "QUERY POSITION");
+    let pane = wait_pane(&session, "the exit status", |p| p.contains("EXIT="));
+    assert!(pane.contains("EXIT=0"), "{pane}");
+}
+
+#[test]
+fn help_describes_the_script_options_and_the_console() {
     let out = Command::new(BIN).arg("--help").output().expect("rcp --help");
     let help = String::from_utf8_lossy(&out.stdout);
-    for needle in ["Tab completion", "help <COMMAND>"] {
+    for needle in ["--script <FILE>", "--keep-going", "--strategy <best|ask|NAME>", "Tab completion", "help <COMMAND>", "ends with \" &\""] {
         assert!(help.contains(needle), "{needle} not in\n{help}");
     }
 }
