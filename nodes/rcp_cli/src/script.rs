@@ -134,22 +134,24 @@ pub enum Stop {
     Closed { reason: String },
 }
 
-fn at(line: &Option<usize>) -> String {
-    line.map_or_else(|| "the command line's".to_owned(), |n| format!("line {n}"))
+/// `line 3 (GOTO OBJECT(rover))`, or `CONNECT operator *** (from the command line)` for a `--profile` line.
+fn at(line: &Option<usize>, text: &str) -> String {
+    let text = redact(text);
+    match line {
+        Some(n) => format!("line {n} ({text})"),
+        None => format!("{text} (from the command line)"),
+    }
 }
 
 impl fmt::Display for Stop {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Stop::Failed { line, text, id, code, reason } => {
-                write!(f, "stopped at {} ({}): KO COMMAND {id} {code} {reason}", at(line), redact(text))
+                write!(f, "stopped at {}: KO COMMAND {id} {code} {reason}", at(line, text))
             }
-            Stop::Interrupted { line, text, id, by } => write!(
-                f,
-                "stopped at {} ({}): OK COMMAND {id} INTERRUPTEDBY {by}, a command of another session",
-                at(line),
-                redact(text)
-            ),
+            Stop::Interrupted { line, text, id, by } => {
+                write!(f, "stopped at {}: OK COMMAND {id} INTERRUPTEDBY {by}, a command of another session", at(line, text))
+            }
             Stop::NotOffered { id, wanted, offered } => {
                 write!(f, "stopped: GRAB {id} was offered [{}], not {wanted}; it was sent STOP", offered.join(", "))
             }

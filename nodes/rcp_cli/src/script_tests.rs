@@ -251,7 +251,10 @@ fn the_preamble_is_sent_and_waited_for_first_and_secrets_never_reach_the_summary
     assert_eq!(r.outcome(), ScriptOutcome::Failed);
     let text = r.summary(s(0.2)).to_string();
     assert!(!text.contains("hunter2") && text.contains("CONNECT operator ***"), "{text}");
-    assert!(r.stop().expect("stop").to_string().starts_with("stopped at the command line's (CONNECT operator ***)"));
+    assert_eq!(
+        r.stop().expect("stop").to_string(),
+        "stopped at CONNECT operator *** (from the command line): KO COMMAND 1 BAD_SECRET profile operator needs its secret"
+    );
 }
 
 #[test]
