@@ -1,9 +1,9 @@
-"""`rcp --script` against the whole stack (`rcp_launch` at 4x, as the mission test starts it), on the gateway's own
-port: examples/lunar.rcp does the paper's task (the antenna ends on the floor at the drop site, by the
+"""`rcp --script` against the whole stack (`rcp_launch` at 4x, as the mission test starts it): examples/lunar.rcp,
+through the relay's delayed port (3 s each way, so every line it waits for costs a round trip), does the paper's task (the antenna ends on the floor at the drop site, by the
 simulator's truth) and exits 0; its `&` line overlaps the next (the query is sent and answered while the walk
 runs); its operator session and a second operator session that subscribed to nothing hear
 `NOTIFY OBJECT DETECTED OBJECT(antenna)` by default; then a script with a failing line stops there, exit 3, the KO
-shown, the lines after it not sent."""
+shown, the lines after it not sent (on the gateway's own port)."""
 import math
 import re
 import subprocess
@@ -43,7 +43,7 @@ def test_the_lunar_script_does_the_task_and_a_failing_line_stops_a_script(missio
     try:
         assert listener.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
 
-        run = run_script(m["gateway_port"], secret, "--script", str(LUNAR), "--strategy", "best")
+        run = run_script(m["relay_port"], secret, "--script", str(LUNAR), "--strategy", "best")
         out, err = run.stdout, run.stderr
         assert run.returncode == 0, f"stdout:\n{out}\nstderr:\n{err}"
         lines = out.splitlines()
@@ -51,6 +51,10 @@ def test_the_lunar_script_does_the_task_and_a_failing_line_stops_a_script(missio
         assert "SUBSCRIBE OBJECT" not in LUNAR.read_text(), "the script must rely on the default subscriptions"
         listener.wait_line(lambda l: l.startswith("NOTIFY OBJECT DETECTED OBJECT(antenna) "), 10,
                            "the antenna's notification in the second operator session")
+        # The script's DISCONNECT released control before rcp ended (the close itself crosses the link later).
+        session = re.search(r"COMPLETED SESSION (\d+) PROFILE operator", out).group(1)
+        listener.wait_line(lambda l: l == f"NOTIFY CONTROL RELEASED {session} DISCONNECT", 1,
+                           "the script's session releasing control by its DISCONNECT")
 
         # Every command of the script completed; the summary names each with its id.
         rows = summary_rows(err)
