@@ -5,6 +5,7 @@ The TLS port serves the same protocol, greeting and ids as the plain one; a plai
 greeting; with a client CA a client without a certificate is refused in the handshake, a mapped certificate
 CONNECTs without a secret, and a new CRL closes the revoked session within its reload time; the transcript names
 each session's certificate; TLS beyond loopback with the shipped secret needs client certificates."""
+import os
 import socket
 import ssl
 import subprocess
@@ -255,3 +256,32 @@ def test_the_hmi_speaks_tls_to_the_gateway_with_its_own_certificate(procs, domai
     finally:
         page.close()
     assert f"subject={subject(pki / 'hmi.pem')}" in procs.log_of(proc)
+
+
+def test_the_rcp_console_speaks_tls_with_and_without_its_certificate(procs, domain_id, tmp_path, pki):
+    from conftest import binary
+
+    proc, _, tls_port = gateway_with_tls(procs, domain_id, tmp_path, pki, client_ca=True)
+    base = [str(binary("rcp")), "--tls", "--ca", str(pki / "ca.pem"), f"127.0.0.1:{tls_port}", "--batch",
+            "--wait-s", "10"]
+    # With alice's certificate: CONNECT needs no secret, and the gateway answers over TLS.
+    run = subprocess.run([*base, "--cert", str(pki / "alice.pem"), "--key", str(pki / "alice.key"),
+                          "--profile", "operator"], input="SUBSCRIBE PROGRESS\n", capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 0, run.stderr
+    assert "OK COMMAND 1 COMPLETED SESSION" in run.stdout and "OK COMMAND 2 COMPLETED" in run.stdout, run.stdout
+    # Without one: the gateway's refusal, in one line.
+    run = subprocess.run(base, input="QUERY POSITION\n", capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "RUST_BACKTRACE": "1"})
+    assert run.returncode != 0
+    assert "COMPLETED" not in run.stdout, run.stdout
+    errors = [l for l in run.stderr.splitlines() if l.strip()]
+    assert any("CertificateRequired" in l or "certificate" in l.lower() for l in errors), run.stderr
+    assert "panicked" not in run.stderr and "stack backtrace" not in run.stderr, run.stderr
+    # A CA that did not sign the gateway's certificate (another CA of the same name): refused by the client.
+    other = tmp_path / "other"
+    certs(other, "ca")
+    run = subprocess.run([str(binary("rcp")), "--tls", "--ca", str(other / "ca.pem"), f"127.0.0.1:{tls_port}",
+                          "--batch"], input="", capture_output=True, text=True, timeout=60)
+    assert run.returncode == 1 and run.stderr.startswith("rcp: error: TLS with 127.0.0.1:"), run.stderr
+    assert "invalid peer certificate" in run.stderr and len(run.stderr.splitlines()) == 1, run.stderr

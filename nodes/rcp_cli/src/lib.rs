@@ -29,6 +29,10 @@ use std::time::Duration;
 pub const DEFAULT_ADDR: &str = "127.0.0.1:4748";
 /// The gateway's own port (`--direct`).
 pub const DIRECT_ADDR: &str = "127.0.0.1:4747";
+/// With `--tls`: the relay's delayed TLS port...
+pub const DEFAULT_TLS_ADDR: &str = "127.0.0.1:4750";
+/// ...and the gateway's own TLS port.
+pub const DIRECT_TLS_ADDR: &str = "127.0.0.1:4749";
 
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
@@ -75,6 +79,8 @@ pub enum Mode {
 pub struct Config {
     pub addr: String,
     pub connect_timeout: Duration,
+    /// `--tls`: how to speak TLS to the gateway (or the relay's delayed TLS port).
+    pub tls: Option<conn::TlsOptions>,
     /// Sent as `CONNECT <profile> [<secret>]` first, when given.
     pub profile: Option<String>,
     pub secret: Option<String>,
@@ -127,7 +133,7 @@ pub fn run(config: Config) -> Result<Outcome, CliError> {
             script::StrategyPolicy::Ask => Some(script_shell::Terminal::open()?),
             _ => None,
         };
-        let outcome = script_shell::run(&config.addr, config.connect_timeout, lines, sc.options.clone(), terminal.as_ref(), colour)?;
+        let outcome = script_shell::run(&config.addr, config.connect_timeout, config.tls.as_ref(), lines, sc.options.clone(), terminal.as_ref(), colour)?;
         return Ok(Outcome::Script(outcome));
     }
     let interactive = match config.mode {
@@ -137,13 +143,13 @@ pub fn run(config: Config) -> Result<Outcome, CliError> {
     };
     if interactive {
         let (tx, rx) = mpsc::channel::<conn::ServerEvent>();
-        let mut c = conn::Connection::open(&config.addr, config.connect_timeout, tx)?;
+        let mut c = conn::Connection::open_with(&config.addr, config.connect_timeout, config.tls.as_ref(), tx)?;
         eprintln!("connected to {}", c.peer);
         interactive::run(&mut c, rx, &config.first_lines(), colour, config.history.clone())?;
         return Ok(Outcome::Done { any_ko: false });
     }
     let (tx, rx) = mpsc::channel::<batch::BatchEvent>();
-    let mut c = conn::Connection::open(&config.addr, config.connect_timeout, tx.clone())?;
+    let mut c = conn::Connection::open_with(&config.addr, config.connect_timeout, config.tls.as_ref(), tx.clone())?;
     batch::spawn_input(std::io::BufReader::new(std::io::stdin()), tx);
     let opts = batch::BatchOptions { colour, ..config.batch.clone() };
     let mut out = std::io::stdout().lock();

@@ -7,7 +7,7 @@ use std::time::Duration;
 use clap::Parser;
 use rcp_cli::script::{ScriptOptions, ScriptOutcome, StrategyPolicy};
 use rcp_cli::script_shell::{ScriptConfig, ScriptSource};
-use rcp_cli::{batch::BatchOptions, Config, Mode, Outcome, DEFAULT_ADDR, DIRECT_ADDR};
+use rcp_cli::{batch::BatchOptions, Config, Mode, Outcome, DEFAULT_ADDR, DEFAULT_TLS_ADDR, DIRECT_ADDR, DIRECT_TLS_ADDR};
 
 /// Terminal client for the robot's RCP gateway. Interactive on a terminal (history, Tab completion of keywords,
 /// object ids and strategies, `help` and `help <COMMAND>`, coloured replies, notifications above the input line);
@@ -21,12 +21,28 @@ use rcp_cli::{batch::BatchOptions, Config, Mode, Outcome, DEFAULT_ADDR, DIRECT_A
 #[derive(Debug, Parser)]
 #[command(name = "rcp", version, about)]
 struct Args {
-    /// Gateway address host:port. Default: the delayed port through the space link.
-    #[arg(default_value = DEFAULT_ADDR)]
-    addr: String,
-    /// Talk to the gateway's own port (127.0.0.1:4747), without the link delay.
+    /// Gateway address host:port. Default: the delayed port through the space link (127.0.0.1:4748; with --tls
+    /// the relay's delayed TLS port, 127.0.0.1:4750).
+    addr: Option<String>,
+    /// Talk to the gateway's own port (127.0.0.1:4747; with --tls 127.0.0.1:4749), without the link delay.
     #[arg(long, conflicts_with = "addr")]
     direct: bool,
+    /// Speak TLS, checking the gateway's certificate against --ca.
+    #[arg(long, requires = "ca")]
+    tls: bool,
+    /// The CA that signed the gateway's certificate (PEM).
+    #[arg(long, value_name = "FILE", requires = "tls")]
+    ca: Option<std::path::PathBuf>,
+    /// This operator's certificate (PEM), for a gateway that asks for one; with a certificate the gateway maps to
+    /// a profile, CONNECT needs no secret.
+    #[arg(long, value_name = "FILE", requires_all = ["tls", "key"])]
+    cert: Option<std::path::PathBuf>,
+    /// The private key of --cert (PEM).
+    #[arg(long, value_name = "FILE", requires = "cert")]
+    key: Option<std::path::PathBuf>,
+    /// The name the gateway's certificate must carry. Default: the host of the address.
+    #[arg(long, value_name = "NAME", requires = "tls")]
+    tls_name: Option<String>,
     /// Send CONNECT <PROFILE> [<SECRET>] first. The secret comes from --secret-file, else from a prompt
     /// when stdin is a terminal (Enter: none), else from --secret.
     #[arg(long)]
@@ -98,7 +114,17 @@ fn main() -> ExitCode {
 
 /// The exit status of a finished run (see the `Args` doc).
 fn run_main(args: Args) -> Result<ExitCode, rcp_cli::CliError> {
-    let addr = if args.direct { DIRECT_ADDR.to_owned() } else { args.addr.clone() };
+    let addr = match (&args.addr, args.direct, args.tls) {
+        (Some(addr), _, _) => addr.clone(),
+        (None, true, false) => DIRECT_ADDR.to_owned(),
+        (None, true, true) => DIRECT_TLS_ADDR.to_owned(),
+        (None, false, false) => DEFAULT_ADDR.to_owned(),
+        (None, false, true) => DEFAULT_TLS_ADDR.to_owned(),
+    };
+    let tls = args.ca.clone().filter(|_| args.tls).map(|ca| rcp_cli::conn::TlsOptions {
+        files: rcp_tls::ClientFiles { ca, cert: args.cert.clone(), key: args.key.clone() },
+        server_name: args.tls_name.clone(),
+    });
     let seconds = |s: f64| Duration::try_from_secs_f64(s.max(0.0)).unwrap_or(Duration::MAX);
     let secret = match (&args.secret, &args.secret_file, &args.profile) {
         (Some(s), _, _) => Some(s.clone()),
@@ -110,6 +136,7 @@ fn run_main(args: Args) -> Result<ExitCode, rcp_cli::CliError> {
     let config = Config {
         addr,
         connect_timeout: seconds(args.connect_timeout_s),
+        tls,
         profile: args.profile,
         secret,
         control: args.control,

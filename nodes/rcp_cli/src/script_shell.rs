@@ -114,13 +114,14 @@ impl Terminal {
 pub fn run(
     addr: &str,
     connect_timeout: std::time::Duration,
+    tls: Option<&crate::conn::TlsOptions>,
     lines: Vec<ScriptLine>,
     opts: ScriptOptions,
     terminal: Option<&Terminal>,
     colour: bool,
 ) -> Result<ScriptOutcome, CliError> {
     let (events_tx, events) = mpsc::channel::<ScriptEvent>();
-    let mut conn = Connection::open(addr, connect_timeout, events_tx.clone())?;
+    let mut conn = Connection::open_with(addr, connect_timeout, tls, events_tx.clone())?;
     let mut out = std::io::stdout().lock();
     let t0 = Instant::now();
     let mut runner = ScriptRunner::new(lines, opts, t0.elapsed());

@@ -1,6 +1,8 @@
 //! Round-trip benchmark: QUERY POSITION latency (p50, p99) and aggregate lines/s with 1, 100 and 1000 concurrent
-//! clients, beside a plain tokio line-echo server measured in the same run (the floor), and the gateway's memory
-//! per idle session (measured in a child process, so client-side memory is not counted).
+//! clients, beside a plain tokio line-echo server measured in the same run (the floor); the same over the TLS port
+//! beside plaintext, and TLS handshakes per second (rustls, P-256 certificates made by openssl, from
+//! `nodes/rcp_tls/tests/fixtures`); and the gateway's memory per idle session (measured in a child process, so
+//! client-side memory is not counted).
 //!
 //! `cargo bench -p rcp_gateway --bench rtt` (options: `-- --seconds 2`).
 
@@ -13,7 +15,7 @@ use rcp_gateway::{
     PoseEstimate, RobotError, RobotEvent, RobotPort, RobotView,
 };
 use rcp_protocol::ObjectId;
-use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::io::{AsyncBufRead, AsyncBufReadExt, AsyncWrite, AsyncWriteExt, BufReader};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::broadcast;
 
@@ -64,15 +66,35 @@ fn bench_config() -> GatewayConfig {
     GatewayConfig { listen: SocketAddr::from(([127, 0, 0, 1], 0)), max_sessions: 1100, ..GatewayConfig::default() }
 }
 
+fn fixture(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../rcp_tls/tests/fixtures").join(name)
+}
+
 async fn start_gateway() -> (SocketAddr, tokio::sync::oneshot::Sender<()>) {
+    let (addr, _, stop) = start_gateway_with(bench_config()).await;
+    (addr, stop)
+}
+
+/// A gateway serving its plain port and a TLS port (server certificate only, as most operators would use it).
+async fn start_tls_gateway() -> (SocketAddr, SocketAddr, tokio::sync::oneshot::Sender<()>) {
+    let mut config = bench_config();
+    config.tls.listen = SocketAddr::from(([127, 0, 0, 1], 0));
+    config.tls.cert = Some(fixture("gateway.pem"));
+    config.tls.key = Some(fixture("gateway.key"));
+    let (addr, tls, stop) = start_gateway_with(config).await;
+    (addr, tls.expect("TLS port"), stop)
+}
+
+async fn start_gateway_with(config: GatewayConfig) -> (SocketAddr, Option<SocketAddr>, tokio::sync::oneshot::Sender<()>) {
     let robot = Arc::new(BenchRobot { events: broadcast::channel(4).0 });
-    let gateway = Gateway::bind(bench_config(), robot, Arc::new(NoTranscript)).await.expect("bind gateway");
+    let gateway = Gateway::bind(config, robot, Arc::new(NoTranscript)).await.expect("bind gateway");
     let addr = gateway.local_addr();
+    let tls = gateway.local_tls_addr();
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
     tokio::spawn(gateway.run(async move {
         let _ = stopped.await;
     }));
-    (addr, stop)
+    (addr, tls, stop)
 }
 
 /// The floor: the least a tokio line server can do per line.
@@ -98,18 +120,45 @@ async fn start_echo() -> SocketAddr {
     addr
 }
 
+/// How a benchmark client reaches its server.
+#[derive(Clone)]
+enum Transport {
+    Plain,
+    Tls(rcp_tls::TlsConnector),
+}
+
+fn tls_transport() -> Transport {
+    let files = rcp_tls::ClientFiles { ca: fixture("ca.pem"), cert: None, key: None };
+    Transport::Tls(rcp_tls::TlsConnector::from(files.config().expect("client config")))
+}
+
 struct Conn {
-    reader: BufReader<tokio::net::tcp::OwnedReadHalf>,
-    writer: tokio::net::tcp::OwnedWriteHalf,
+    reader: Box<dyn AsyncBufRead + Send + Unpin>,
+    writer: Box<dyn AsyncWrite + Send + Unpin>,
     line: String,
 }
 
 impl Conn {
     async fn open(addr: SocketAddr, gateway: bool) -> Conn {
+        Self::open_over(addr, gateway, &Transport::Plain).await
+    }
+
+    async fn open_over(addr: SocketAddr, gateway: bool, transport: &Transport) -> Conn {
         let stream = TcpStream::connect(addr).await.expect("connect");
         let _ = stream.set_nodelay(true);
-        let (r, w) = stream.into_split();
-        let mut conn = Conn { reader: BufReader::new(r), writer: w, line: String::new() };
+        let (reader, writer): (Box<dyn AsyncBufRead + Send + Unpin>, Box<dyn AsyncWrite + Send + Unpin>) = match transport {
+            Transport::Plain => {
+                let (r, w) = stream.into_split();
+                (Box::new(BufReader::new(r)), Box::new(w))
+            }
+            Transport::Tls(connector) => {
+                let name = rcp_tls::server_name("127.0.0.1").expect("name");
+                let tls = connector.connect(name, stream).await.expect("TLS handshake");
+                let (r, w) = tokio::io::split(tls);
+                (Box::new(BufReader::new(r)), Box::new(w))
+            }
+        };
+        let mut conn = Conn { reader, writer, line: String::new() };
         if gateway {
             conn.read().await; // greeting
             conn.round_trip(b"CONNECT observer\n").await;
@@ -125,6 +174,7 @@ impl Conn {
 
     async fn round_trip(&mut self, request: &[u8]) {
         self.writer.write_all(request).await.expect("write");
+        self.writer.flush().await.expect("flush");
         self.read().await;
     }
 }
@@ -139,9 +189,20 @@ struct Figures {
 /// saturation throughput. Paced: every client sends one line per `pace`, phases spread, which measures latency at a
 /// given aggregate load.
 async fn measure(addr: SocketAddr, gateway: bool, clients: usize, seconds: f64, pace: Option<Duration>) -> Figures {
+    measure_over(addr, gateway, &Transport::Plain, clients, seconds, pace).await
+}
+
+async fn measure_over(
+    addr: SocketAddr,
+    gateway: bool,
+    transport: &Transport,
+    clients: usize,
+    seconds: f64,
+    pace: Option<Duration>,
+) -> Figures {
     let mut conns = Vec::with_capacity(clients);
     for _ in 0..clients {
-        conns.push(Conn::open(addr, gateway).await);
+        conns.push(Conn::open_over(addr, gateway, transport).await);
     }
     let request: &'static [u8] = b"QUERY POSITION\n";
     let warmup = Duration::from_millis(300);
@@ -183,6 +244,26 @@ async fn measure(addr: SocketAddr, gateway: bool, clients: usize, seconds: f64, 
     all.sort();
     let pick = |q: f64| all[((all.len() as f64 - 1.0) * q).round() as usize].as_secs_f64() * 1e6;
     Figures { p50_us: pick(0.5), p99_us: pick(0.99), lines_per_s: all.len() as f64 / measure.as_secs_f64() }
+}
+
+/// Connections opened and greeted per second, `parallel` at a time, over `transport` (for TLS: the handshake).
+async fn connects_per_s(addr: SocketAddr, transport: &Transport, total: usize, parallel: usize) -> f64 {
+    let start = Instant::now();
+    let mut tasks = Vec::new();
+    for worker in 0..parallel {
+        let transport = transport.clone();
+        let count = total / parallel + usize::from(worker < total % parallel);
+        tasks.push(tokio::spawn(async move {
+            for _ in 0..count {
+                let mut conn = Conn::open_over(addr, false, &transport).await;
+                conn.read().await; // the greeting: the session is up
+            }
+        }));
+    }
+    for task in tasks {
+        task.await.expect("connect task");
+    }
+    total as f64 / start.elapsed().as_secs_f64()
 }
 
 fn vm_rss_kib(pid: u32) -> u64 {
@@ -269,6 +350,22 @@ fn main() {
             );
         }
         }
+        let (plain_port, tls_port, _stop_tls) = start_tls_gateway().await;
+        let tls = tls_transport();
+        println!("-- TLS 1.3 (rustls, ECDSA P-256) beside plaintext, one gateway serving both ports, closed loop");
+        println!("{:>8} | {:>10} {:>10} {:>12} | {:>10} {:>10} {:>12} | {:>9} {:>9}", "clients", "tls p50", "tls p99", "tls lines/s", "plain p50", "plain p99", "plain lines/s", "p99 ratio", "rate ratio");
+        for clients in [1usize, 100, 1000] {
+            let secure = measure_over(tls_port, true, &tls, clients, seconds, None).await;
+            let plain = measure_over(plain_port, true, &Transport::Plain, clients, seconds, None).await;
+            println!(
+                "{clients:>8} | {:>10.0} {:>10.0} {:>12.0} | {:>10.0} {:>10.0} {:>12.0} | {:>9.2} {:>9.2}",
+                secure.p50_us, secure.p99_us, secure.lines_per_s, plain.p50_us, plain.p99_us, plain.lines_per_s,
+                secure.p99_us / plain.p99_us, plain.lines_per_s / secure.lines_per_s,
+            );
+        }
+        let handshakes = connects_per_s(tls_port, &tls, 1000, 8).await;
+        let connects = connects_per_s(plain_port, &Transport::Plain, 1000, 8).await;
+        println!("sessions opened per second, 8 at a time: TLS {handshakes:.0}/s, plaintext {connects:.0}/s (ratio {:.2})", connects / handshakes);
         let per_session = memory_per_idle_session(1000).await;
         println!("memory per idle connected session (gateway process RSS growth / 1000): {:.1} KiB", per_session / 1024.0);
     });
