@@ -39,6 +39,8 @@ rcp:
   max_line_bytes: 4096
   apply_loss: false          # RCP is a reliable stream: loss would show as delay, not as missing lines
   max_connections: 64
+  write_timeout_s: 30.0      # a peer whose socket takes no byte for this long is dropped
+  idle_timeout_s: 3600.0     # no byte either way for this long: closed (the gateway's own idle timeout comes first)
 rcp_tls:                     # TLS connections' bytes, delayed unread (the certificate check stays end to end)
   enabled: false             # --tls-listen ADDR turns it on
   listen: 127.0.0.1:4750
@@ -48,6 +50,8 @@ rcp_tls:                     # TLS connections' bytes, delayed unread (the certi
   max_line_bytes: 16384      # chunk size
   apply_loss: false          # must stay false: a lost chunk breaks the TLS stream
   max_connections: 64
+  write_timeout_s: 30.0
+  idle_timeout_s: 3600.0
 store:                       # per direction: RAM first, then disk, then drop (counted)
   memory_bytes: 67108864     # 64 MiB of payload in RAM
   max_messages: 2000000      # index entries, about 80 B of RAM each (168 MiB at most)

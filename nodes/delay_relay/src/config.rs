@@ -82,6 +82,12 @@ pub struct RcpPortConfig {
     pub apply_loss: bool,
     /// Connections served at once.
     pub max_connections: usize,
+    /// A client (or gateway) whose socket takes no byte for this long is dropped, as on the gateway: a reader
+    /// that stopped reading must not hold the link's releases up.
+    pub write_timeout_s: f64,
+    /// A connection with no byte in either direction for this long is closed (after the gateway's own idle
+    /// timeout, so this is the backstop for a half-open peer).
+    pub idle_timeout_s: f64,
 }
 
 impl Default for Config {
@@ -147,6 +153,8 @@ impl Default for RcpPortConfig {
             max_line_bytes: 4096,
             apply_loss: false,
             max_connections: 64,
+            write_timeout_s: 30.0,
+            idle_timeout_s: 3600.0,
         }
     }
 }
@@ -205,6 +213,10 @@ impl Config {
             ("rcp_tls.connect_timeout_s", self.rcp_tls.connect_timeout_s),
             ("rcp_tls.max_line_bytes", self.rcp_tls.max_line_bytes as f64),
             ("rcp_tls.max_connections", self.rcp_tls.max_connections as f64),
+            ("rcp.write_timeout_s", self.rcp.write_timeout_s),
+            ("rcp.idle_timeout_s", self.rcp.idle_timeout_s),
+            ("rcp_tls.write_timeout_s", self.rcp_tls.write_timeout_s),
+            ("rcp_tls.idle_timeout_s", self.rcp_tls.idle_timeout_s),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(ConfigError::NotPositive { name, value });

@@ -192,6 +192,9 @@ async fn connection(
         buffer_bytes: config.buffer_bytes,
         epoch: links.epoch,
         framing,
+        write_timeout: Duration::from_secs_f64(config.write_timeout_s),
+        idle_timeout: Duration::from_secs_f64(config.idle_timeout_s),
+        last_activity: Instant::now(),
     };
     proxy.run(client_rx, gateway_rx, &mut links, config, shutdown).await;
     for r in readers {
@@ -208,6 +211,26 @@ struct Proxy<W1, W2> {
     buffer_bytes: u64,
     epoch: Instant,
     framing: Framing,
+    write_timeout: Duration,
+    idle_timeout: Duration,
+    /// The last byte read from either side.
+    last_activity: Instant,
+}
+
+/// Why a write to one side gave up.
+#[derive(Debug)]
+enum WriteFailed {
+    Io(std::io::Error),
+    Timeout,
+}
+
+/// Writes all of `bytes` within `limit`.
+async fn write_within<W: AsyncWrite + Unpin>(w: &mut W, bytes: &[u8], limit: Duration) -> Result<(), WriteFailed> {
+    match tokio::time::timeout(limit, w.write_all(bytes)).await {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(WriteFailed::Io(e)),
+        Err(_) => Err(WriteFailed::Timeout),
+    }
 }
 
 impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
@@ -236,10 +259,28 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
                     None => std::future::pending().await,
                 }
             };
+            // Nothing held on the link and nothing read for the idle timeout: a half-open peer, closed.
+            let idle_at = self.last_activity + self.idle_timeout;
+            let idle = async {
+                if deadline.is_none() {
+                    tokio::time::sleep_until(idle_at).await
+                } else {
+                    std::future::pending().await
+                }
+            };
             tokio::select! {
                 () = shutdown.cancelled() => return,
+                () = idle => {
+                    info!(idle_s = self.idle_timeout.as_secs_f64(), "no byte either way for the idle timeout: closing");
+                    let _ = self.client_w.shutdown().await;
+                    let _ = self.gateway_w.shutdown().await;
+                    return;
+                }
                 line = client_rx.recv(), if client_open => match line {
-                    Some(line) => if self.submit_up(line).await.is_break() { return },
+                    Some(line) => {
+                        self.last_activity = Instant::now();
+                        if self.submit_up(line).await.is_break() { return }
+                    }
                     None => {
                         client_open = false;
                         let now = self.now();
@@ -247,7 +288,10 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
                     }
                 },
                 line = gateway_rx.recv(), if gateway_open => match line {
-                    Some(line) => if self.submit_down(line).await.is_break() { return },
+                    Some(line) => {
+                        self.last_activity = Instant::now();
+                        if self.submit_down(line).await.is_break() { return }
+                    }
                     None => {
                         gateway_open = false;
                         let now = self.now();
@@ -281,7 +325,10 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
     async fn refuse(&mut self, line: String) -> std::ops::ControlFlow<()> {
         match self.framing {
             Framing::Lines => {
-                let _ = self.client_w.write_all(line.as_bytes()).await;
+                if write_within(&mut self.client_w, line.as_bytes(), self.write_timeout).await.is_err() {
+                    warn!("the client takes no bytes: closing");
+                    return std::ops::ControlFlow::Break(());
+                }
                 std::ops::ControlFlow::Continue(())
             }
             Framing::Bytes => {
@@ -343,19 +390,29 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
         let now = self.now();
         for d in self.up.poll_due(now) {
             let result = match d.bytes.split_first() {
-                Some((&TAG_DATA, line)) => self.gateway_w.write_all(line).await,
-                _ => self.gateway_w.shutdown().await,
+                Some((&TAG_DATA, line)) => write_within(&mut self.gateway_w, line, self.write_timeout).await,
+                _ => self.gateway_w.shutdown().await.map_err(WriteFailed::Io),
             };
-            if let Err(e) = result {
+            match result {
+                Ok(()) => {}
                 // The gateway side's reader sees the close and passes it down the link.
-                debug!(error = %e, "writing to the gateway failed");
+                Err(WriteFailed::Io(e)) => debug!(error = %e, "writing to the gateway failed"),
+                Err(WriteFailed::Timeout) => {
+                    warn!(timeout_s = self.write_timeout.as_secs_f64(), "the gateway takes no bytes: closing");
+                    return std::ops::ControlFlow::Break(());
+                }
             }
         }
         for d in self.down.poll_due(now) {
             match d.bytes.split_first() {
                 Some((&TAG_DATA, line)) => {
-                    if self.client_w.write_all(line).await.is_err() {
-                        return std::ops::ControlFlow::Break(());
+                    match write_within(&mut self.client_w, line, self.write_timeout).await {
+                        Ok(()) => {}
+                        Err(WriteFailed::Timeout) => {
+                            warn!(timeout_s = self.write_timeout.as_secs_f64(), "the client takes no bytes: dropping it");
+                            return std::ops::ControlFlow::Break(());
+                        }
+                        Err(WriteFailed::Io(_)) => return std::ops::ControlFlow::Break(()),
                     }
                 }
                 _ => {

@@ -376,3 +376,55 @@ async fn a_tls_connection_the_link_cannot_carry_is_closed_not_written_into() {
     let _ = timeout(PATIENCE, tokio::io::AsyncReadExt::read_to_end(&mut sock, &mut got)).await.expect("closed in time");
     assert!(!String::from_utf8_lossy(&got).contains("KO LINK"), "{:?}", String::from_utf8_lossy(&got));
 }
+
+#[tokio::test(start_paused = true)]
+async fn a_connection_silent_both_ways_for_the_idle_timeout_is_closed() {
+    let port = start_port(fake_gateway().await, delay(1.0), delay(1.0), |c| c.idle_timeout_s = 60.0).await;
+    let mut c = Client::connect(port.addr).await;
+    c.line("the greeting").await;
+    let last = Instant::now();
+    c.send("QUERY POSITION").await;
+    c.line("the reply").await;
+    // The reply was the last byte read (2 s after the query): closed 60 s after it.
+    let end = timeout(PATIENCE, c.lines.next_line()).await.expect("closed in time").expect("clean end");
+    assert_eq!(end, None);
+    let quiet = last.elapsed();
+    assert!(quiet >= Duration::from_secs(61) && quiet < Duration::from_secs(64), "closed after {quiet:?}");
+    port.shutdown.cancel();
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_client_that_stops_reading_is_dropped_after_the_write_timeout() {
+    // A gateway that writes without end, and tells when its peer is gone.
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let gateway = listener.local_addr().expect("addr");
+    let (gone_tx, gone) = tokio::sync::oneshot::channel();
+    tokio::spawn(async move {
+        let (sock, _) = listener.accept().await.expect("accept");
+        let _ = sock.set_nodelay(true);
+        let (mut r, mut w) = sock.into_split();
+        let line = [b'x'; 1023];
+        loop {
+            let wrote = tokio::select! {
+                w = async { w.write_all(&line).await?; w.write_all(b"\n").await } => w,
+                _ = tokio::io::AsyncReadExt::read_u8(&mut r) => Err(std::io::ErrorKind::UnexpectedEof.into()),
+            };
+            if wrote.is_err() {
+                let _ = gone_tx.send(());
+                return;
+            }
+        }
+    });
+    let port = start_port(gateway, delay(0.1), delay(0.1), |c| {
+        c.write_timeout_s = 5.0;
+        c.buffer_bytes = 64 << 20;
+    })
+    .await;
+    let silent = TcpStream::connect(port.addr).await.expect("connect");
+    timeout(PATIENCE, gone).await.expect("the relay dropped the connection").expect("signal");
+    drop(silent);
+    // The port still serves.
+    let mut c = Client::connect(port.addr).await;
+    c.send("QUERY POSITION").await;
+    port.shutdown.cancel();
+}
