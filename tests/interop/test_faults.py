@@ -202,6 +202,13 @@ def test_a_planner_killed_mid_walk_is_answered_within_two_seconds_and_its_succes
     moved = still_over(truth, 2.0)
     assert moved < 0.02, f"the robot moved {moved:.3f} m from 2.5 s to 4.5 s after the planner was killed"
     assert truth.latest()[1] - x0 < 1.5, truth.latest()
+    # A STOP now: the cancel still goes to the dead planner, but its silence does not hold the answer up for the
+    # second a live server gets (it completes once the joint states say the robot is still).
+    sent = time.monotonic()
+    stop = c.send("STOP")
+    last = c.wait_reply(stop, lambda l: True, 10, "the STOP's answer")
+    assert last == f"OK COMMAND {stop['id']} COMPLETED", last
+    assert time.monotonic() - sent < 0.9, f"STOP answered {time.monotonic() - sent:.2f} s after it was sent"
     stack.gait.wait(timeout=10)
     stack.gait = stack.procs.start("gait_planner", domain=stack.domain)
     c.wait_line(lambda l: l.startswith("NOTIFY FAULT /gait_planner is back"), 20, "the planner back")

@@ -881,6 +881,9 @@ const STOP_MATCH_WAIT: Duration = Duration::from_millis(300);
 /// How long a STOP waits for one action server to answer its cancel: a server that died answers never, and the
 /// stillness check that follows is what confirms the stop.
 const STOP_CANCEL_WAIT: Duration = Duration::from_secs(1);
+/// ...and one whose node has stopped beating: the cancel still goes out (a hung node may wake), but a dead
+/// server's silence must not hold up the STOP's answer.
+const STOP_CANCEL_WAIT_LOST: Duration = Duration::from_millis(50);
 
 /// STOP on one action server: cancel everything it runs. The number of goals it started cancelling.
 async fn stop_port<A: MotionAction>(inner: &Inner, p: &ActionPort<A>) -> usize
@@ -892,8 +895,13 @@ where
         debug!(action = p.name, "stop: no action server to cancel on");
         return 0;
     }
-    match cancel_all(p, STOP_CANCEL_WAIT).await {
+    let lost = inner.shared.peers.borrow().get(p.node).is_some_and(|peer| !peer.alive);
+    match cancel_all(p, if lost { STOP_CANCEL_WAIT_LOST } else { STOP_CANCEL_WAIT }).await {
         Ok(n) => n,
+        Err(_) if lost => {
+            debug!(action = p.name, "stop: the cancel went to a node that stopped beating; not waited for");
+            0
+        }
         Err(error) => {
             warn!(action = p.name, error = ?error, "stop: the cancel of all goals was not answered");
             0
