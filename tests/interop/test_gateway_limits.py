@@ -287,3 +287,34 @@ def test_connect_lines_are_redacted_on_the_transcript_whatever_their_shape(procs
         assert recorded in texts, (recorded, texts)
     assert any(t.startswith("<connection from 127.0.0.1:") for t in texts), texts[:10]
     assert proc.poll() is None
+
+
+def test_a_gateway_alone_accepts_at_once_and_names_the_nodes_that_are_not_running(procs, domain_id, tmp_path):
+    started = time.monotonic()
+    proc, port = start_gateway(procs, domain_id, tmp_path, wait=False)
+    wait_listening(procs, proc, port, 20, "rcp_gateway accepting")
+    accepting = time.monotonic() - started
+    c = operator(port)
+    try:
+        assert accepting < 5.0, f"accepting {accepting:.1f} s after start"  # a process start on a loaded CI machine
+        # Within the discovery grace a missing planner is waited for (robot_timeout_s: 2); after it, named at once.
+        deadline = time.monotonic() + 20
+        while True:
+            sent = time.monotonic()
+            t = c.send("MOVE WALKING FORWARD 2 STEPS")
+            last = c.wait_reply(t, lambda l: l.startswith("KO"), 10, "the walk's KO")
+            if "is not running" in last:
+                break
+            assert time.monotonic() < deadline, last
+        assert time.monotonic() - sent < 1.0, f"answered {time.monotonic() - sent:.2f} s after it was sent"
+        assert last.startswith(f"KO COMMAND {t['id']} UNAVAILABLE /gait_planner is not running: no heartbeat from it "
+                               "and no /gait_planner/walk in the graph"), last
+        q = c.send("QUERY PARAM camera_range")
+        last = c.wait_reply(q, lambda l: True, 1.0, "the parameter's KO")
+        assert last.startswith(f"KO COMMAND {q['id']} UNAVAILABLE /joint_state_sim is not running"), last
+        # The STOP is not held up behind them either.
+        stop = c.send("STOP")
+        last = c.wait_reply(stop, lambda l: True, 3.0, "the STOP's answer")
+        assert " UNAVAILABLE cannot confirm the robot is still" in last, last
+    finally:
+        c.close()

@@ -37,6 +37,11 @@ pub async fn wait_for_service<Req: Message + 'static, Resp: Message + 'static>(c
     rechecked(|| client.wait_for_service(node)).await;
 }
 
+/// Whether `client` has matched a server right now (one look at the match tables, no wait).
+pub fn is_matched<Req: Message + 'static, Resp: Message + 'static>(client: &Client<Req, Resp>, node: &Node) -> bool {
+    futures::FutureExt::now_or_never(client.wait_for_service(node)).is_some()
+}
+
 /// Waits until the goal, result and cancel services of an action server have all matched `client`.
 pub async fn wait_for_action_server<G, R, F>(client: &ActionClient<G, R, F>, node: &Node)
 where

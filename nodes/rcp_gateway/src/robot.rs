@@ -85,6 +85,17 @@ pub enum RobotError {
         /// The new process.
         pid: u32,
     },
+    /// A node the request needs has never been seen since the gateway started: no heartbeat, and not the
+    /// action or service it serves. Answered at once, not after the robot timeout: the gateway runs alone.
+    #[error("{node} is not running: no heartbeat from it and no {endpoint} in the graph for {waited_s:.0} s")]
+    NotRunning {
+        /// Fully qualified node name.
+        node: String,
+        /// The action or service that is missing.
+        endpoint: String,
+        /// How long the gateway has been looking.
+        waited_s: f64,
+    },
     /// STOP could not confirm that the robot stands still.
     #[error("cannot confirm the robot is still: {reason}")]
     NotStill {

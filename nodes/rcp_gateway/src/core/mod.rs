@@ -437,6 +437,7 @@ fn ko_body(error: &RobotError) -> ReplyBody {
         | RobotError::Silent { .. }
         | RobotError::Lost { .. }
         | RobotError::Restarted { .. }
+        | RobotError::NotRunning { .. }
         | RobotError::NotStill { .. } => {
             KoCode::Unavailable
         }

@@ -163,6 +163,8 @@ struct Inner {
     strategies: tokio::sync::Mutex<StrategyClient>,
     params: BTreeMap<String, ParamClients>,
     initial_pose: Publisher<PoseWithCovarianceStamped>,
+    /// When the robot port was made: nodes not seen for [`DISCOVERY_GRACE`] after it are not running.
+    started: StdInstant,
 }
 
 /// The robot over ROS 2. Cheap to share; [`RosRobot::stop`] ends its tasks and gives the node back.
@@ -366,6 +368,7 @@ impl RosRobot {
             strategies: tokio::sync::Mutex::new(strategies),
             params,
             initial_pose,
+            started: StdInstant::now(),
         });
         tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.walk, stop.clone())));
         tasks.push(tokio::spawn(sweep(inner.clone(), |i| &i.turn, stop.clone())));
@@ -598,9 +601,26 @@ where
     }
 }
 
+/// How long after the gateway's start a node that never beat and whose endpoint is not matched counts as not
+/// running: discovery of a running node takes well under a second, and nodes started with the gateway beat within
+/// this.
+const DISCOVERY_GRACE: Duration = Duration::from_secs(5);
+
 impl Inner {
     fn timeout_s(&self) -> f64 {
         self.config.robot_timeout.as_secs_f64()
+    }
+
+    /// `node` has never beaten and `endpoint` is not matched, well after the gateway started: the request fails at
+    /// once, naming the node. A node that beats (or beat once: it is lost, or restarting) is waited for as before.
+    fn not_running(&self, node: &str, endpoint: &str, matched: bool) -> Option<RobotError> {
+        let up = self.started.elapsed();
+        let never_beat = self.shared.peers.borrow().get(node).is_none();
+        (up >= DISCOVERY_GRACE && never_beat && !matched).then(|| RobotError::NotRunning {
+            node: node.to_owned(),
+            endpoint: endpoint.to_owned(),
+            waited_s: up.as_secs_f64(),
+        })
     }
 
     fn unavailable(&self, service: impl Into<String>) -> RobotError {
@@ -669,6 +689,11 @@ async fn run_goal<A: MotionAction>(
         return;
     };
     let node = inner.node.node();
+    let goal_matched = matching::is_matched(p.client.goal_client(), node);
+    if let Some(absent) = inner.not_running(p.node, p.name, goal_matched) {
+        let _ = accepted.send(Err(absent));
+        return;
+    }
     let matched = async {
         matching::wait_for_service(p.client.goal_client(), node).await;
         matching::wait_for_service(p.client.result_client(), node).await;
@@ -956,6 +981,10 @@ where
     Resp: ros2_client::Message + 'static,
 {
     let client = timeout_at(deadline, client.lock()).await.map_err(|_| inner.unavailable(service))?;
+    let node = service.rsplit_once('/').map_or(service, |(node, _)| node);
+    if let Some(absent) = inner.not_running(node, service, matching::is_matched(&*client, inner.node.node())) {
+        return Err(absent);
+    }
     timeout_at(deadline, matching::wait_for_service(&*client, inner.node.node())).await.map_err(|_| inner.unavailable(service))?;
     match timeout_at(deadline, client.async_call_service(request)).await {
         Ok(Ok(response)) => Ok(response),
