@@ -45,9 +45,12 @@ impl Corridor {
 }
 
 /// Something standing on the floor that the robot must not walk into.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Obstacle {
+    /// The object's id (`antenna`), which a refusal names; empty for an unnamed one.
+    #[serde(default)]
+    pub id: String,
     pub x_m: f64,
     pub y_m: f64,
     pub radius_m: f64,
@@ -161,8 +164,8 @@ pub enum GotoError {
     GoalTooNearEdge { x_m: f64, y_m: f64, clearance_m: f64 },
     #[error("route passes within {distance_m:.3} m of wall {wall}, closer than the clearance")]
     WallTooClose { wall: usize, distance_m: f64 },
-    #[error("route passes within {distance_m:.3} m of obstacle {obstacle}")]
-    ObstacleInTheWay { obstacle: usize, distance_m: f64 },
+    #[error("route passes within {distance_m:.3} m of {obstacle}, closer than the clearance of {clearance_m} m")]
+    ObstacleInTheWay { obstacle: String, distance_m: f64, clearance_m: f64 },
     #[error("route leaves the corridor")]
     LeavesCorridor,
 }
@@ -200,7 +203,8 @@ pub fn check_segment(
         }
         let d = point_segment_distance([o.x_m, o.y_m], a, b) - o.radius_m;
         if d < nav.clearance_m {
-            return Err(GotoError::ObstacleInTheWay { obstacle: i, distance_m: d });
+            let obstacle = if o.id.is_empty() { format!("obstacle {i}") } else { format!("OBJECT({})", o.id) };
+            return Err(GotoError::ObstacleInTheWay { obstacle, distance_m: d, clearance_m: nav.clearance_m });
         }
     }
     Ok(())
@@ -360,12 +364,12 @@ mod tests {
     #[test]
     fn occupied_point_stops_short() {
         let nav = NavParams::default();
-        let rock = Obstacle { x_m: 1.5, y_m: 0.0, radius_m: 0.1 };
+        let rock = Obstacle { id: "rock".into(), x_m: 1.5, y_m: 0.0, radius_m: 0.1 };
         let plan = plan_goto(
             &Pose2::default(),
             &GotoTarget::Point { x_m: 1.5, y_m: 0.0 },
             &corridor(),
-            &[rock],
+            std::slice::from_ref(&rock),
             &nav,
             &GaitParams::default(),
         )
@@ -386,9 +390,11 @@ mod tests {
         assert!(matches!(err, Err(GotoError::TargetBehindWall { wall: 0, .. })));
         let err = plan_goto(&Pose2::default(), &GotoTarget::Point { x_m: 3.0, y_m: 0.95 }, &corridor(), &[], &nav, &g);
         assert!(matches!(err, Err(GotoError::GoalTooNearEdge { .. })));
-        let rock = Obstacle { x_m: 1.0, y_m: 0.0, radius_m: 0.1 };
+        let rock = Obstacle { id: "rock".into(), x_m: 1.0, y_m: 0.0, radius_m: 0.1 };
         let err = plan_goto(&Pose2::default(), &GotoTarget::Point { x_m: 3.0, y_m: 0.0 }, &corridor(), &[rock], &nav, &g);
-        assert!(matches!(err, Err(GotoError::ObstacleInTheWay { obstacle: 0, .. })));
+        assert!(matches!(&err, Err(GotoError::ObstacleInTheWay { obstacle, .. }) if obstacle == "OBJECT(rock)"), "{err:?}");
+        let text = err.expect_err("refused").to_string();
+        assert!(text.starts_with("route passes within ") && text.contains(" m of OBJECT(rock), closer than the clearance of "), "{text}");
         let err = plan_goto(&Pose2::new(0.0, 5.0, 0.0), &GotoTarget::Point { x_m: 3.0, y_m: 0.0 }, &corridor(), &[], &nav, &g);
         assert!(matches!(err, Err(GotoError::StartOutsideCorridor { .. })));
     }

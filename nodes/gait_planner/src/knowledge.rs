@@ -115,7 +115,7 @@ impl Knowledge {
             .into_iter()
             .filter(|o| Some(o.id.as_str()) != target)
             .filter(|o| (o.x_m - here[0]).hypot(o.y_m - here[1]) - o.radius_m >= clearance_m)
-            .map(|o| Obstacle { x_m: o.x_m, y_m: o.y_m, radius_m: o.radius_m })
+            .map(|o| Obstacle { id: o.id.clone(), x_m: o.x_m, y_m: o.y_m, radius_m: o.radius_m })
             .collect()
     }
 }

@@ -46,7 +46,7 @@ fn routes_keep_every_sole_inside_the_corridor() {
     let nav = NavParams::default();
     let g = LegGeometry::hoap3();
     let corridor = lunar_corridor();
-    let antenna = Obstacle { x_m: 6.0, y_m: -0.3, radius_m: 0.04 };
+    let antenna = Obstacle { id: "antenna".into(), x_m: 6.0, y_m: -0.3, radius_m: 0.04 };
     let cases = [
         (Pose2::new(0.0, 0.0, 0.0), GotoTarget::Point { x_m: 3.0, y_m: 0.5 }),
         (Pose2::new(0.0, -0.5, 2.0), GotoTarget::Point { x_m: 2.0, y_m: -0.6 }),
@@ -55,7 +55,7 @@ fn routes_keep_every_sole_inside_the_corridor() {
         (Pose2::new(7.0, 0.0, 0.0), GotoTarget::Point { x_m: 6.0, y_m: -0.3 }),
     ];
     for (start, target) in cases {
-        let route = plan_goto(&start, &target, &corridor, &[antenna], &nav, &params)
+        let route = plan_goto(&start, &target, &corridor, std::slice::from_ref(&antenna), &nav, &params)
             .unwrap_or_else(|e| panic!("{target:?}: {e}"));
         let (soles, feet) = footprints(&start, &route.primitives, &params);
         for s in &soles {
