@@ -257,6 +257,46 @@ test('the page loads small, connects, shows the camera, and every command with i
   await shot('task-done');
 });
 
+test('the map: a click walks the robot there after a confirmation, dragging its marker sends a position fix', async () => {
+  // A point half a metre further along the corridor from where the task left the robot, clear of the objects.
+  const here = await page.evaluate(() => ({ x: S.odom.x, y: S.odom.y }));
+  const target = { x: Math.min(here.x + 0.5, 3.5), y: Math.max(-0.3, Math.min(0.3, here.y + 0.2)) };
+  const at = async (p) => page.evaluate(([x, y]) => window.hmiMap.toClient(x, y), [p.x, p.y]);
+  const [cx, cy] = await at(target);
+  await page.mouse.click(cx, cy);
+  await page.locator('[data-testid=map-action]').waitFor({ state: 'visible' });
+  const asked = await page.textContent('[data-testid=map-action-text]');
+  const line = /\(GOTO (-?\d+\.\d\d) (-?\d+\.\d\d)\)/.exec(asked);
+  assert.ok(line, `the confirmation shows the target: ${asked}`);
+  assert.ok(Math.abs(Number(line[1]) - target.x) < 0.03 && Math.abs(Number(line[2]) - target.y) < 0.03, asked);
+  await shot('map-goto');
+  // Cancel sends nothing; the second click is confirmed.
+  await page.click('[data-testid=map-cancel]');
+  assert.equal(await page.locator('[data-testid=cmd]').evaluateAll((rows) => rows.filter((r) => /^GOTO -?\d/.test(r.dataset.text)).length), 0);
+  await page.mouse.click(cx, cy);
+  await page.click('[data-testid=map-confirm]');
+  const goto = new RegExp(`^GOTO ${line[1].replace('.', '\\.')} ${line[2].replace('.', '\\.')}$`);
+  await waitCmd(goto, 'COMPLETED', 90000);
+  const there = await page.evaluate(() => ({ x: S.odom.x, y: S.odom.y }));
+  assert.ok(Math.hypot(there.x - target.x, there.y - target.y) < 0.2, `the robot went to ${JSON.stringify(there)}, not ${JSON.stringify(target)}`);
+
+  // Drag the robot's marker 0.3 m to the side: a POSITION fix with the chosen confidence moves the estimate.
+  const fix = { x: there.x, y: there.y > 0 ? there.y - 0.3 : there.y + 0.3 };
+  const [rx, ry] = await at(there);
+  const [fx, fy] = await at(fix);
+  await page.mouse.move(rx, ry);
+  await page.mouse.down();
+  await page.mouse.move((rx + fx) / 2, (ry + fy) / 2, { steps: 4 });
+  await page.mouse.move(fx, fy, { steps: 4 });
+  await page.mouse.up();
+  await page.locator('[data-testid=map-action]').waitFor({ state: 'visible' });
+  assert.match(await page.textContent('[data-testid=map-action-text]'), /POSITION fix/);
+  await page.fill('[data-testid=map-confidence]', '0.95');
+  await page.click('[data-testid=map-confirm]');
+  await waitCmd(/^POSITION -?\d+\.\d\d -?\d+\.\d\d 0\.95$/, 'COMPLETED');
+  await page.waitForFunction(([x, y]) => S.odom && Math.hypot(S.odom.x - x, S.odom.y - y) < 0.06, [fix.x, fix.y], { timeout: 20000 });
+});
+
 test('with a 2 s link delay a command shows pending at once, then completes', async () => {
   // The page sets the delay both ways: the gateway passes each SET on to the relay's parameters.
   await page.fill('[data-testid=delay]', '2');

@@ -6,7 +6,7 @@ const $ = (id) => document.getElementById(id);
 const S = {
   ws: null, wsRetryMs: 500, conn: 0, phase: 'disconnected',
   cmdRows: new Map(), logRows: new Map(), scenario: null, odom: null, detections: [], held: null,
-  lastUrl: null, choosing: null,
+  lastUrl: null, choosing: null, mapMark: null,
   // The session to open again after the HMI comes back. Kept in this page's memory only: the operator secret
   // is never written to the browser's storage.
   target: null,
@@ -278,16 +278,48 @@ function showPose() {
   $('pose').textContent = `estimated pose: x ${o.x.toFixed(2)} m, y ${o.y.toFixed(2)} m, heading ${(o.yaw * 180 / Math.PI).toFixed(0)}°, confidence ${o.confidence.toFixed(2)}`;
 }
 
+// The map's frame: metres to canvas pixels and back, from the corridor (null before the scenario came).
+function mapFrame() {
+  const sc = S.scenario;
+  if (!sc) return null;
+  const cv = $('map');
+  const c = sc.corridor;
+  const pad = 0.15;
+  const k = Math.min(cv.width / (c.x_max_m - c.x_min_m + 2 * pad), cv.height / (c.y_max_m - c.y_min_m + 2 * pad));
+  return {
+    k,
+    px: (x) => (x - c.x_min_m + pad) * k,
+    py: (y) => (c.y_max_m + pad - y) * k,
+    x: (px) => px / k + c.x_min_m - pad,
+    y: (py) => c.y_max_m + pad - py / k,
+  };
+}
+
+// A pointer event's place on the map, in canvas pixels (the canvas may be drawn scaled).
+function canvasPoint(e) {
+  const cv = $('map');
+  const r = cv.getBoundingClientRect();
+  return [(e.clientX - r.left) * cv.width / r.width, (e.clientY - r.top) * cv.height / r.height];
+}
+
+// For the browser tests: where on the page a floor point is drawn.
+window.hmiMap = {
+  toClient(x, y) {
+    const f = mapFrame();
+    if (!f) return null;
+    const cv = $('map');
+    const r = cv.getBoundingClientRect();
+    return [r.left + f.px(x) * r.width / cv.width, r.top + f.py(y) * r.height / cv.height];
+  },
+};
+
 function drawMap() {
   const sc = S.scenario;
   if (!sc) return;
   const cv = $('map');
   const g = cv.getContext('2d');
   const c = sc.corridor;
-  const pad = 0.15;
-  const k = Math.min(cv.width / (c.x_max_m - c.x_min_m + 2 * pad), cv.height / (c.y_max_m - c.y_min_m + 2 * pad));
-  const px = (x) => (x - c.x_min_m + pad) * k;
-  const py = (y) => (c.y_max_m + pad - y) * k;
+  const { k, px, py } = mapFrame();
   g.fillStyle = '#08090b';
   g.fillRect(0, 0, cv.width, cv.height);
   g.fillStyle = '#4a4a48';
@@ -325,6 +357,80 @@ function drawMap() {
     g.lineTo(px(o.x) + r * Math.cos(a - 2.5), py(o.y) + r * Math.sin(a - 2.5));
     g.fill();
   }
+  // Where the operator points: a GOTO target, or the robot's marker being dragged to a position fix.
+  const m = S.mapMark;
+  if (m) {
+    g.strokeStyle = m.kind === 'fix' ? '#5ab0ff' : '#ffd24a';
+    g.lineWidth = 2;
+    g.beginPath();
+    g.arc(px(m.x), py(m.y), 6, 0, 2 * Math.PI);
+    g.moveTo(px(m.x) - 9, py(m.y));
+    g.lineTo(px(m.x) + 9, py(m.y));
+    g.moveTo(px(m.x), py(m.y) - 9);
+    g.lineTo(px(m.x), py(m.y) + 9);
+    g.stroke();
+  }
+}
+
+// The map is a control too: a click asks to GOTO the floor point, dragging the robot's marker asks for a POSITION
+// fix there. Both are confirmed first, then sent like every other command (and shown in the commands table).
+function wireMap() {
+  const cv = $('map');
+  let drag = null;
+  cv.onpointerdown = (e) => {
+    const f = mapFrame();
+    if (!f) return;
+    const [cx, cy] = canvasPoint(e);
+    const o = S.odom;
+    const onRobot = o && Math.hypot(cx - f.px(o.x), cy - f.py(o.y)) <= 12;
+    drag = { fix: Boolean(onRobot), moved: false };
+    cv.setPointerCapture(e.pointerId);
+  };
+  cv.onpointermove = (e) => {
+    if (!drag || !drag.fix) return;
+    const f = mapFrame();
+    const [cx, cy] = canvasPoint(e);
+    drag.moved = true;
+    S.mapMark = { kind: 'fix', x: f.x(cx), y: f.y(cy) };
+    drawMap();
+  };
+  cv.onpointerup = (e) => {
+    const f = mapFrame();
+    const was = drag;
+    drag = null;
+    if (!f || !was) return;
+    const [cx, cy] = canvasPoint(e);
+    const x = f.x(cx);
+    const y = f.y(cy);
+    if (was.fix && !was.moved) return;
+    S.mapMark = { kind: was.fix ? 'fix' : 'goto', x, y };
+    drawMap();
+    askMap(S.mapMark);
+  };
+  $('map-action').onclose = () => {
+    const m = S.mapMark;
+    S.mapMark = null;
+    drawMap();
+    if ($('map-action').returnValue !== 'ok' || !m) return;
+    if (m.kind === 'goto') rcp(`GOTO ${m.x.toFixed(2)} ${m.y.toFixed(2)}`);
+    else rcp(`POSITION ${m.x.toFixed(2)} ${m.y.toFixed(2)} ${confidence().toFixed(2)}`);
+  };
+}
+
+function confidence() {
+  const c = Number($('map-confidence').value);
+  return Number.isFinite(c) ? Math.min(1, Math.max(0, c)) : 0.9;
+}
+
+function askMap(m) {
+  const where = `x ${m.x.toFixed(2)} m, y ${m.y.toFixed(2)} m`;
+  $('map-action-text').textContent = m.kind === 'goto'
+    ? `Walk the robot to ${where}? (GOTO ${m.x.toFixed(2)} ${m.y.toFixed(2)})`
+    : `Tell the robot it stands at ${where}? (POSITION fix, with the confidence below)`;
+  $('map-confidence-row').hidden = m.kind !== 'fix';
+  const dlg = $('map-action');
+  dlg.returnValue = '';
+  if (!dlg.open) dlg.showModal();
 }
 
 function num(id) { return Math.max(1, Math.round(Number($(id).value) || 1)); }
@@ -357,4 +463,5 @@ function wire() {
 }
 
 wire();
+wireMap();
 openWs();
