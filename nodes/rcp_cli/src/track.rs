@@ -4,6 +4,10 @@
 //! The gateway numbers every line it receives and answers lines in the order it read them, so the first reply
 //! carrying an id the client has not seen is the answer to its oldest line still without an id. Later replies
 //! with that id (STARTED, COMPLETED, ...) move the same command on.
+//!
+//! A line the delay relay refuses (`KO LINK BUFFER_FULL ...; line not sent: <its start>`) never reaches the
+//! gateway and gets no id: it is the oldest unanswered line that begins as the refusal quotes it, and it fails
+//! there, so that the replies after it still pair with their own lines.
 
 use std::collections::{BTreeMap, VecDeque};
 
@@ -59,10 +63,14 @@ pub struct TrackedCommand {
     pub state: CommandState,
 }
 
+/// What the relay says after a line it did not send: the line's start follows.
+const NOT_SENT: &str = "; line not sent: ";
+
 /// The change one server line made.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Update {
     pub index: usize,
+    /// The gateway's id; 0 for a line that never reached the gateway (refused by the relay).
     pub id: u64,
     pub state: CommandState,
 }
@@ -91,6 +99,9 @@ impl CommandTracker {
 
     /// Reads one server line (undecodable lines change nothing).
     pub fn received(&mut self, line: &str) -> Option<Update> {
+        if let Some(refusal) = line.strip_prefix("KO LINK ") {
+            return self.not_sent(refusal);
+        }
         match decode_server_line(line).ok()? {
             ServerLine::Reply(reply) => {
                 let state = match reply.body {
@@ -105,6 +116,18 @@ impl CommandTracker {
             ServerLine::SelectStrategy(select) => self.set(select.command.0, CommandState::ChoosingStrategy(select.strategies)),
             ServerLine::Greeting(_) | ServerLine::Refusal(_) | ServerLine::Notify { .. } => None,
         }
+    }
+
+    /// A relay refusal of one line: `<CODE> <text>; line not sent: <the line's first bytes>`.
+    fn not_sent(&mut self, refusal: &str) -> Option<Update> {
+        let (_, quoted) = refusal.rsplit_once(NOT_SENT)?;
+        let quoted = quoted.trim();
+        let at = self.unanswered.iter().position(|&i| self.commands[i].text.trim().starts_with(quoted))?;
+        let index = self.unanswered.remove(at)?;
+        let (code, text) = refusal.split_once(' ').unwrap_or((refusal, ""));
+        let state = CommandState::Failed { code: format!("LINK {code}"), text: text.to_owned() };
+        self.commands[index].state = state.clone();
+        Some(Update { index, id: 0, state })
     }
 
     fn set(&mut self, id: u64, state: CommandState) -> Option<Update> {
@@ -171,6 +194,27 @@ mod tests {
         assert!(t.all_final());
         assert_eq!(t.by_id(9).map(|c| c.text.as_str()), Some("QUERY POSITION"));
         assert_eq!(t.by_id(9).map(|c| c.state.clone()), Some(CommandState::Completed(Some("POSITION 0.000 0.000 1.000".into()))));
+    }
+
+    #[test]
+    fn a_line_the_relay_did_not_send_fails_and_the_replies_after_it_keep_their_lines() {
+        let mut t = CommandTracker::new();
+        t.sent("QUERY POSITION");
+        let long = format!("SET step_length 0.04 {}", "x".repeat(60));
+        t.sent(&long);
+        t.sent("QUERY PARAM step_length");
+        // The relay refused the second line at once, quoting its first 40 bytes.
+        let quoted: String = long.chars().take(40).collect();
+        let u = t.received(&format!("KO LINK BUFFER_FULL uplink holds 1048500 bytes (limit 1048576); line not sent: {quoted}")).expect("refusal");
+        assert_eq!((u.index, u.id), (1, 0));
+        assert_eq!(u.state, CommandState::Failed { code: "LINK BUFFER_FULL".into(), text: "uplink holds 1048500 bytes (limit 1048576); line not sent: ".to_owned() + &quoted });
+        // The gateway answers the lines it got, in order: each pairs with its own line.
+        assert_eq!(t.received("OK COMMAND 4 COMPLETED POSITION 0.000 0.000 1.000").map(|u| u.index), Some(0));
+        assert_eq!(t.received("OK COMMAND 5 COMPLETED 0.04").map(|u| u.index), Some(2));
+        assert!(t.all_final());
+        // A refusal that quotes no line of ours, or another KO LINK, changes nothing.
+        assert_eq!(t.received("KO LINK DOWN the uplink never comes back up; line not sent: MOVE HEAD UP 10 DEGREES"), None);
+        assert_eq!(t.received("KO LINK GATEWAY_UNREACHABLE the gateway at 127.0.0.1:4747 refused: connection refused"), None);
     }
 
     #[test]

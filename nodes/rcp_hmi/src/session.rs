@@ -169,7 +169,7 @@ impl Session {
                 out.push(Action::ToPage(ServerMsg::Rcp { dir: "in", text: line.clone(), index: None, t_ms: now_ms }));
                 if let Some(u) = self.tracker.received(&line) {
                     if let Some(c) = self.tracker.commands().get(u.index) {
-                        out.push(cmd_msg(u.index, Some(u.id), &mask_secret(&c.text), &u.state));
+                        out.push(cmd_msg(u.index, Some(u.id).filter(|&id| id != 0), &mask_secret(&c.text), &u.state));
                     }
                 }
             }
