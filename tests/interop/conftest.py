@@ -205,7 +205,7 @@ def rclpy_node(domain_id):
 
     Tests that start several project processes at once ask for it after starting them
     (`request.getfixturevalue("rclpy_node")`): a Fast DDS participant that is already running when many RustDDS
-    participants start together now and then never discovers one of them (README, "Known issues")."""
+    participants start together now and then never discovers one of them (docs/dds-notes.md)."""
     import rclpy
     from rclpy.context import Context
 

@@ -264,7 +264,7 @@ def run_length_s(sent_at: list[float], run: tuple[int, int]) -> float:
     return max(after - before - period, 0.0)
 
 
-# What the relay logs when the dead reader's window is full and it switches writers (README, "Known issues").
+# What the relay logs when the dead reader's window is full and it switches writers (docs/dds-notes.md).
 SWITCHED = "switched writers"
 # RustDDS's send window: the dead reader holds it full once this many samples have gone unacknowledged.
 WINDOW = 8192
@@ -339,7 +339,7 @@ def test_a_killed_reliable_reader_on_the_ground_does_not_stall_the_link_for_the_
           f"{1e3 * longest_gap:.0f} ms; longest wait between two arrivals {1e3 * longest_wait:.0f} ms; "
           f"{len(switch_lines)} switch(es)")
     where = [f"{b - a + 1} sample(s) sent {sent_at[a] - sent_at[0]:.2f} s after the kill" for a, b in runs[:10]]
-    # What was lost around the kill: nothing (README, "Known issues").
+    # What was lost around the kill: nothing (docs/dds-notes.md).
     assert not runs, f"the live reader missed {sum(b - a + 1 for a, b in runs)} samples, longest run " \
         f"{1e3 * longest_gap:.0f} ms: " + "; ".join(where)
     # Back at full rate after the switch: every sample sent since arrived (above), and none waited in a stall.
