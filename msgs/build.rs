@@ -57,11 +57,13 @@ fn main() {
         for (suffix, text) in ["Goal", "Result", "Feedback"].iter().zip(parts) {
             entries.push((format!("{own_package}/action/{name}_{suffix}"), Text::Literal(text)));
         }
-        // The message on `<action>/_action/feedback`, as rosidl generates it for every action.
+        // The message on `<action>/_action/feedback`, as rosidl generates it for every action. The
+        // feedback field names its type in full (`pkg/action/Name_Feedback`), as rosbag2 writes it:
+        // readers that hash the text (rosbags) must reach the action part, not a `pkg/msg/` type.
         entries.push((
             format!("{own_package}/action/{name}_FeedbackMessage"),
             Text::Literal(format!(
-                "unique_identifier_msgs/UUID goal_id\n{own_package}/{name}_Feedback feedback\n"
+                "unique_identifier_msgs/UUID goal_id\n{own_package}/action/{name}_Feedback feedback\n"
             )),
         ));
     }

@@ -58,6 +58,18 @@ impl<'a> TypeName<'a> {
     pub fn short(&self) -> String {
         format!("{}/{}", self.package, self.name)
     }
+
+    /// The name a schema's `MSG:` line gives this type, as rosbag2 writes it: `pkg/Type` for a
+    /// message, the full `pkg/action/Name_Feedback` (or `pkg/srv/...`) for a part of an action or
+    /// service. A reader maps `pkg/Type` to `pkg/msg/Type`, so shortening an action part would name
+    /// a type that does not exist and change the hash the reader computes from the text.
+    pub fn schema_name(&self) -> String {
+        if self.kind == "msg" {
+            self.short()
+        } else {
+            format!("{}/{}/{}", self.package, self.kind, self.name)
+        }
+    }
 }
 
 /// The type's own definition text (its `.msg` file, or its section of a `.srv`/`.action` file).
@@ -117,15 +129,17 @@ pub(crate) fn base_type(field_type: &str) -> &str {
 }
 
 /// Resolves a non-primitive field type written in `parent`'s definition to a known full type name.
-/// `pkg/Type` is looked up as a message, then as an action or service part; an unqualified `Type`
-/// is looked up in the parent's package, and `Header` falls back to `std_msgs/msg/Header` as
-/// rosbag2 does.
+/// A full `pkg/kind/Type` is looked up as written; `pkg/Type` is looked up as a message, then as an
+/// action or service part; an unqualified `Type` is looked up in the parent's package, and `Header`
+/// falls back to `std_msgs/msg/Header` as rosbag2 does.
 fn resolve(parent: &TypeName<'_>, base: &str) -> Option<&'static str> {
-    let (package, name) = match base.split_once('/') {
-        Some((package, name)) => (package, name),
-        None => (parent.package, base),
+    let parts: Vec<&str> = base.split('/').collect();
+    let (package, kinds, name): (&str, &[&str], &str) = match parts.as_slice() {
+        [package, kind, name] => (*package, std::slice::from_ref(kind), *name),
+        [package, name] => (*package, &["msg", "action", "srv"], *name),
+        _ => (parent.package, &["msg", "action", "srv"], base),
     };
-    for kind in ["msg", "action", "srv"] {
+    for kind in kinds {
         let full = format!("{package}/{kind}/{name}");
         if let Ok(i) = DEFINITIONS.binary_search_by(|(n, _)| (*n).cmp(full.as_str())) {
             return Some(DEFINITIONS[i].0);
@@ -159,7 +173,8 @@ pub fn dependencies(type_name: &str) -> Result<Vec<&'static str>, SchemaError> {
 }
 
 /// The full definition in the rosbag2 / MCAP `ros2msg` schema form: the type's own text, then each
-/// nested type once, depth first, each preceded by a newline, a line of 80 `=` and `MSG: pkg/Type`.
+/// nested type once, depth first, each preceded by a newline, a line of 80 `=` and `MSG: pkg/Type`
+/// (`MSG: pkg/action/Name_Feedback` for an action or service part, see [`TypeName::schema_name`]).
 pub fn schema_text(type_name: &str) -> Result<String, SchemaError> {
     let own = definition(type_name).ok_or_else(|| SchemaError::UnknownType { type_name: type_name.to_owned() })?;
     let mut out = String::from(own);
@@ -178,11 +193,11 @@ fn append_dependencies(
             continue;
         }
         let text = definition(dep).ok_or_else(|| SchemaError::UnknownType { type_name: dep.to_owned() })?;
-        let short = TypeName::parse(dep)?.short();
+        let name = TypeName::parse(dep)?.schema_name();
         out.push('\n');
         out.extend(std::iter::repeat_n('=', SEPARATOR_LEN));
         out.push_str("\nMSG: ");
-        out.push_str(&short);
+        out.push_str(&name);
         out.push('\n');
         out.push_str(text);
         append_dependencies(dep, out, seen)?;

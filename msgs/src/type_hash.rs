@@ -116,12 +116,14 @@ fn base_and_bound(field_type: &str) -> Option<&str> {
     no_array.split_once("<=").map(|(_, bound)| bound)
 }
 
-/// Whether a field's base type (`Point`, `geometry_msgs/Point`, `Header`) names the full type `dep`.
+/// Whether a field's base type (`Point`, `geometry_msgs/Point`, `rcp_msgs/action/Walk_Feedback`,
+/// `Header`) names the full type `dep`.
 fn resolves_to(base: &str, dep: &str) -> bool {
     let dep_name = dep.rsplit('/').next().unwrap_or(dep);
-    match base.split_once('/') {
-        Some((package, name)) => dep.starts_with(&format!("{package}/")) && dep_name == name,
-        None => dep_name == base,
+    match base.matches('/').count() {
+        0 => dep_name == base,
+        1 => base.split_once('/').is_some_and(|(package, name)| dep.starts_with(&format!("{package}/")) && dep_name == name),
+        _ => dep == base,
     }
 }
 

@@ -284,7 +284,14 @@ fn schema_lists_each_nested_type_once_depth_first() {
 fn feedback_message_schema_reaches_the_feedback_and_uuid() {
     let schema = schema_text("rcp_msgs/action/Walk_FeedbackMessage").unwrap_or_default();
     let msg_lines: Vec<&str> = schema.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
-    assert_eq!(msg_lines, ["unique_identifier_msgs/UUID", "rcp_msgs/Walk_Feedback"]);
+    assert_eq!(msg_lines, ["unique_identifier_msgs/UUID", "rcp_msgs/action/Walk_Feedback"]);
+    // The field names the action part in full too (issue 19): `rcp_msgs/Walk_Feedback` would be read
+    // as `rcp_msgs/msg/Walk_Feedback`, and a reader hashing the text would get another type's hash.
+    assert!(schema.starts_with("unique_identifier_msgs/UUID goal_id\nrcp_msgs/action/Walk_Feedback feedback\n"), "{schema}");
+    assert_eq!(
+        rcp_msgs::dependencies("rcp_msgs/action/Walk_FeedbackMessage"),
+        Ok(vec!["unique_identifier_msgs/msg/UUID", "rcp_msgs/action/Walk_Feedback"])
+    );
 }
 
 #[test]

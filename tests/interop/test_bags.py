@@ -8,9 +8,12 @@ from pathlib import Path
 import pytest
 import yaml
 
+from bag_readers import mcap_ros2_parses_name
 from conftest import BIN_DIR, binary, spin_for, spin_until
 
 UNKNOWN_TOPIC = "/unknown_thing"
+ACTION_FEEDBACK_TYPES = {f"rcp_msgs/action/{a}_FeedbackMessage" for a in ("Walk", "Turn", "GoTo", "Grab", "Drop",
+                                                                          "MoveHead")}
 
 
 def sample_bag(tmp_path: Path, n: int = 50, split_bytes: int | None = None) -> tuple[Path, dict]:
@@ -47,7 +50,7 @@ def test_rosbags_opens_the_directory_and_counts_match(tmp_path, split_bytes):
     assert read == per_topic, "metadata.yaml counts are what the files hold"
     for topic, n in written["counts"].items():
         # A latched message is repeated once at the start of every further split file, as rosbag2 does.
-        extra = (len(mcap_files(bag)) - 1) if topic in ("/robot_description", "/tf_static") else 0
+        extra = (len(mcap_files(bag)) - 1) if durability[topic] == ["TRANSIENT_LOCAL"] else 0
         assert read[topic] == n + extra, topic
 
 
@@ -76,6 +79,10 @@ def test_mcap_ros2_decodes_every_message_of_every_known_topic(tmp_path):
                     assert schema.data == b"", "an unknown type gets an empty schema"
                     unknown += 1
                     continue
+                if not mcap_ros2_parses_name(schema.name):
+                    # Action parts: beyond mcap-ros2-support's name rule (bag_readers.py); rosbags reads them.
+                    assert schema.name in ACTION_FEEDBACK_TYPES, schema.name
+                    continue
                 decoder = factory.decoder_for(channel.message_encoding, schema)
                 assert decoder is not None, channel.topic
                 msg = decoder(message.data)
@@ -85,9 +92,30 @@ def test_mcap_ros2_decodes_every_message_of_every_known_topic(tmp_path):
             metas = {m.name: m.metadata for m in reader.iter_metadata()}
             assert "serialized_metadata" in metas["rosbag2"]
             assert yaml.safe_load(metas["rosbag2"]["serialized_metadata"])["rosbag2_bagfile_information"]
-    expected = {t: n for t, n in written["counts"].items() if t != UNKNOWN_TOPIC}
+    expected = {t: n for t, n in written["counts"].items()
+                if t != UNKNOWN_TOPIC and not t.endswith("/_action/feedback")}
     assert decoded == expected
     assert unknown == written["counts"][UNKNOWN_TOPIC]
+
+
+def test_anyreader_verifies_every_type_hash_and_deserialises_every_message(tmp_path):
+    """Issue 19: AnyReader refused the bags, because the stored definitions of action-derived types named their
+    nested part `rcp_msgs/Drop_Feedback` (read as `rcp_msgs/msg/Drop_Feedback`), so the hash it computed from
+    the text was not the stored one. Every topic of a known type carries a hash here, action feedback included;
+    AnyReader checks each and deserialises every message; mcap-ros2-support decodes every message whose type
+    name its parser accepts. Neither may warn."""
+    from bag_readers import decode_all_with_mcap_ros2, read_all_with_anyreader
+
+    bag, written = sample_bag(tmp_path, 100)
+    # The one topic of a type without a definition cannot be deserialised by anyone: the readers skip it.
+    read = read_all_with_anyreader(bag, without_definition={UNKNOWN_TOPIC})
+    assert read == written["counts"]
+    expected = {t: n for t, n in written["counts"].items() if t != UNKNOWN_TOPIC}
+    decoded, refused = decode_all_with_mcap_ros2(bag, without_definition={UNKNOWN_TOPIC})
+    assert refused == ACTION_FEEDBACK_TYPES, "only the action parts are beyond mcap-ros2-support's name rule"
+    feedback_topics = {t for t in expected if t.endswith("/_action/feedback")}
+    assert len(feedback_topics) == 6
+    assert decoded == {t: n for t, n in expected.items() if t not in feedback_topics}
 
 
 def test_rcp_bag_info_and_sessions_agree_with_the_python_readers(tmp_path):

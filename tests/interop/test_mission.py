@@ -24,6 +24,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from bag_readers import decode_all_with_mcap_ros2, read_all_with_anyreader
 from conftest import BIN_DIR, CONFIG, REPO, binary, free_domain, free_domains, free_tcp_port, wait_for, wait_listening
 from rcp_client import RcpClient
 from test_arm_node import ArmClient
@@ -365,6 +366,16 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
     assert sessions[0]["profile"] == "operator", sessions
     info = rcp_bag("info", str(bag))
     assert info.returncode == 0 and "/joint_states" in info.stdout, info.stdout + info.stderr
+    # The readers ROS users have open the whole mission's bag without an error or a warning (issue 19):
+    # AnyReader verifies the type hash of every topic, action feedback included, and deserialises every
+    # message; mcap-ros2-support decodes every message but those of the action parts, whose names its parser
+    # refuses (bag_readers.py).
+    read = read_all_with_anyreader(bag)
+    feedback = {t for t in read if t.endswith("/_action/feedback")}
+    assert len(feedback) >= 5, f"the mission's walks, turns, GOTOs, grab and drop give feedback: {sorted(read)}"
+    decoded, refused = decode_all_with_mcap_ros2(bag)
+    assert refused and all(t.startswith("rcp_msgs/action/") and t.endswith("_FeedbackMessage") for t in refused)
+    assert decoded == {t: n for t, n in read.items() if t not in feedback}
     replay_observer_session(m, bag, next(s for s in sessions if s["profile"] == "observer"))
 
     if os.environ.get("RCP_WRITE_WALKTHROUGH") == "1":

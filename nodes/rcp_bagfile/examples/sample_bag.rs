@@ -1,13 +1,15 @@
-//! Writes a bag of every kind of topic the system records (standard and project types, latched
-//! topics, RCP sessions, a type without known definition), for the interop tests and for trying
-//! `rcp_bag`. Prints, as JSON on stdout, how many messages it wrote per topic.
+//! Writes a bag of every kind of topic the system records (standard and project types, every
+//! action's feedback and status, latched topics, RCP sessions, a type without known definition), for
+//! the interop tests and for trying `rcp_bag`. Every topic of a known type carries its type hash, as
+//! the recorder writes it, so readers that verify hashes check each one. Prints, as JSON on stdout, how many messages it wrote per topic.
 //!
 //! usage: sample_bag <bag dir> [messages per topic] [split bytes]
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use rcp_bagfile::{BagWriter, Durability, History, QosProfile, Reliability, SessionEvent, TopicSpec, WriterOptions};
-use rcp_msgs::{geometry_msgs, nav_msgs, rcp, sensor_msgs, std_msgs, tf2_msgs, trajectory_msgs, RosMessage};
+use rcp_msgs::rcp::FeedbackMessage;
+use rcp_msgs::{action_msgs, geometry_msgs, nav_msgs, rcp, sensor_msgs, std_msgs, tf2_msgs, trajectory_msgs, RosMessage};
 
 fn qos(latched: bool) -> Vec<QosProfile> {
     vec![QosProfile {
@@ -22,7 +24,7 @@ fn spec<T: RosMessage>(topic: &str, latched: bool) -> TopicSpec {
         name: topic.into(),
         type_name: T::TYPE_NAME.into(),
         offered_qos: qos(latched),
-        type_hash: None,
+        type_hash: rcp_msgs::type_hash(T::TYPE_NAME).ok(),
         schema_text: rcp_msgs::schema_text(T::TYPE_NAME).ok(),
     }
 }
@@ -60,9 +62,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     add(&mut w, spec::<nav_msgs::Odometry>("/odom", false), payloads::<nav_msgs::Odometry>(n))?;
     add(&mut w, spec::<geometry_msgs::PoseStamped>("/sim/ground_truth", false), payloads::<geometry_msgs::PoseStamped>(n))?;
     add(&mut w, spec::<trajectory_msgs::JointTrajectory>("/joint_trajectory", false), payloads::<trajectory_msgs::JointTrajectory>(n / 10 + 1))?;
+    // The topics an action server offers that a recorder sees: feedback (types derived from the action)
+    // and status, for every action of the project.
+    add(&mut w, spec::<FeedbackMessage<rcp::WalkFeedback>>("/gait_planner/walk/_action/feedback", false), payloads::<FeedbackMessage<rcp::WalkFeedback>>(n / 10 + 1))?;
+    add(&mut w, spec::<FeedbackMessage<rcp::TurnFeedback>>("/gait_planner/turn/_action/feedback", false), payloads::<FeedbackMessage<rcp::TurnFeedback>>(n / 10 + 1))?;
+    add(&mut w, spec::<FeedbackMessage<rcp::GoToFeedback>>("/gait_planner/goto/_action/feedback", false), payloads::<FeedbackMessage<rcp::GoToFeedback>>(n / 10 + 1))?;
+    add(&mut w, spec::<FeedbackMessage<rcp::GrabFeedback>>("/arm_planner/grab/_action/feedback", false), payloads::<FeedbackMessage<rcp::GrabFeedback>>(n / 10 + 1))?;
+    add(&mut w, spec::<FeedbackMessage<rcp::DropFeedback>>("/arm_planner/drop/_action/feedback", false), payloads::<FeedbackMessage<rcp::DropFeedback>>(n / 10 + 1))?;
+    add(&mut w, spec::<FeedbackMessage<rcp::MoveHeadFeedback>>("/arm_planner/move_head/_action/feedback", false), payloads::<FeedbackMessage<rcp::MoveHeadFeedback>>(n / 10 + 1))?;
+    add(&mut w, spec::<action_msgs::GoalStatusArray>("/gait_planner/walk/_action/status", true), payloads::<action_msgs::GoalStatusArray>(2))?;
     let mut unknown = spec::<std_msgs::String>("/unknown_thing", false);
     unknown.type_name = "vendor_msgs/msg/Thing".into();
     unknown.schema_text = None;
+    unknown.type_hash = None;
     add(&mut w, unknown, payloads::<std_msgs::String>(3))?;
 
     let t0: u64 = 1_760_000_000_000_000_000;
