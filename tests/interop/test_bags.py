@@ -148,12 +148,63 @@ def test_a_truncated_bag_is_refused_clearly_then_recovered(tmp_path):
                             timeout=60)
     assert strict.returncode != 0
     assert "recover" in strict.stderr and "panicked" not in strict.stderr
+    cut = last.read_bytes()
     rec = subprocess.run([str(binary("rcp_bag")), "recover", str(bag)], capture_output=True, text=True, timeout=120)
     assert rec.returncode == 0, rec.stderr
     with Reader(bag) as reader:
         n = sum(1 for _ in reader.messages())
         assert n == reader.message_count
     assert 0 < n < sum(written["counts"].values()) + len(files)
+    # The cut file is kept as it was, beside the rebuilt one.
+    assert (bag / f"{last.name}.damaged").read_bytes() == cut
+    assert "lost bytes" in rec.stderr and "unfinished write" in rec.stderr, rec.stderr
+
+
+def test_recover_skips_a_damaged_chunk_keeps_the_original_and_reports_the_loss(tmp_path):
+    """Issue 19: bytes flipped inside a chunk in the middle of a finished file. `rcp_bag recover` rebuilds the
+    file from every other chunk (those after the bad one included), keeps the damaged file byte for byte as
+    `<file>.damaged`, says which bytes and how many messages of which topic were lost, and the rebuilt bag opens
+    in rosbags' AnyReader and mcap-ros2-support without an error or a warning."""
+    from mcap.reader import make_reader
+
+    from bag_readers import decode_all_with_mcap_ros2, read_all_with_anyreader
+
+    bag, _written = sample_bag(tmp_path, 400, 512 * 1024)
+    total = sum(read_all_with_anyreader(bag, without_definition={UNKNOWN_TOPIC}).values())
+    target, chunks = None, []
+    for f in mcap_files(bag):
+        with open(f, "rb") as fh:
+            chunks = sorted(make_reader(fh).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+        if len(chunks) >= 3:
+            target = f
+            break
+    assert target is not None, "some file has a chunk with chunks before and after it"
+    bad = chunks[len(chunks) // 2]
+    data = bytearray(target.read_bytes())
+    mid = bad.chunk_start_offset + bad.chunk_length // 2
+    for i in range(mid, mid + 16):
+        data[i] ^= 0xA5
+    target.write_bytes(bytes(data))
+    damaged = bytes(data)
+
+    rec = subprocess.run([str(binary("rcp_bag")), "recover", str(bag)], capture_output=True, text=True, timeout=120)
+    assert rec.returncode == 0, rec.stderr
+    assert (bag / f"{target.name}.damaged").read_bytes() == damaged, "the original is kept, byte for byte"
+    end = bad.chunk_start_offset + bad.chunk_length
+    line = next((ln for ln in rec.stderr.splitlines() if "lost bytes" in ln), "")
+    assert f"lost bytes {bad.chunk_start_offset}..{end}" in line, rec.stderr
+    lost = int(line.split("bytes, ")[1].split(" messages")[0])
+    assert 0 < lost < total, line
+
+    read = read_all_with_anyreader(bag, without_definition={UNKNOWN_TOPIC})
+    assert sum(read.values()) == total - lost, "every message but the bad chunk's"
+    # The chunks after the bad one are back: the last message of the bag is.
+    with open(target, "rb") as fh:
+        last_time = max(m.log_time for _s, _c, m in make_reader(fh).iter_messages())
+    assert last_time == max(c.message_end_time for c in chunks)
+    decoded, _refused = decode_all_with_mcap_ros2(bag, without_definition={UNKNOWN_TOPIC})
+    assert sum(decoded.values()) == sum(n for t, n in read.items()
+                                        if t != UNKNOWN_TOPIC and not t.endswith("/_action/feedback"))
 
 
 def test_rcp_bag_output_into_a_closed_pipe_ends_quietly(tmp_path):

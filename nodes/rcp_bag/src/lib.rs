@@ -58,7 +58,14 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Rebuild the summary of unfinished files (a recorder killed hard) and metadata.yaml.
+    /// Make a damaged or unfinished bag (a recorder killed hard, a bad disk) readable again.
+    ///
+    /// Every file without a summary, or with a record that does not read, is rebuilt from every record
+    /// that does: a bad chunk is skipped and reading goes on at the next good one. The rebuilt file
+    /// takes the original name, so every tool opens the bag as before; the original bytes are kept,
+    /// untouched, as `<file>.damaged` (a replaced metadata.yaml as `metadata.yaml.damaged`), never
+    /// deleted or overwritten. What could not be read is listed: byte ranges, and messages per topic
+    /// where the file says. A bag with nothing wrong is left as it is.
     Recover { bag: PathBuf },
     /// Publish the bag's messages with their original timing.
     Play(PlayArgs),
@@ -235,13 +242,25 @@ fn recover(bag: &std::path::Path, out: &mut dyn Write) -> Result<()> {
     for f in &report.files {
         match f {
             rcp_bagfile::FileRecovery::Complete { path } => note!("{}: complete, untouched", path.display()),
-            rcp_bagfile::FileRecovery::Rebuilt { path, messages, chunks, stopped_at } => {
-                note!("{}: rebuilt, {messages} messages in {chunks} chunks", path.display());
-                if let Some(e) = stopped_at {
-                    note!("  ended at: {e}");
+            rcp_bagfile::FileRecovery::Rebuilt { path, kept_as, messages, chunks, lost, without_channel } => {
+                note!("{}: rebuilt, {messages} messages in {chunks} chunks; original kept as {}", path.display(), kept_as.display());
+                for l in lost {
+                    let counts = if l.messages_by_topic.is_empty() {
+                        "messages unknown".to_string()
+                    } else {
+                        let per_topic: Vec<String> = l.messages_by_topic.iter().map(|(t, n)| format!("{t}: {n}")).collect();
+                        format!("{} messages ({})", l.messages_by_topic.values().sum::<u64>(), per_topic.join(", "))
+                    };
+                    note!("  lost bytes {}..{} ({} bytes, {counts}): {}", l.start, l.end, l.end - l.start, l.reason);
+                }
+                for (channel, n) in without_channel {
+                    note!("  lost {n} messages of channel {channel}, whose definition was in a lost range");
                 }
             }
         }
+    }
+    if let Some(kept) = &report.metadata_kept_as {
+        note!("previous metadata.yaml kept as {}", kept.display());
     }
     writeln!(out, "{} messages, metadata.yaml rebuilt", report.metadata.message_count)?;
     Ok(())

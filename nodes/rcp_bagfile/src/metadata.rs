@@ -121,12 +121,10 @@ impl BagMetadata {
         Self::from_yaml(&text, &path)
     }
 
-    /// Writes metadata.yaml atomically (temporary file, then rename), so a crash never leaves half a file.
+    /// Writes metadata.yaml durably and atomically (temporary file synced, renamed into place, the
+    /// directory synced), so a crash or power cut leaves the old file or the new one, never half a file.
     pub fn write(&self, dir: &Path) -> Result<()> {
-        let path = dir.join(METADATA_FILE);
-        let tmp = dir.join(".metadata.yaml.tmp");
-        std::fs::write(&tmp, self.to_yaml()).map_err(io_err(&tmp))?;
-        std::fs::rename(&tmp, &path).map_err(io_err(&path))
+        crate::durable::write_atomic(&dir.join(METADATA_FILE), self.to_yaml().as_bytes())
     }
 }
 

@@ -185,6 +185,11 @@ fn records_of(path: &Path, base: u64, mut buf: &[u8]) -> Result<Vec<Record<'stat
     Ok(out)
 }
 
+/// Whether the file ends in a summary with statistics (it was finished, or recovered).
+pub(crate) fn has_summary(path: &Path) -> Result<bool> {
+    Ok(read_summary(path)?.is_some())
+}
+
 /// Statistics from the summary section; `None` when the file has no (usable) summary.
 fn read_summary(path: &Path) -> Result<Option<FileStats>> {
     let mut file = File::open(path).map_err(io_err(path))?;

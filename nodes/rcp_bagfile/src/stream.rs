@@ -66,11 +66,6 @@ impl RecordStream {
         })
     }
 
-    /// Bytes read from the file so far, and the file's length (for progress).
-    pub(crate) fn progress(&self) -> (u64, u64) {
-        (self.fed, self.file_len)
-    }
-
     pub(crate) fn path(&self) -> &Path {
         &self.path
     }
@@ -176,7 +171,7 @@ impl RecordStream {
 const MAX_UNCOMPRESSED_CHUNK: u64 = 1 << 30;
 
 /// Checks a chunk's claimed sizes; gives the record length limit to read its contents with.
-fn check_chunk(header: &mcap::records::ChunkHeader, data_len: usize) -> mcap::McapResult<usize> {
+pub(crate) fn check_chunk(header: &mcap::records::ChunkHeader, data_len: usize) -> mcap::McapResult<usize> {
     let too_big = header.uncompressed_size > MAX_UNCOMPRESSED_CHUNK
         || header.compressed_size > data_len as u64
         || (header.compression.is_empty() && header.uncompressed_size != header.compressed_size);
@@ -189,7 +184,7 @@ fn check_chunk(header: &mcap::records::ChunkHeader, data_len: usize) -> mcap::Mc
 /// Decompresses one whole chunk record (`raw`: opcode, length, body) and parses the records in it.
 /// A reader of its own with a record length limit, because `mcap::read::ChunkReader` trusts the
 /// lengths of the records inside the chunk and would try to allocate whatever a corrupt one says.
-fn expand_chunk(raw: &[u8], limit: usize) -> mcap::McapResult<Vec<OwnedRecord>> {
+pub(crate) fn expand_chunk(raw: &[u8], limit: usize) -> mcap::McapResult<Vec<OwnedRecord>> {
     let opts = LinearReaderOptions::default()
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)

@@ -114,3 +114,77 @@ proptest! {
         }
     }
 }
+
+/// A finished bag of 600 chatter messages in 12 chunks of 50; returns its file's path.
+fn finished_bag(dir: &Path) -> std::path::PathBuf {
+    let mut w = new_writer(dir, WriterOptions::default());
+    let id = topic(&mut w, "/chatter");
+    let mut now = 1_000_000_000;
+    for i in 0..600u64 {
+        let t = 1_000_000_000 + i * 1_000_000;
+        w.write(id, t, t, &cdr_string(&format!("m{i}"))).expect("write");
+        if (i + 1) % 50 == 0 {
+            now += 1_000_000_000;
+            w.tick(now).expect("flush");
+        }
+    }
+    w.finish().expect("finish");
+    let name = dir.file_name().expect("name").to_string_lossy().into_owned();
+    dir.join(format!("{name}_0.mcap"))
+}
+
+#[test]
+fn issue_19_a_bad_middle_chunk_is_skipped_the_rest_recovered_and_the_original_kept() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let dir = tmp.path().join("bag");
+    let file = finished_bag(&dir);
+    let mut bytes = std::fs::read(&file).expect("read");
+    let summary = mcap::Summary::read(&bytes).expect("summary").expect("some");
+    let bad = &summary.chunk_indexes[5];
+    let (start, end) = (bad.chunk_start_offset, bad.chunk_start_offset + bad.chunk_length);
+    let bad_times: BTreeSet<u64> = summary.stream_chunk(&bytes, bad).expect("chunk").map(|m| m.expect("m").log_time).collect();
+    let mid = usize::try_from((start + end) / 2).expect("usize");
+    for b in &mut bytes[mid..mid + 16] {
+        *b ^= 0xa5;
+    }
+    std::fs::write(&file, &bytes).expect("damage");
+
+    let report = recover_bag(&dir, &mut |_| {}).expect("recover");
+    let rcp_bagfile::FileRecovery::Rebuilt { kept_as, messages, lost, .. } = &report.files[0] else {
+        panic!("a file with a bad chunk must be rebuilt: {:?}", report.files);
+    };
+    // The damaged original is still there, byte for byte, beside the rebuilt file.
+    assert_eq!(kept_as, &dir.join("bag_0.mcap.damaged"));
+    assert_eq!(std::fs::read(kept_as).expect("kept"), bytes);
+    // Every chunk after the bad one is read back; only the bad chunk's 50 messages are missing.
+    let want: Vec<u64> = (0..600u64).map(|i| 1_000_000_000 + i * 1_000_000).filter(|t| !bad_times.contains(t)).collect();
+    assert_eq!(bad_times.len(), 50);
+    assert_eq!(*messages, 550);
+    assert_eq!(log_times(&dir), want);
+    assert_eq!(report.metadata.message_count, 550);
+    // The loss is reported: where, why, and what it held.
+    assert_eq!(lost.len(), 1, "{lost:?}");
+    assert_eq!((lost[0].start, lost[0].end), (start, end));
+    assert_eq!(lost[0].messages_by_topic.get("/chatter"), Some(&50), "{lost:?}");
+    assert!(!lost[0].reason.is_empty());
+    // metadata.yaml changed (counts): the old one is kept too.
+    assert_eq!(report.metadata_kept_as.as_deref(), Some(dir.join("metadata.yaml.damaged").as_path()));
+    // The rebuilt bag has nothing wrong any more: a second recover leaves it as it is.
+    let again = recover_bag(&dir, &mut |_| {}).expect("again");
+    assert!(matches!(again.files[0], rcp_bagfile::FileRecovery::Complete { .. }), "{:?}", again.files);
+    assert!(again.metadata_kept_as.is_none());
+}
+
+#[test]
+fn a_sound_finished_bag_is_left_untouched() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let dir = tmp.path().join("bag");
+    let file = finished_bag(&dir);
+    let before = std::fs::read(&file).expect("read");
+    let report = recover_bag(&dir, &mut |_| {}).expect("recover");
+    assert!(matches!(report.files[0], rcp_bagfile::FileRecovery::Complete { .. }));
+    assert_eq!(std::fs::read(&file).expect("read"), before);
+    let names: BTreeSet<String> =
+        std::fs::read_dir(&dir).expect("ls").map(|e| e.expect("e").file_name().to_string_lossy().into_owned()).collect();
+    assert_eq!(names, BTreeSet::from(["bag_0.mcap".to_string(), "metadata.yaml".to_string()]));
+}
