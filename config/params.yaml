@@ -31,9 +31,13 @@ recorder:
     exclude_topics: []
     exclude_regex: ""
     reader_depth: 1000
-    split_max_bytes: 0
-    split_max_duration_s: 0.0
+    # A new file at 512 MiB or 10 minutes (0 turns either off): a crash or a bad sector costs one file.
+    split_max_bytes: 536870912
+    split_max_duration_s: 600.0
+    # Chunks reach the OS at least every flush_interval_s (what a kill -9 can lose) and the disk at least
+    # every fsync_interval_s (what a power cut can lose; 0 = after every chunk).
     flush_interval_s: 1.0
+    fsync_interval_s: 1.0
     compression: zstd
 rcp_gateway:
   ros__parameters:

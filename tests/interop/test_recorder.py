@@ -362,3 +362,60 @@ def test_kill_9_then_recover_keeps_everything_up_to_the_last_flush(procs, peer, 
     must_have = sum(1 for s in sent_at if s < killed_at - 1.5)
     print(f"kill -9: sent {len(sent_at)}, recovered {len(values)}, required at least {must_have}")
     assert len(values) >= must_have
+
+
+TEXT_TOPIC = "/probe/text"
+
+
+def test_kill_9_mid_run_then_the_next_recorder_recovers_the_bag_it_left_open(procs, peer, domain_id, tmp_path):
+    """Issue 19, durability: the recorder is killed with SIGKILL while messages flow. Started again on the same
+    folder, it recovers the bag the killed one left open (the file as the kill left it kept as `.damaged`), and
+    rosbags' AnyReader, mcap-ros2-support and `rcp_bag info` read that bag whole, without an error or a warning.
+    Chunks reach the OS at least every flush interval (1 s) and a SIGKILL takes nothing the OS has, so what was
+    sent more than that (plus a delivery margin) before the kill is in the bag, as a gapless prefix."""
+    from std_msgs.msg import String
+
+    from bag_readers import decode_all_with_mcap_ros2, read_all_with_anyreader
+
+    period_s = 0.01
+    out = tmp_path / "bags"
+    rec = start_recorder(procs, domain_id, out)
+    pub = peer.node.create_publisher(String, TEXT_TOPIC, latched_qos(1000))
+    wait_matched(pub, TEXT_TOPIC)
+    sent_at: list[float] = []
+    t = time.monotonic()
+    deadline = t + 4.0
+    while time.monotonic() < deadline:
+        pub.publish(String(data=str(len(sent_at))))
+        sent_at.append(time.monotonic())
+        t += period_s
+        time.sleep(max(0.0, t - time.monotonic()))
+    killed_at = time.monotonic()
+    assert stop(rec, signal.SIGKILL) == -signal.SIGKILL
+    first = bag_dir(out)
+    marker = first / ".recording"
+    assert marker.exists(), "a bag being written is marked open"
+
+    again = start_recorder(procs, domain_id, out)
+    wait_for(lambda: not marker.exists() or again.poll() is not None, 60,
+             "the restarted recorder to recover the bag the killed one left open")
+    assert again.poll() is None, procs.log_of(again)
+    assert "bag recovered" in procs.log_of(again), procs.log_of(again)
+    assert list(first.glob("*.mcap.damaged")), "the file as the kill left it is kept beside the recovered one"
+
+    read = read_all_with_anyreader(first)
+    decoded, refused = decode_all_with_mcap_ros2(first)
+    assert decoded == read and not refused
+    info = subprocess.run([str(binary("rcp_bag")), "info", str(first)], capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0, info.stderr
+    assert f"Messages:          {sum(read.values())}" in info.stdout, info.stdout
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([first]) as reader:
+        conns = [c for c in reader.connections if c.topic == TEXT_TOPIC]
+        values = [int(reader.deserialize(raw, c.msgtype).data) for c, _t, raw in reader.messages(connections=conns)]
+    assert values == list(range(len(values))), "a gapless prefix of what was sent"
+    must_have = sum(1 for s in sent_at if s < killed_at - 1.5)
+    print(f"kill -9 then restart: sent {len(sent_at)}, recovered {len(values)}, required at least {must_have}")
+    assert len(values) >= must_have
+    assert stop(again) == 0, procs.log_of(again)

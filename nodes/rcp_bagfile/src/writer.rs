@@ -1,9 +1,16 @@
 //! The bag writer: rosbag2-layout directory, MCAP files split by size or duration, chunks flushed on a
-//! time budget, transient-local topics repeated at the start of every split file, session markers.
+//! time budget and synced to disk on another, transient-local topics repeated at the start of every
+//! split file, session markers.
+//!
+//! Durability, in order: a chunk is closed and handed to the OS once it holds `chunk_size_bytes` or
+//! once data waited `flush_interval_ns` (what a `kill -9` can lose); closed chunks are synced to the
+//! disk (`sync_data`) at least every `fsync_interval_ns`, after every chunk when it is 0 (what a power
+//! cut or kernel crash can lose, plus the open chunk); a new file's directory entry and every
+//! metadata.yaml are synced too (see [`crate::durable`]).
 //!
 //! Time is an argument everywhere (`log_time_ns` of messages, `now_ns` of [`BagWriter::tick`]), so
-//! flushing and splitting are testable without a clock. The decisions themselves are pure functions
-//! ([`split_due`], [`flush_due`]).
+//! flushing, syncing and splitting are testable without a clock. The decisions themselves are pure
+//! functions ([`split_due`], [`flush_due`], [`sync_due`]).
 use std::collections::{BTreeMap, HashSet, VecDeque};
 use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
@@ -53,6 +60,9 @@ pub struct WriterOptions {
     pub chunk_size_bytes: u64,
     /// The longest time data may sit in an unflushed chunk: what a hard kill can lose.
     pub flush_interval_ns: u64,
+    /// The longest time a closed chunk may stay unsynced to the disk (0: sync after every chunk): what
+    /// a power cut can lose on top of the open chunk.
+    pub fsync_interval_ns: u64,
     pub compression: ChunkCompression,
     /// `ros_distro` in metadata.yaml.
     pub ros_distro: String,
@@ -67,6 +77,7 @@ impl Default for WriterOptions {
             split_max_duration_ns: None,
             chunk_size_bytes: 1024 * 1024,
             flush_interval_ns: 1_000_000_000,
+            fsync_interval_ns: 1_000_000_000,
             compression: ChunkCompression::Zstd,
             ros_distro: "jazzy".to_string(),
             transient_local_default_depth: 1,
@@ -109,6 +120,14 @@ pub fn split_due(opts: &WriterOptions, file_bytes: u64, file_start_ns: Option<u6
 pub fn flush_due(interval_ns: u64, last_flush_ns: u64, now_ns: u64, dirty: bool) -> bool {
     dirty && now_ns.saturating_sub(last_flush_ns) >= interval_ns
 }
+
+/// Should closed chunks be synced to the disk now? Pure. `interval_ns` 0: whenever one is unsynced.
+pub fn sync_due(interval_ns: u64, last_sync_ns: u64, now_ns: u64, unsynced: bool) -> bool {
+    unsynced && (interval_ns == 0 || now_ns.saturating_sub(last_sync_ns) >= interval_ns)
+}
+
+/// Uncompressed bytes a message adds to its chunk: the record's prefix and header, then its data.
+const MESSAGE_RECORD_OVERHEAD: u64 = 9 + 2 + 4 + 8 + 8;
 
 /// Directory name of a bag started at `start_ns`: UTC, sortable, no characters a filesystem dislikes.
 pub fn bag_dir_name(start_ns: u64) -> String {
@@ -179,6 +198,14 @@ struct OpenFile {
     message_count: u64,
     dirty: bool,
     last_flush_ns: u64,
+    /// Uncompressed bytes in the open chunk (chunks are closed here, not by the MCAP writer, so that
+    /// every closed chunk passes through the sync policy).
+    chunk_bytes: u64,
+    /// A second handle of the file, to sync it under the buffered writer.
+    sync_handle: File,
+    /// Chunks were handed to the OS since the last sync.
+    unsynced: bool,
+    last_sync_ns: u64,
 }
 
 impl std::fmt::Debug for OpenFile {
@@ -332,31 +359,33 @@ impl BagWriter {
         self.tick(log_time_ns)
     }
 
-    /// Flushes the open chunk when the flush budget is used up. Call it at least every
-    /// `flush_interval_ns` even when no message arrives.
+    /// Closes the open chunk when it is full or the flush budget is used up, and syncs closed chunks
+    /// to the disk when the sync budget is. Call it at least every `flush_interval_ns` even when no
+    /// message arrives.
     pub fn tick(&mut self, now_ns: u64) -> Result<()> {
         if self.failed {
             return Err(BagError::WriterFailed);
         }
-        let interval = self.opts.flush_interval_ns;
+        let (interval, chunk_size, fsync) = (self.opts.flush_interval_ns, self.opts.chunk_size_bytes, self.opts.fsync_interval_ns);
         let Some(file) = self.current.as_mut() else {
             return Ok(());
         };
         if file.last_flush_ns == 0 {
             file.last_flush_ns = now_ns;
         }
-        if flush_due(interval, file.last_flush_ns, now_ns, file.dirty) {
-            file.last_flush_ns = now_ns;
-            file.dirty = false;
-            if let Err(source) = file.mcap.flush() {
-                self.failed = true;
-                return Err(BagError::Write {
-                    path: file.path.clone(),
-                    source,
-                });
+        let result = (|| -> Result<()> {
+            if flush_due(interval, file.last_flush_ns, now_ns, file.dirty) || (file.dirty && file.chunk_bytes >= chunk_size) {
+                file.close_chunk(now_ns)?;
             }
+            if sync_due(fsync, file.last_sync_ns, now_ns, file.unsynced) {
+                file.sync(now_ns)?;
+            }
+            Ok(())
+        })();
+        if result.is_err() {
+            self.failed = true;
         }
-        Ok(())
+        result
     }
 
     /// Marks a session boundary; written at once (outside chunks) so a crash keeps it.
@@ -447,6 +476,7 @@ impl BagWriter {
         file.end_ns = file.end_ns.max(log);
         file.message_count += 1;
         file.dirty = true;
+        file.chunk_bytes += MESSAGE_RECORD_OVERHEAD + data.len() as u64;
         // Counted per copy in a file (repeats at splits included), so metadata.yaml matches the files.
         self.topics[topic.0].count += 1;
         Ok(())
@@ -458,13 +488,13 @@ impl BagWriter {
             name: SESSION_RECORD.to_string(),
             metadata: event.to_record(),
         };
-        file.mcap
-            .write_metadata(&record)
-            .and_then(|()| file.mcap.flush())
-            .map_err(|source| BagError::Write {
-                path: file.path.clone(),
-                source,
-            })
+        file.mcap.write_metadata(&record).map_err(|source| BagError::Write {
+            path: file.path.clone(),
+            source,
+        })?;
+        // Kept by a hard kill at once, and by a power cut once synced (at the next tick when due).
+        let now = file.last_flush_ns;
+        file.close_chunk(now)
     }
 
     fn roll(&mut self) -> Result<()> {
@@ -495,6 +525,9 @@ impl BagWriter {
         let name = format!("{}_{index}.mcap", self.base_name);
         let path = self.dir.join(&name);
         let file = File::create(&path).map_err(io_err(&path))?;
+        let sync_handle = file.try_clone().map_err(io_err(&path))?;
+        // The new file's name must survive a power cut as well as its data.
+        crate::durable::sync_dir(&self.dir)?;
         let bytes = Arc::new(AtomicU64::new(0));
         let out = CountingWriter {
             inner: BufWriter::with_capacity(256 * 1024, file),
@@ -516,7 +549,7 @@ impl BagWriter {
             .library(LIBRARY)
             .compression(compression)
             .compression_threads(0)
-            .chunk_size(Some(self.opts.chunk_size_bytes))
+            .chunk_size(None)
             .create(out)
             .map_err(wrap)?;
         let mut channels = Vec::with_capacity(self.topics.len());
@@ -534,6 +567,10 @@ impl BagWriter {
             message_count: 0,
             dirty: false,
             last_flush_ns: 0,
+            chunk_bytes: 0,
+            sync_handle,
+            unsynced: false,
+            last_sync_ns: 0,
         });
         Ok(())
     }
@@ -567,6 +604,26 @@ impl BagWriter {
             })?;
         inner.sync_all().map_err(io_err(&file.path))?;
         self.finished_files.push(info);
+        Ok(())
+    }
+}
+
+impl OpenFile {
+    /// Ends the open chunk and hands it to the OS: from here a hard kill of the process keeps it.
+    fn close_chunk(&mut self, now_ns: u64) -> Result<()> {
+        self.mcap.flush().map_err(|source| BagError::Write { path: self.path.clone(), source })?;
+        self.last_flush_ns = now_ns;
+        self.dirty = false;
+        self.chunk_bytes = 0;
+        self.unsynced = true;
+        Ok(())
+    }
+
+    /// Puts every chunk handed to the OS on the disk: from here a power cut keeps them.
+    fn sync(&mut self, now_ns: u64) -> Result<()> {
+        self.sync_handle.sync_data().map_err(io_err(&self.path))?;
+        self.unsynced = false;
+        self.last_sync_ns = now_ns;
         Ok(())
     }
 }
@@ -674,6 +731,15 @@ mod tests {
         assert!(flush_due(1000, 0, 1000, true));
         assert!(!flush_due(1000, 0, 5000, false));
         assert!(!flush_due(1000, 5000, 10, true), "a clock step back must not flush every call");
+    }
+
+    #[test]
+    fn sync_waits_for_its_interval_unless_it_is_zero() {
+        assert!(!sync_due(1000, 0, 999, true));
+        assert!(sync_due(1000, 0, 1000, true));
+        assert!(!sync_due(1000, 0, 5000, false), "nothing to sync");
+        assert!(sync_due(0, 5000, 5000, true), "0: after every chunk");
+        assert!(!sync_due(0, 0, 5000, false));
     }
 
     #[test]

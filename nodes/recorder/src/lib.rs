@@ -4,8 +4,10 @@
 //! late ones too, with readers of each publisher's reliability and durability ([`select`]), and writes one
 //! bag per run into `<output_dir>/<UTC start>/` through `rcp_bagfile` ([`recording`]): schemas from
 //! `rcp_msgs` (an unknown type is recorded with an empty schema and a warning, once), QoS profiles and type
-//! hashes in channel metadata, splits by size or duration, chunks flushed at least once a second, RCP
-//! sessions marked from `/rcp/transcript`. SIGINT/SIGTERM finish the bag (summary and metadata.yaml).
+//! hashes in channel metadata, files split at 512 MiB or 10 minutes, chunks flushed at least once a second and
+//! synced to disk every `fsync_interval_s`, RCP sessions marked from `/rcp/transcript`. SIGINT/SIGTERM finish
+//! the bag (summary and metadata.yaml). A bag a recorder killed hard left open is recovered by the next
+//! recorder started on the same folder ([`leftover`]).
 //!
 //! What is recorded by default: every ROS topic (`rt/` DDS topics), `/rosout` and `/parameter_events`
 //! included, as `ros2 bag record --all` does; services (`rq/`, `rr/`) and DDS-internal topics
@@ -13,6 +15,7 @@
 //! events) are left out, so it never records itself.
 
 pub mod dds;
+pub mod leftover;
 pub mod params;
 pub mod recording;
 pub mod select;
@@ -87,6 +90,14 @@ pub async fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RecordRep
     let parent = config.output_dir.clone().unwrap_or_else(|| p.output_path(&config.base_dir));
     let recording = Recording::create_in(&parent, dds::now_ns(), opts)?;
     let dir = recording.dir();
+    // Bags an earlier recorder left open (killed hard): recovered beside this run, which does not wait.
+    let leftovers = leftover::left_open(&parent, &dir);
+    if !leftovers.is_empty() {
+        std::thread::Builder::new()
+            .name("bag-recovery".into())
+            .spawn(move || leftover::recover_all(&leftovers))
+            .map_err(RecorderError::Thread)?;
+    }
     let capacity = usize::try_from(p.queue_capacity).unwrap_or(20_000).max(16);
     let (tx, rx) = mpsc::channel::<Event>(capacity);
     let writer = std::thread::Builder::new()

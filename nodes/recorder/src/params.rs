@@ -31,7 +31,8 @@ pub struct RecorderParams {
     pub discovery_period_s: f64,
     /// Samples waiting between the readers and the file writer; a full queue slows the readers down.
     pub queue_capacity: i64,
-    /// Start a new file once the current one holds this many bytes (0: never by size).
+    /// Start a new file once the current one holds this many bytes (0: never by size). On by default, so
+    /// that a long run is many files and damage to one (or a file a crash left open) costs only that one.
     pub split_max_bytes: i64,
     /// Start a new file once the current one spans this many seconds (0: never by duration).
     pub split_max_duration_s: f64,
@@ -39,9 +40,16 @@ pub struct RecorderParams {
     pub chunk_size_bytes: i64,
     /// The longest time a message may sit in an unflushed chunk: what a hard kill can lose (at most 1 s).
     pub flush_interval_s: f64,
+    /// The longest time a closed chunk may wait before it is synced to the disk (`sync_data`); 0: after
+    /// every chunk. What a power cut or kernel crash can lose, plus the open chunk.
+    pub fsync_interval_s: f64,
     /// Chunk compression: `zstd`, `lz4` or `none`.
     pub compression: String,
 }
+
+/// Files are split at 512 MiB or 10 minutes, whichever comes first, unless configured otherwise.
+pub const DEFAULT_SPLIT_MAX_BYTES: i64 = 512 * 1024 * 1024;
+pub const DEFAULT_SPLIT_MAX_DURATION_S: f64 = 600.0;
 
 impl Default for RecorderParams {
     fn default() -> Self {
@@ -54,10 +62,11 @@ impl Default for RecorderParams {
             reader_depth: 1000,
             discovery_period_s: 0.25,
             queue_capacity: 20_000,
-            split_max_bytes: 0,
-            split_max_duration_s: 0.0,
+            split_max_bytes: DEFAULT_SPLIT_MAX_BYTES,
+            split_max_duration_s: DEFAULT_SPLIT_MAX_DURATION_S,
             chunk_size_bytes: 1024 * 1024,
             flush_interval_s: 1.0,
+            fsync_interval_s: 1.0,
             compression: "zstd".into(),
         }
     }
@@ -79,6 +88,7 @@ impl NodeParams for RecorderParams {
         ParamError::check_range("split_max_duration_s", self.split_max_duration_s, 0.0, 1e9)?;
         ParamError::check_range("chunk_size_bytes", self.chunk_size_bytes as f64, 1024.0, 1e9)?;
         ParamError::check_range("flush_interval_s", self.flush_interval_s, 0.01, 1.0)?;
+        ParamError::check_range("fsync_interval_s", self.fsync_interval_s, 0.0, 3600.0)?;
         self.chunk_compression()?;
         Ok(())
     }
@@ -110,6 +120,7 @@ impl RecorderParams {
             split_max_duration_ns: (self.split_max_duration_s > 0.0).then_some((self.split_max_duration_s * 1e9) as u64),
             chunk_size_bytes: positive(self.chunk_size_bytes).unwrap_or(1024 * 1024),
             flush_interval_ns: (self.flush_interval_s.clamp(0.01, 1.0) * 1e9) as u64,
+            fsync_interval_ns: (self.fsync_interval_s.clamp(0.0, 3600.0) * 1e9) as u64,
             compression: self.chunk_compression()?,
             ros_distro: ros_distro.to_owned(),
             ..WriterOptions::default()
@@ -152,8 +163,12 @@ mod tests {
         assert!(sel.selects("/rosout"));
         let w = p.writer_options("jazzy").expect("options");
         assert_eq!(w.flush_interval_ns, 1_000_000_000);
-        assert_eq!(w.split_max_bytes, None);
-        assert_eq!(w.split_max_duration_ns, None);
+        assert_eq!(w.fsync_interval_ns, 1_000_000_000);
+        assert_eq!(w.split_max_bytes, Some(512 * 1024 * 1024), "split on by default (issue 19)");
+        assert_eq!(w.split_max_duration_ns, Some(600_000_000_000));
+        let off = RecorderParams { split_max_bytes: 0, split_max_duration_s: 0.0, fsync_interval_s: 0.0, ..RecorderParams::default() };
+        let w = off.writer_options("jazzy").expect("options");
+        assert_eq!((w.split_max_bytes, w.split_max_duration_ns, w.fsync_interval_ns), (None, None, 0), "0 turns each off / syncs every chunk");
         assert_eq!(w.compression, ChunkCompression::Zstd);
     }
 
@@ -176,12 +191,13 @@ mod tests {
     fn bad_values_are_refused_with_the_parameter_named() {
         let bad = [
             RecorderParams { flush_interval_s: 2.0, ..RecorderParams::default() },
+            RecorderParams { fsync_interval_s: -1.0, ..RecorderParams::default() },
             RecorderParams { compression: "gzip".into(), ..RecorderParams::default() },
             RecorderParams { exclude_regex: "(".into(), ..RecorderParams::default() },
             RecorderParams { reader_depth: 0, ..RecorderParams::default() },
             RecorderParams { output_dir: " ".into(), ..RecorderParams::default() },
         ];
-        let names = ["flush_interval_s", "compression", "exclude_regex", "reader_depth", "output_dir"];
+        let names = ["flush_interval_s", "fsync_interval_s", "compression", "exclude_regex", "reader_depth", "output_dir"];
         for (p, name) in bad.iter().zip(names) {
             let e = p.validate().expect_err(name).to_string();
             assert!(e.contains(name), "{e}");

@@ -59,6 +59,9 @@ impl Recording {
                 other => break other?,
             }
         };
+        // Marked open until finished: a recorder killed before that leaves the mark, and the next one
+        // recovers the bag (see [`crate::leftover`]).
+        crate::leftover::mark_open(writer.dir())?;
         info!(dir = %writer.dir().display(), "recording");
         Ok(Self::with_writer(writer))
     }
@@ -122,10 +125,12 @@ impl Recording {
         Ok(())
     }
 
-    /// Closes the last file with its summary and writes metadata.yaml.
+    /// Closes the last file with its summary, writes metadata.yaml and removes the open mark.
     pub fn finish(self) -> Result<(BagMetadata, RecordingStats), BagError> {
         let stats = self.stats;
+        let dir = self.writer.dir().to_owned();
         let meta = self.writer.finish()?;
+        crate::leftover::mark_finished(&dir)?;
         Ok((meta, stats))
     }
 }
@@ -202,6 +207,16 @@ mod tests {
         assert!(b.dir().to_string_lossy().ends_with("-1"), "{}", b.dir().display());
         a.finish().expect("finish");
         b.finish().expect("finish");
+    }
+
+    #[test]
+    fn a_bag_is_marked_open_until_finished() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let r = Recording::create_in(dir.path(), 1_700_000_000_000_000_000, WriterOptions::default()).expect("create");
+        let bag = r.dir();
+        assert!(bag.join(crate::leftover::OPEN_MARKER).exists());
+        r.finish().expect("finish");
+        assert!(!bag.join(crate::leftover::OPEN_MARKER).exists());
     }
 
     #[test]
