@@ -29,6 +29,10 @@ pub enum BagError {
     },
     #[error("{path}: file ends at byte {offset} in the middle of a record (unfinished recording? try `rcp_bag recover`)")]
     Truncated { path: PathBuf, offset: u64 },
+    #[error("{path}: {what} at byte {offset} claims {len} bytes, beyond the file's {file_len} (a damaged or crafted file; try `rcp_bag recover`)")]
+    LengthBeyondFile { path: PathBuf, what: &'static str, offset: u64, len: u64, file_len: u64 },
+    #[error("{path}: {len} bytes, more than the {limit} a metadata.yaml may have")]
+    MetadataTooLarge { path: PathBuf, len: u64, limit: u64 },
     #[error("{path}: MCAP profile is `{profile}`, expected `ros2`")]
     WrongProfile { path: PathBuf, profile: String },
     #[error("{path}: message on channel {channel} that no channel record declared")]

@@ -12,6 +12,8 @@ use crate::error::{io_err, BagError, Result};
 
 /// File name of the bag description.
 pub const METADATA_FILE: &str = "metadata.yaml";
+/// The largest metadata.yaml read: a bag of thousands of topics and files has a few hundred KiB.
+pub const MAX_METADATA_BYTES: u64 = 64 * 1024 * 1024;
 /// The metadata.yaml version written (Jazzy and Kilted write 9; rosbags reads up to 9).
 pub const METADATA_VERSION: u32 = 9;
 /// Name and key of the MCAP metadata record holding the same YAML.
@@ -115,8 +117,13 @@ impl BagMetadata {
             })
     }
 
+    /// Reads `dir/metadata.yaml`; one larger than [`MAX_METADATA_BYTES`] is refused before it is read.
     pub fn read(dir: &Path) -> Result<Self> {
         let path = dir.join(METADATA_FILE);
+        let len = std::fs::metadata(&path).map_err(io_err(&path))?.len();
+        if len > MAX_METADATA_BYTES {
+            return Err(BagError::MetadataTooLarge { path, len, limit: MAX_METADATA_BYTES });
+        }
         let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
         Self::from_yaml(&text, &path)
     }

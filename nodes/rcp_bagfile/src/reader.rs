@@ -151,7 +151,14 @@ pub(crate) fn topic_info(c: &mcap::records::Channel, schemas: &HashMap<u16, Stri
     }
 }
 
-fn read_at(file: &mut File, path: &Path, offset: u64, len: u64) -> Result<Vec<u8>> {
+/// Reads `len` bytes at `offset`, `what` naming them in the error. Every offset and length read
+/// from the file itself comes through here, and is checked against the file's size before anything
+/// is allocated: a damaged or crafted length is an error, never a huge allocation.
+fn read_at(file: &mut File, path: &Path, what: &'static str, offset: u64, len: u64) -> Result<Vec<u8>> {
+    let file_len = file.metadata().map_err(io_err(path))?.len();
+    if offset.checked_add(len).is_none_or(|end| end > file_len) {
+        return Err(BagError::LengthBeyondFile { path: path.into(), what, offset, len, file_len });
+    }
     let mut buf = vec![0; usize::try_from(len).map_err(|_| BagError::Truncated { path: path.into(), offset })?];
     file.seek(SeekFrom::Start(offset)).map_err(io_err(path))?;
     file.read_exact(&mut buf).map_err(io_err(path))?;
@@ -198,7 +205,7 @@ fn read_summary(path: &Path) -> Result<Option<FileStats>> {
     if size < 2 * magic_len + FOOTER_LEN {
         return Ok(None);
     }
-    let head = read_at(&mut file, path, 0, magic_len)?;
+    let head = read_at(&mut file, path, "the magic", 0, magic_len)?;
     if head != MAGIC {
         return Err(BagError::Mcap {
             path: path.into(),
@@ -206,7 +213,7 @@ fn read_summary(path: &Path) -> Result<Option<FileStats>> {
             source: mcap::McapError::BadMagic,
         });
     }
-    let tail = read_at(&mut file, path, size - magic_len - FOOTER_LEN, magic_len + FOOTER_LEN)?;
+    let tail = read_at(&mut file, path, "the footer", size - magic_len - FOOTER_LEN, magic_len + FOOTER_LEN)?;
     let footer_ok = tail[0] == 0x02 && tail[1..9] == 20u64.to_le_bytes() && tail[FOOTER_LEN as usize..] == *MAGIC;
     if !footer_ok {
         return Ok(None);
@@ -218,7 +225,7 @@ fn read_summary(path: &Path) -> Result<Option<FileStats>> {
     if summary_start == 0 || summary_start < magic_len || summary_start > footer_start {
         return Ok(None);
     }
-    let buf = read_at(&mut file, path, summary_start, footer_start - summary_start)?;
+    let buf = read_at(&mut file, path, "the summary section", summary_start, footer_start - summary_start)?;
     let records = records_of(path, summary_start, &buf)?;
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels = Vec::new();
@@ -239,11 +246,11 @@ fn read_summary(path: &Path) -> Result<Option<FileStats>> {
         return Ok(None);
     };
     // The header's profile, without reading the data section.
-    let header = read_at(&mut file, path, magic_len, 9.min(size))?;
+    let header = read_at(&mut file, path, "the header record", magic_len, 9.min(size))?;
     let mut hl = [0u8; 8];
     hl.copy_from_slice(&header[1..9]);
     let header_len = u64::from_le_bytes(hl).min(size);
-    let body = read_at(&mut file, path, magic_len + 9, header_len)?;
+    let body = read_at(&mut file, path, "the header record", magic_len + 9, header_len)?;
     match mcap::parse_record(header[0], &body) {
         Ok(Record::Header(h)) => check_profile(path, &h.profile)?,
         Ok(_) | Err(_) => {
@@ -256,7 +263,7 @@ fn read_summary(path: &Path) -> Result<Option<FileStats>> {
     }
     let mut session_events = Vec::new();
     for m in meta_index {
-        let rec = read_at(&mut file, path, m.offset, m.length)?;
+        let rec = read_at(&mut file, path, "a metadata index entry", m.offset, m.length)?;
         for r in records_of(path, m.offset, &rec)? {
             if let Record::Metadata(md) = r {
                 session_events.push(parse_session(path, &md.metadata)?);

@@ -170,9 +170,17 @@ impl RecordStream {
 /// for single messages larger than that).
 const MAX_UNCOMPRESSED_CHUNK: u64 = 1 << 30;
 
+/// However well data compresses, a chunk's claimed uncompressed size beyond this many times its
+/// compressed size (plus [`MIN_RATIO_ALLOWANCE`]) is taken for a damaged or crafted header, so that a
+/// few bytes of file cannot make the decompressor allocate a gigabyte.
+const MAX_COMPRESSION_RATIO: u64 = 1024;
+const MIN_RATIO_ALLOWANCE: u64 = 16 * 1024 * 1024;
+
 /// Checks a chunk's claimed sizes; gives the record length limit to read its contents with.
 pub(crate) fn check_chunk(header: &mcap::records::ChunkHeader, data_len: usize) -> mcap::McapResult<usize> {
+    let ratio_limit = (data_len as u64).saturating_mul(MAX_COMPRESSION_RATIO).saturating_add(MIN_RATIO_ALLOWANCE);
     let too_big = header.uncompressed_size > MAX_UNCOMPRESSED_CHUNK
+        || header.uncompressed_size > ratio_limit
         || header.compressed_size > data_len as u64
         || (header.compression.is_empty() && header.uncompressed_size != header.compressed_size);
     if too_big {

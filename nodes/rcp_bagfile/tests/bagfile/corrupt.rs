@@ -94,3 +94,58 @@ proptest! {
         read_everything(&file);
     }
 }
+
+/// Offsets of the records with `opcode` in the summary section of a finished file.
+fn summary_records(file: &[u8], opcode: u8) -> Vec<usize> {
+    let footer = file.len() - 8 - 29;
+    let start = u64::from_le_bytes(file[footer + 9..footer + 17].try_into().expect("8 bytes")) as usize;
+    let mut out = Vec::new();
+    let mut pos = start;
+    while pos + 9 <= footer {
+        let len = u64::from_le_bytes(file[pos + 1..pos + 9].try_into().expect("8 bytes")) as usize;
+        if file[pos] == opcode {
+            out.push(pos);
+        }
+        pos += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn issue_19_a_crafted_metadata_index_length_is_an_error_not_an_allocation() {
+    let mut file = valid_file();
+    let indexes = summary_records(&file, 0x0d);
+    assert!(!indexes.is_empty());
+    for pos in indexes {
+        // Metadata index: offset u64, then length u64. 2^62 bytes would abort the process if allocated.
+        file[pos + 17..pos + 25].copy_from_slice(&(1u64 << 62).to_le_bytes());
+    }
+    let tmp = tempfile::tempdir().expect("tmp");
+    let f = tmp.path().join("b_0.mcap");
+    std::fs::write(&f, &file).expect("write");
+    let err = FileStats::read(&f).expect_err("crafted length");
+    assert!(matches!(err, BagError::LengthBeyondFile { len, .. } if len == 1 << 62), "{err}");
+    assert!(err.to_string().contains("metadata index"), "{err}");
+}
+
+#[test]
+fn issue_19_a_chunk_claiming_far_more_than_it_can_hold_is_refused() {
+    let mut file = valid_file();
+    let summary = mcap::Summary::read(&file).expect("summary").expect("some");
+    let pos = summary.chunk_indexes[0].chunk_start_offset as usize;
+    // Chunk: opcode, length, start time, end time, then the uncompressed size: a gigabyte in a few bytes.
+    file[pos + 25..pos + 33].copy_from_slice(&((1u64 << 30) - 1).to_le_bytes());
+    let tmp = tempfile::tempdir().expect("tmp");
+    std::fs::write(tmp.path().join("b_0.mcap"), &file).expect("write");
+    let r: Result<Vec<_>, _> = Bag::open(tmp.path()).expect("open").messages(MessageFilter::default()).expect("m").collect();
+    assert!(matches!(r, Err(BagError::Mcap { source: mcap::McapError::ChunkTooLarge(_), .. })), "{r:?}");
+}
+
+#[test]
+fn issue_19_an_oversized_metadata_yaml_is_refused_by_its_size() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let f = std::fs::File::create(tmp.path().join("metadata.yaml")).expect("create");
+    f.set_len(rcp_bagfile::metadata::MAX_METADATA_BYTES + 1).expect("sparse");
+    let err = Bag::open(tmp.path()).expect_err("too large");
+    assert!(matches!(err, BagError::MetadataTooLarge { .. }), "{err}");
+}
