@@ -35,7 +35,8 @@ pub fn unique_temp_name(name: &str) -> String {
 
 /// Gives the file at `path` a second name, `<name>.<suffix>` (or `<name>.<suffix>.1`, `.2`, ... when
 /// taken), without copying or touching its bytes, and returns it. A hard link never replaces an
-/// existing file, so nothing kept aside before is lost.
+/// existing file, so nothing kept aside before is lost. On a filesystem without hard links the file
+/// is renamed to a name that does not exist instead (then `path` is free until the caller fills it).
 pub fn keep_aside(path: &Path, suffix: &str) -> Result<PathBuf> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     for n in 0u32.. {
@@ -44,6 +45,13 @@ pub fn keep_aside(path: &Path, suffix: &str) -> Result<PathBuf> {
         match std::fs::hard_link(path, &target) {
             Ok(()) => return Ok(target),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::Unsupported | std::io::ErrorKind::PermissionDenied) => {
+                if target.exists() {
+                    continue;
+                }
+                std::fs::rename(path, &target).map_err(io_err(&target))?;
+                return Ok(target);
+            }
             Err(e) => return Err(io_err(&target)(e)),
         }
     }

@@ -28,13 +28,14 @@ const SCAN_WINDOW: usize = 1 << 20;
 
 /// Random access to the bytes of one file.
 pub trait Source {
-    fn len(&self) -> u64;
-    /// Fills `buf` from `offset`; the range lies within `len()`.
+    /// The file's size in bytes.
+    fn size(&self) -> u64;
+    /// Fills `buf` from `offset`; the range lies within `size()`.
     fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()>;
 }
 
 impl Source for &[u8] {
-    fn len(&self) -> u64 {
+    fn size(&self) -> u64 {
         <[u8]>::len(self) as u64
     }
     fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
@@ -60,7 +61,7 @@ impl FileSource {
 }
 
 impl Source for FileSource {
-    fn len(&self) -> u64 {
+    fn size(&self) -> u64 {
         self.len
     }
     fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
@@ -113,7 +114,7 @@ struct Bad {
 impl<S: Source> Salvage<S> {
     pub fn new(mut src: S) -> Result<Self, SalvageError> {
         let mut magic = [0u8; 8];
-        if src.len() < MAGIC.len() as u64 {
+        if src.size() < MAGIC.len() as u64 {
             return Err(SalvageError::NotMcap);
         }
         src.read_at(0, &mut magic)?;
@@ -125,7 +126,7 @@ impl<S: Source> Salvage<S> {
 
     /// Bytes walked so far and the file's length (for progress).
     pub fn progress(&self) -> (u64, u64) {
-        (self.pos.min(self.src.len()), self.src.len())
+        (self.pos.min(self.src.size()), self.src.size())
     }
 
     /// The ranges found unreadable so far (all of them once `next_record` returned `None`).
@@ -139,7 +140,7 @@ impl<S: Source> Salvage<S> {
             if let Some(r) = self.pending.pop_front() {
                 return Ok(Some(r));
             }
-            if self.done || self.pos >= self.src.len() {
+            if self.done || self.pos >= self.src.size() {
                 self.done = true;
                 return Ok(None);
             }
@@ -189,7 +190,7 @@ impl<S: Source> Salvage<S> {
     /// Reads and parses the record at `at`. `Ok(Ok((opcode, len, None)))`: a chunk, opened into `pending`.
     #[allow(clippy::type_complexity)]
     fn record_at(&mut self, at: u64) -> Result<Result<(u8, u64, Option<OwnedRecord>), Bad>, SalvageError> {
-        let left = self.src.len() - at;
+        let left = self.src.size() - at;
         if left < PREFIX {
             return Ok(Err(Bad { reason: format!("file ends {left} bytes into a record header (unfinished write)"), resume: None }));
         }
@@ -237,7 +238,7 @@ impl<S: Source> Salvage<S> {
 
     /// Whether a good record (any complete one, chunks CRC-checked) starts at `at`, or the file ends there.
     fn good_record_at(&mut self, at: u64) -> Result<bool, SalvageError> {
-        if at >= self.src.len() {
+        if at >= self.src.size() {
             return Ok(true);
         }
         let pending = self.pending.len();
@@ -249,7 +250,7 @@ impl<S: Source> Salvage<S> {
     /// The first offset from `from` where a chunk with a valid CRC, or the data end record, starts;
     /// the file's length when there is none.
     fn scan_for_chunk(&mut self, from: u64) -> Result<u64, SalvageError> {
-        let len = self.src.len();
+        let len = self.src.size();
         let mut window = vec![0u8; SCAN_WINDOW];
         let mut base = from;
         while base < len {
@@ -276,7 +277,7 @@ impl<S: Source> Salvage<S> {
     fn plausible_start(&mut self, at: u64, opcode: u8) -> Result<bool, SalvageError> {
         // opcode, length, start and end time, uncompressed size, CRC, compression string length.
         const CHUNK_HEAD: u64 = PREFIX + 8 + 8 + 8 + 4 + 4;
-        let left = self.src.len() - at;
+        let left = self.src.size() - at;
         if opcode == op::DATA_END {
             return Ok(left >= PREFIX + 4);
         }
