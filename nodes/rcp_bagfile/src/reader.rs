@@ -197,15 +197,14 @@ pub(crate) fn has_summary(path: &Path) -> Result<bool> {
     Ok(read_summary(path)?.is_some())
 }
 
-/// Statistics from the summary section; `None` when the file has no (usable) summary.
-fn read_summary(path: &Path) -> Result<Option<FileStats>> {
-    let mut file = File::open(path).map_err(io_err(path))?;
+/// The records of the summary section; `None` when the file has no footer pointing at one.
+fn summary_section(file: &mut File, path: &Path) -> Result<Option<Vec<Record<'static>>>> {
     let size = file.metadata().map_err(io_err(path))?.len();
     let magic_len = MAGIC.len() as u64;
     if size < 2 * magic_len + FOOTER_LEN {
         return Ok(None);
     }
-    let head = read_at(&mut file, path, "the magic", 0, magic_len)?;
+    let head = read_at(file, path, "the magic", 0, magic_len)?;
     if head != MAGIC {
         return Err(BagError::Mcap {
             path: path.into(),
@@ -213,7 +212,7 @@ fn read_summary(path: &Path) -> Result<Option<FileStats>> {
             source: mcap::McapError::BadMagic,
         });
     }
-    let tail = read_at(&mut file, path, "the footer", size - magic_len - FOOTER_LEN, magic_len + FOOTER_LEN)?;
+    let tail = read_at(file, path, "the footer", size - magic_len - FOOTER_LEN, magic_len + FOOTER_LEN)?;
     let footer_ok = tail[0] == 0x02 && tail[1..9] == 20u64.to_le_bytes() && tail[FOOTER_LEN as usize..] == *MAGIC;
     if !footer_ok {
         return Ok(None);
@@ -225,8 +224,26 @@ fn read_summary(path: &Path) -> Result<Option<FileStats>> {
     if summary_start == 0 || summary_start < magic_len || summary_start > footer_start {
         return Ok(None);
     }
-    let buf = read_at(&mut file, path, "the summary section", summary_start, footer_start - summary_start)?;
-    let records = records_of(path, summary_start, &buf)?;
+    let buf = read_at(file, path, "the summary section", summary_start, footer_start - summary_start)?;
+    records_of(path, summary_start, &buf).map(Some)
+}
+
+/// The schema and channel records of a file's summary section, when it has a readable one: what
+/// `recover` needs for messages whose channel was defined in a lost chunk.
+pub(crate) fn summary_definitions(path: &Path) -> Option<Vec<Record<'static>>> {
+    let mut file = File::open(path).ok()?;
+    let records = summary_section(&mut file, path).ok()??;
+    Some(records.into_iter().filter(|r| matches!(r, Record::Schema { .. } | Record::Channel(_))).collect())
+}
+
+/// Statistics from the summary section; `None` when the file has no (usable) summary.
+fn read_summary(path: &Path) -> Result<Option<FileStats>> {
+    let mut file = File::open(path).map_err(io_err(path))?;
+    let size = file.metadata().map_err(io_err(path))?.len();
+    let magic_len = MAGIC.len() as u64;
+    let Some(records) = summary_section(&mut file, path)? else {
+        return Ok(None);
+    };
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels = Vec::new();
     let mut stats = None;

@@ -8,7 +8,7 @@
 //! rebuilt file is renamed into place). A metadata.yaml that the rebuilt one replaces is kept as
 //! `metadata.yaml.damaged` the same way. What could not be read is reported as byte ranges with
 //! message counts per topic where the file says them.
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -19,7 +19,7 @@ use tracing::{info, warn};
 use crate::durable::{keep_aside, sync_dir};
 use crate::error::{io_err, BagError, Result};
 use crate::metadata::{BagMetadata, FileMetadata, Nanoseconds, SinceEpoch, TopicMetadata, TopicWithMessageCount, METADATA_FILE, ROSBAG2_RECORD, SERIALIZED_METADATA_KEY};
-use crate::reader::{has_summary, Bag, FileStats};
+use crate::reader::{has_summary, summary_definitions, Bag, FileStats};
 use crate::salvage::{FileSource, Salvage, SalvageError};
 use crate::session::{sessions_from_events, SessionEvent, SESSIONS_CUSTOM_DATA_KEY};
 use crate::writer::{bag_metadata, PROFILE};
@@ -221,6 +221,31 @@ pub fn recover_file(path: &Path, progress: &mut dyn FnMut(Progress<'_>)) -> Resu
     Ok(FileRecovery::Rebuilt { path: path.to_path_buf(), kept_as, messages, chunks, lost, without_channel })
 }
 
+/// Schemas (name, encoding, text) and channels by id, from a file's summary section.
+#[derive(Default)]
+struct Definitions {
+    schemas: HashMap<u16, (String, String, Vec<u8>)>,
+    channels: HashMap<u16, mcap::records::Channel>,
+}
+
+impl Definitions {
+    fn of(path: &Path) -> Self {
+        let mut d = Self::default();
+        for r in summary_definitions(path).unwrap_or_default() {
+            match r {
+                Record::Schema { header, data } => {
+                    d.schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+                }
+                Record::Channel(c) => {
+                    d.channels.insert(c.id, c);
+                }
+                _ => {}
+            }
+        }
+        d
+    }
+}
+
 struct Rewritten {
     messages: u64,
     chunks: u64,
@@ -241,6 +266,9 @@ fn rewrite(path: &Path, tmp: &Path, progress: &mut dyn FnMut(Progress<'_>)) -> R
         .map_err(wrap)?;
     let mut messages = 0u64;
     let mut topics: HashMap<u16, String> = HashMap::new();
+    let mut schema_ids: HashSet<u16> = HashSet::new();
+    // The summary's schemas and channels, read when a message's channel was defined in a lost chunk.
+    let mut summary: Option<Definitions> = None;
     let mut without_channel: BTreeMap<u16, u64> = BTreeMap::new();
     let mut last_report = 0u64;
     let (mut start, mut end) = (u64::MAX, 0u64);
@@ -252,6 +280,7 @@ fn rewrite(path: &Path, tmp: &Path, progress: &mut dyn FnMut(Progress<'_>)) -> R
             }
             Record::Schema { header, data } if header.id != 0 => {
                 w.add_schema_with_id(header.id, &header.name, &header.encoding, &data).map_err(wrap)?;
+                schema_ids.insert(header.id);
             }
             Record::Channel(c) => {
                 w.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata)
@@ -260,8 +289,25 @@ fn rewrite(path: &Path, tmp: &Path, progress: &mut dyn FnMut(Progress<'_>)) -> R
             }
             Record::Message { header, data } => {
                 if !topics.contains_key(&header.channel_id) {
-                    *without_channel.entry(header.channel_id).or_insert(0) += 1;
-                    continue;
+                    let defs = summary.get_or_insert_with(|| Definitions::of(path));
+                    match defs.channels.get(&header.channel_id) {
+                        Some(c) => {
+                            if c.schema_id != 0 && schema_ids.insert(c.schema_id) {
+                                let Some((name, encoding, data)) = defs.schemas.get(&c.schema_id) else {
+                                    *without_channel.entry(header.channel_id).or_insert(0) += 1;
+                                    continue;
+                                };
+                                w.add_schema_with_id(c.schema_id, name, encoding, data).map_err(wrap)?;
+                            }
+                            w.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata)
+                                .map_err(wrap)?;
+                            topics.insert(c.id, c.topic.clone());
+                        }
+                        None => {
+                            *without_channel.entry(header.channel_id).or_insert(0) += 1;
+                            continue;
+                        }
+                    }
                 }
                 w.write_to_known_channel(&header, &data).map_err(wrap)?;
                 messages += 1;

@@ -188,3 +188,27 @@ fn a_sound_finished_bag_is_left_untouched() {
         std::fs::read_dir(&dir).expect("ls").map(|e| e.expect("e").file_name().to_string_lossy().into_owned()).collect();
     assert_eq!(names, BTreeSet::from(["bag_0.mcap".to_string(), "metadata.yaml".to_string()]));
 }
+
+#[test]
+fn a_lost_first_chunk_costs_only_its_messages_when_the_summary_still_defines_the_channels() {
+    // The MCAP writer puts a channel's definition in the chunk open when the topic is added: with the first
+    // chunk lost, later chunks' messages have no channel in the data section, but the summary has it.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let dir = tmp.path().join("bag");
+    let file = finished_bag(&dir);
+    let mut bytes = std::fs::read(&file).expect("read");
+    let summary = mcap::Summary::read(&bytes).expect("summary").expect("some");
+    let first = &summary.chunk_indexes[0];
+    let mid = usize::try_from(first.chunk_start_offset + first.chunk_length / 2).expect("usize");
+    for b in &mut bytes[mid..mid + 16] {
+        *b ^= 0x3c;
+    }
+    std::fs::write(&file, &bytes).expect("damage");
+    let report = recover_bag(&dir, &mut |_| {}).expect("recover");
+    let rcp_bagfile::FileRecovery::Rebuilt { messages, without_channel, .. } = &report.files[0] else {
+        panic!("rebuilt: {:?}", report.files);
+    };
+    assert!(without_channel.is_empty(), "{without_channel:?}");
+    assert_eq!(*messages, 550, "only the first chunk's 50 messages are lost");
+    assert_eq!(log_times(&dir).len(), 550);
+}
