@@ -1,5 +1,8 @@
 //! Writer throughput: 100 B and 100 kB messages through `BagWriter` (zstd chunks, one thread),
-//! beside the Python `mcap` writer doing the same work in the same run. `cargo bench -p rcp_bagfile`.
+//! beside the Python `mcap` writer doing the same work in the same run, then the cost of the sync
+//! policy (`fsync_interval_ns`: after every chunk, every second of log time, never) on the 100 B
+//! case. `cargo bench -p rcp_bagfile`. The bag goes to a temporary folder: on tmpfs a sync costs
+//! nothing, so set `TMPDIR` to a folder on the disk that bags go to.
 //!
 //! Python is looked up as `$RCP_PYTHON`, else `.venv/bin/python` at the repository root; without it
 //! only our figures are printed.
@@ -25,9 +28,10 @@ fn payload(size: usize, i: u64) -> Vec<u8> {
     (0..size).map(|k| ((k as u64 * 31 + i) % 251) as u8).collect()
 }
 
-fn ours(dir: &Path, case: &Case, compression: ChunkCompression) -> f64 {
-    let bag = dir.join(format!("rust-{}-{:?}", case.size, compression));
-    let mut w = BagWriter::create(&bag, WriterOptions { compression, ..WriterOptions::default() }).expect("create");
+fn ours(dir: &Path, case: &Case, compression: ChunkCompression, fsync_interval_ns: u64) -> f64 {
+    let bag = dir.join(format!("rust-{}-{:?}-{fsync_interval_ns}", case.size, compression));
+    let opts = WriterOptions { compression, fsync_interval_ns, ..WriterOptions::default() };
+    let mut w = BagWriter::create(&bag, opts).expect("create");
     let id = w
         .add_topic(TopicSpec {
             name: "/bench".into(),
@@ -104,7 +108,7 @@ fn main() {
     for case in &CASES {
         let py_secs = py.as_deref().and_then(|p| theirs(p, tmp.path(), case));
         for codec in [ChunkCompression::Zstd, ChunkCompression::Lz4] {
-            let secs = ours(tmp.path(), case, codec);
+            let secs = ours(tmp.path(), case, codec, 1_000_000_000);
             let rate = case.count as f64 / secs;
             let mbs = rate * case.size as f64 / 1e6;
             let (py_rate, ratio) = match py_secs {
@@ -116,5 +120,17 @@ fn main() {
             };
             println!("{:<8} {:<6} {:>12.0} {:>10.1} {:>14} {:>10}", case.label, format!("{codec:?}"), rate, mbs, py_rate, ratio);
         }
+    }
+    // 1 M messages of 100 B span 1 s of log time (the writer's clock): "1 s" syncs about twice.
+    println!();
+    println!("{:<24} {:>12} {:>10}", "sync policy (100 B zstd)", "msgs/s", "vs never");
+    let never = CASES[0].count as f64 / ours(tmp.path(), &CASES[0], ChunkCompression::Zstd, u64::MAX);
+    for (label, interval) in [("every chunk (0)", 0), ("every 1 s", 1_000_000_000), ("never", u64::MAX)] {
+        let rate = if interval == u64::MAX {
+            never
+        } else {
+            CASES[0].count as f64 / ours(tmp.path(), &CASES[0], ChunkCompression::Zstd, interval)
+        };
+        println!("{label:<24} {rate:>12.0} {:>9.2}x", rate / never);
     }
 }
