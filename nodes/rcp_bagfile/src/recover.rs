@@ -278,6 +278,9 @@ fn rewrite(path: &Path, tmp: &Path, progress: &mut dyn FnMut(Progress<'_>)) -> R
             Record::Header(h) if h.profile != PROFILE => {
                 return Err(BagError::WrongProfile { path: path.to_path_buf(), profile: h.profile });
             }
+            // Seen again when the walk runs on into a summary section (a damaged data end record).
+            Record::Schema { header, .. } if schema_ids.contains(&header.id) => {}
+            Record::Channel(c) if topics.contains_key(&c.id) => {}
             Record::Schema { header, data } if header.id != 0 => {
                 w.add_schema_with_id(header.id, &header.name, &header.encoding, &data).map_err(wrap)?;
                 schema_ids.insert(header.id);

@@ -212,3 +212,22 @@ fn a_lost_first_chunk_costs_only_its_messages_when_the_summary_still_defines_the
     assert_eq!(*messages, 550, "only the first chunk's 50 messages are lost");
     assert_eq!(log_times(&dir).len(), 550);
 }
+
+#[test]
+fn a_damaged_data_end_record_walks_on_into_the_summary_without_failing() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let dir = tmp.path().join("bag");
+    let file = finished_bag(&dir);
+    let mut bytes = std::fs::read(&file).expect("read");
+    // The data end record (opcode 0x0f, length 4, CRC) sits right before the summary section.
+    let footer = bytes.len() - 8 - 29;
+    let summary_start = u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().expect("8")) as usize;
+    let data_end = summary_start - 13;
+    assert_eq!(bytes[data_end], 0x0f);
+    // A metadata opcode: the 4-byte body does not parse, its length holds, so the walk resumes right
+    // after it, in the summary, whose schema and channel records it has seen already.
+    bytes[data_end] = 0x0c;
+    std::fs::write(&file, &bytes).expect("damage");
+    let report = recover_bag(&dir, &mut |_| {}).expect("recover");
+    assert_eq!(report.metadata.message_count, 600, "every message is still there");
+}
