@@ -63,7 +63,15 @@ impl RobotPort for BenchRobot {
 }
 
 fn bench_config() -> GatewayConfig {
-    GatewayConfig { listen: SocketAddr::from(([127, 0, 0, 1], 0)), max_sessions: 1100, ..GatewayConfig::default() }
+    // 1000 observers need 4000 slots: at most a quarter of them may be sessions of profiles without a secret.
+    // The per-session line rate (200 lines/s by default) is lifted: the bench measures the gateway, not its limit.
+    GatewayConfig {
+        listen: SocketAddr::from(([127, 0, 0, 1], 0)),
+        max_sessions: 4400,
+        line_rate_hz: 1e9,
+        line_burst: 1_000_000,
+        ..GatewayConfig::default()
+    }
 }
 
 fn fixture(name: &str) -> std::path::PathBuf {
@@ -319,6 +327,10 @@ async fn memory_per_idle_session(sessions: usize) -> f64 {
 }
 
 fn main() {
+    // RUST_LOG=debug shows what the gateway under test does (nothing by default: logging would be measured).
+    if std::env::var_os("RUST_LOG").is_some() {
+        tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).init();
+    }
     if std::env::var_os("RCP_BENCH_CHILD").is_some() {
         child();
         return;
