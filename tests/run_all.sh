@@ -11,10 +11,14 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 "$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/interop/requirements.txt
 
-# The terminal client's interactive test runs it in a real terminal: tmux (Debian's, if missing).
-if ! command -v tmux >/dev/null; then
+# The terminal client's interactive test runs it in a real terminal: tmux; the TLS tests make their certificates
+# with openssl (scripts/rcp_certs.sh). Debian's, when missing.
+missing=()
+command -v tmux >/dev/null || missing+=(tmux)
+command -v openssl >/dev/null || missing+=(openssl)
+if [ ${#missing[@]} -gt 0 ]; then
     apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq tmux >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
 # One release build serves the cargo tests and the binaries the interop tests start.
