@@ -100,6 +100,8 @@ def test_the_tls_port_speaks_the_same_protocol_and_ids_and_a_plaintext_client_ge
             got += chunk
         assert b"OK RCP" not in got and b"COMMAND" not in got, got
     assert "TLS handshake refused" in procs.log_of(proc)
+    # Both ports on the one line the launcher's banner reads.
+    assert f"RCP gateway listening addr=127.0.0.1:{port} tls=127.0.0.1:{tls_port} " in procs.log_of(proc)
     assert proc.poll() is None
 
 

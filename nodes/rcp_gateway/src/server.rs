@@ -171,17 +171,18 @@ impl<R: RobotPort> Gateway<R> {
     /// closes it, and returns once every session task has ended.
     pub async fn run(self, shutdown: impl Future<Output = ()> + Send) -> Result<(), GatewayError> {
         let Gateway { listener, tls, config, robot, transcript } = self;
-        info!(addr = %listener.local_addr().map_or(config.listen, |a| a), "RCP gateway listening");
+        let addr = listener.local_addr().map_or(config.listen, |a| a);
         let (tls_listener, tls_state) = match tls {
             Some(TlsPort { listener, state }) => {
-                info!(
-                    addr = %listener.local_addr().map_or(config.tls.listen, |a| a),
-                    client_certificates = state.verifier.is_some(),
-                    "RCP gateway listening for TLS"
-                );
+                // One line for both ports: the launcher's banner reads them from it.
+                let tls = listener.local_addr().map_or(config.tls.listen, |a| a);
+                info!(%addr, %tls, client_certificates = state.verifier.is_some(), "RCP gateway listening");
                 (Some(listener), Some(watch::channel(state).0))
             }
-            None => (None, None),
+            None => {
+                info!(%addr, "RCP gateway listening");
+                (None, None)
+            }
         };
         // At most half the slots may be mid-handshake: a client that never finishes one holds its slot only
         // for the handshake timeout, and never all of them.

@@ -13,6 +13,8 @@ use std::fmt::Write as _;
 pub enum Endpoint {
     /// The gateway's own RCP port.
     Direct,
+    /// The gateway's RCP over TLS port, when it serves one.
+    DirectTls,
     /// The relay's RCP port: the gateway seen through the link's delay.
     Delayed,
     /// The HMI's URL, token included.
@@ -22,27 +24,35 @@ pub enum Endpoint {
 }
 
 /// The node whose line announces each endpoint, and how the line reads: the text before the value, and the text
-/// that ends it (a blank when empty).
-const ANNOUNCED: [(Endpoint, &str, &str, &str); 4] = [
-    (Endpoint::Direct, "rcp_gateway", "RCP gateway listening addr=", ""),
-    (Endpoint::Delayed, "delay_relay", "delayed RCP port listening addr=Some(", ")"),
-    (Endpoint::Hmi, "rcp_hmi", "open http", ""),
-    (Endpoint::Bags, "recorder", "recording dir=", ""),
+/// that ends it (a blank when empty); and whether the banner waits for it (the TLS port is there only when the
+/// gateway has a certificate, and is announced on the same line as the plain one).
+const ANNOUNCED: [(Endpoint, &str, &str, &str, bool); 5] = [
+    (Endpoint::Direct, "rcp_gateway", "RCP gateway listening addr=", "", true),
+    (Endpoint::DirectTls, "rcp_gateway", "RCP gateway listening addr=", " tls=", false),
+    (Endpoint::Delayed, "delay_relay", "delayed RCP port listening addr=Some(", ")", true),
+    (Endpoint::Hmi, "rcp_hmi", "open http", "", true),
+    (Endpoint::Bags, "recorder", "recording dir=", "", true),
 ];
 
-/// The endpoint `line` of node `name` announces, and its value.
-pub fn parse(name: &str, line: &str) -> Option<(Endpoint, String)> {
-    ANNOUNCED.iter().find(|(_, node, _, _)| *node == name).and_then(|(what, _, before, end)| {
-        let at = line.find(before)? + before.len();
-        let rest = &line[at..];
-        let value = match *end {
-            "" => rest.split_whitespace().next()?,
-            end => &rest[..rest.find(end)?],
-        };
-        // The HMI's marker keeps the scheme it cut off.
-        let value = if *what == Endpoint::Hmi { format!("http{value}") } else { value.to_owned() };
-        Some((what.clone(), value))
-    })
+/// The endpoints `line` of node `name` announces, and their values.
+pub fn parse(name: &str, line: &str) -> Vec<(Endpoint, String)> {
+    ANNOUNCED
+        .iter()
+        .filter(|(_, node, ..)| *node == name)
+        .filter_map(|(what, _, before, end, _)| {
+            let at = line.find(before)? + before.len();
+            let rest = &line[at..];
+            let value = match (what, *end) {
+                // The TLS address is a field after the plain one on the gateway's line.
+                (Endpoint::DirectTls, field) => rest[rest.find(field)? + field.len()..].split_whitespace().next()?,
+                (_, "") => rest.split_whitespace().next()?,
+                (_, end) => &rest[..rest.find(end)?],
+            };
+            // The HMI's marker keeps the scheme it cut off.
+            let value = if *what == Endpoint::Hmi { format!("http{value}") } else { value.to_owned() };
+            Some((what.clone(), value))
+        })
+        .collect()
 }
 
 /// Which nodes are up and what they announced, until the banner is due; then what changed.
@@ -60,7 +70,11 @@ impl Banner {
     /// For the nodes `names` the launcher runs; `rcp` is how to run the terminal client, `gateway_config` where the
     /// profiles and secrets are set.
     pub fn new(names: &[String], rcp: String, gateway_config: String) -> Self {
-        let expected = ANNOUNCED.iter().filter(|(_, node, _, _)| names.iter().any(|n| n == node)).map(|(e, ..)| e.clone()).collect();
+        let expected = ANNOUNCED
+            .iter()
+            .filter(|(_, node, .., required)| *required && names.iter().any(|n| n == node))
+            .map(|(e, ..)| e.clone())
+            .collect();
         Self { waiting: names.iter().cloned().collect(), expected, seen: BTreeMap::new(), printed: false, rcp, gateway_config }
     }
 
@@ -73,12 +87,17 @@ impl Banner {
     /// Node `name` wrote `line`. The banner when it is now due; after it, one line when an address changed (a
     /// restarted HMI's new token, say).
     pub fn line(&mut self, name: &str, line: &str) -> Option<String> {
-        let (what, value) = parse(name, line)?;
-        let before = self.seen.insert(what.clone(), value.clone());
+        let mut changed = Vec::new();
+        for (what, value) in parse(name, line) {
+            let before = self.seen.insert(what.clone(), value.clone());
+            if before.as_deref() != Some(value.as_str()) {
+                changed.push(format!("{} {value}", label(&what)));
+            }
+        }
         if !self.printed {
             return self.due();
         }
-        (before.as_deref() != Some(value.as_str())).then(|| format!("{name} restarted: {} {value}", label(&what)))
+        (!changed.is_empty()).then(|| format!("{name} restarted: {}", changed.join(", ")))
     }
 
     fn due(&mut self) -> Option<String> {
@@ -96,6 +115,7 @@ impl Banner {
         for (what, value) in &self.seen {
             let _ = match what {
                 Endpoint::Direct => writeln!(s, "   RCP console, gateway's own port:  {rcp} {value}"),
+                Endpoint::DirectTls => writeln!(s, "   RCP over TLS, gateway's own port: {rcp} --tls --ca <CA file> {value}"),
                 Endpoint::Delayed => writeln!(s, "   RCP console, through the link:    {rcp} {value}"),
                 Endpoint::Hmi => writeln!(s, "   HMI: open {value}"),
                 Endpoint::Bags => writeln!(s, "   This session's bag: {value}"),
@@ -117,6 +137,7 @@ impl Banner {
 fn label(what: &Endpoint) -> &'static str {
     match what {
         Endpoint::Direct => "the gateway listens on",
+        Endpoint::DirectTls => "its TLS port is",
         Endpoint::Delayed => "the delayed port is",
         Endpoint::Hmi => "open",
         Endpoint::Bags => "bag",
@@ -138,14 +159,20 @@ mod tests {
 
     #[test]
     fn each_endpoint_is_read_from_its_nodes_line_only() {
-        assert_eq!(parse("rcp_gateway", GATEWAY), Some((Endpoint::Direct, "127.0.0.1:4747".into())));
-        assert_eq!(parse("delay_relay", RELAY), Some((Endpoint::Delayed, "127.0.0.1:4748".into())));
-        assert_eq!(parse("rcp_hmi", HMI), Some((Endpoint::Hmi, "http://127.0.0.1:8047/?token=abc123".into())));
-        assert_eq!(parse("recorder", BAGS), Some((Endpoint::Bags, "/x/bags/2026-12-22T07-20-31Z".into())));
+        assert_eq!(parse("rcp_gateway", GATEWAY), [(Endpoint::Direct, "127.0.0.1:4747".into())]);
+        assert_eq!(parse("delay_relay", RELAY), [(Endpoint::Delayed, "127.0.0.1:4748".into())]);
+        assert_eq!(parse("rcp_hmi", HMI), [(Endpoint::Hmi, "http://127.0.0.1:8047/?token=abc123".into())]);
+        assert_eq!(parse("recorder", BAGS), [(Endpoint::Bags, "/x/bags/2026-12-22T07-20-31Z".into())]);
         // The recorder's other lines, and a line of another node that quotes the text, announce nothing.
-        assert_eq!(parse("recorder", "INFO recording topic topic=/odom"), None);
-        assert_eq!(parse("gait_planner", GATEWAY), None);
-        assert_eq!(parse("delay_relay", "delayed RCP port listening addr=None"), None);
+        assert_eq!(parse("recorder", "INFO recording topic topic=/odom"), []);
+        assert_eq!(parse("gait_planner", GATEWAY), []);
+        assert_eq!(parse("delay_relay", "delayed RCP port listening addr=None"), []);
+        // A gateway with a certificate names its TLS port on the same line.
+        let tls = format!("{GATEWAY} tls=127.0.0.1:4749 client_certificates=true");
+        assert_eq!(
+            parse("rcp_gateway", &tls),
+            [(Endpoint::Direct, "127.0.0.1:4747".into()), (Endpoint::DirectTls, "127.0.0.1:4749".into())]
+        );
     }
 
     #[test]
@@ -171,6 +198,17 @@ mod tests {
         // A restarted HMI's new token is told.
         let hmi2 = HMI.replace("abc123", "def456");
         assert_eq!(b.line("rcp_hmi", &hmi2), Some("rcp_hmi restarted: open http://127.0.0.1:8047/?token=def456".into()));
+    }
+
+    #[test]
+    fn a_tls_port_is_shown_when_the_gateway_serves_one_and_never_waited_for() {
+        let mut b = Banner::new(&names(&["rcp_gateway"]), "rcp".into(), "config/gateway.yaml".into());
+        b.up("rcp_gateway");
+        let text = b.line("rcp_gateway", &format!("{GATEWAY} tls=127.0.0.1:4749 client_certificates=true")).expect("banner");
+        assert!(text.contains("RCP over TLS, gateway's own port: rcp --tls --ca <CA file> 127.0.0.1:4749\n"), "{text}");
+        let mut plain = Banner::new(&names(&["rcp_gateway"]), "rcp".into(), "config/gateway.yaml".into());
+        plain.up("rcp_gateway");
+        assert!(!plain.line("rcp_gateway", GATEWAY).expect("banner without TLS").contains("TLS"));
     }
 
     #[test]

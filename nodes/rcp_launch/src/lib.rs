@@ -586,7 +586,7 @@ async fn prefix_lines<R: tokio::io::AsyncRead + Unpin>(
             println!("{prefix} {line}");
         }
         let Some((name, tx)) = &up else { continue };
-        if banner::parse(name, &line).is_some() {
+        if !banner::parse(name, &line).is_empty() {
             let _ = tx.send(Event::Announced { name: name.clone(), line: line.clone() }).await;
         }
         if line.contains(rcp_common::node::UP_MESSAGE) && !said_up {
