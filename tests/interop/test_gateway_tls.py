@@ -277,8 +277,11 @@ def test_the_rcp_console_speaks_tls_with_and_without_its_certificate(procs, doma
                          env={**os.environ, "RUST_BACKTRACE": "1"})
     assert run.returncode != 0
     assert "COMPLETED" not in run.stdout, run.stdout
+    # The gateway's alert, or, when the refused client had already sent its line, the reset that closing a socket
+    # with unread bytes sends: either way one line saying the connection ended.
     errors = [l for l in run.stderr.splitlines() if l.strip()]
-    assert any("CertificateRequired" in l or "certificate" in l.lower() for l in errors), run.stderr
+    assert len(errors) == 1 and errors[0].startswith("rcp: "), run.stderr
+    assert "CertificateRequired" in errors[0] or "reset" in errors[0].lower(), run.stderr
     assert "panicked" not in run.stderr and "stack backtrace" not in run.stderr, run.stderr
     # A CA that did not sign the gateway's certificate (another CA of the same name): refused by the client.
     other = tmp_path / "other"

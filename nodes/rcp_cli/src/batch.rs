@@ -33,6 +33,8 @@ pub struct BatchOutcome {
     /// The gateway closed the connection (or it broke) before the end.
     pub closed: Option<String>,
     pub tracker_open: usize,
+    /// The input was read to its end: with `closed` and not this, lines were never sent.
+    pub input_ended: bool,
 }
 
 /// Events of the batch loop.
@@ -134,5 +136,11 @@ pub fn run(conn: &mut Connection, events: &mpsc::Receiver<BatchEvent>, first_lin
         }
     }
     let _ = out.flush();
-    Ok(BatchOutcome { all_final: tracker.all_final(), any_ko, closed, tracker_open: tracker.open().count() })
+    Ok(BatchOutcome {
+        all_final: tracker.all_final(),
+        any_ko,
+        closed,
+        tracker_open: tracker.open().count(),
+        input_ended: input_over_at.is_some(),
+    })
 }

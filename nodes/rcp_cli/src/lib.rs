@@ -102,6 +102,9 @@ pub enum Outcome {
     Done { any_ko: bool },
     /// A batch ended with commands still open (wait over, or connection closed).
     Incomplete { open: usize, closed: Option<String> },
+    /// The connection ended before the batch's input did (refused by TLS, closed by the gateway): lines were
+    /// never sent.
+    Cut { reason: String },
     /// How a script ended (its summary and any stop already printed).
     Script(script::ScriptOutcome),
 }
@@ -155,5 +158,9 @@ pub fn run(config: Config) -> Result<Outcome, CliError> {
     let mut out = std::io::stdout().lock();
     let o = batch::run(&mut c, &rx, &config.first_lines(), &mut out, &opts)?;
     c.close();
-    Ok(if o.all_final { Outcome::Done { any_ko: o.any_ko } } else { Outcome::Incomplete { open: o.tracker_open, closed: o.closed } })
+    Ok(match o.closed {
+        Some(reason) if !o.input_ended => Outcome::Cut { reason },
+        closed if !o.all_final => Outcome::Incomplete { open: o.tracker_open, closed },
+        _ => Outcome::Done { any_ko: o.any_ko },
+    })
 }

@@ -16,7 +16,7 @@ use rcp_cli::{batch::BatchOptions, Config, Mode, Outcome, DEFAULT_ADDR, DEFAULT_
 /// unless that line ends with " &", the first KO stops it, and a summary table ends it.
 ///
 /// Exit status: 0 done, 1 could not connect or run (or the script does not parse), 2 commands still open at the
-/// end (the wait ran out, the connection ended), 3 a KO with --fail-on-ko, or in a script a KO, a command
+/// end (the wait ran out, the connection ended, or ended before the input did), 3 a KO with --fail-on-ko, or in a script a KO, a command
 /// interrupted by another session, or a strategy not offered.
 #[derive(Debug, Parser)]
 #[command(name = "rcp", version, about)]
@@ -162,6 +162,10 @@ fn run_main(args: Args) -> Result<ExitCode, rcp_cli::CliError> {
         Outcome::Done { .. } => ExitCode::SUCCESS,
         Outcome::Incomplete { open, closed } => {
             eprintln!("rcp: {open} command(s) without a final reply{}", closed.map(|c| format!(" ({c})")).unwrap_or_default());
+            ExitCode::from(2)
+        }
+        Outcome::Cut { reason } => {
+            eprintln!("rcp: the connection ended before the input did: {reason}");
             ExitCode::from(2)
         }
         Outcome::Script(ScriptOutcome::Completed) => ExitCode::SUCCESS,
