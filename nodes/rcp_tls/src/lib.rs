@@ -57,17 +57,22 @@ fn provider() -> Arc<rustls::crypto::CryptoProvider> {
     Arc::new(rustls::crypto::ring::default_provider())
 }
 
-/// Every certificate of a PEM file, in order (a chain: the end entity first).
-pub fn load_certs(what: &'static str, path: &Path) -> Result<Vec<CertificateDer<'static>>, TlsError> {
+/// Every object of type `T` in a PEM file, at least one; `kind` names what was looked for in the error.
+fn load_all<T: PemObject>(what: &'static str, kind: &str, path: &Path) -> Result<Vec<T>, TlsError> {
     let file_error = |reason: String| TlsError::File { what, path: path.to_owned(), reason };
-    let certs = CertificateDer::pem_file_iter(path)
+    let all = T::pem_file_iter(path)
         .map_err(|e| file_error(e.to_string()))?
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| file_error(e.to_string()))?;
-    if certs.is_empty() {
-        return Err(file_error("no PEM certificate in it".into()));
+    if all.is_empty() {
+        return Err(file_error(format!("no PEM {kind} in it")));
     }
-    Ok(certs)
+    Ok(all)
+}
+
+/// Every certificate of a PEM file, in order (a chain: the end entity first).
+pub fn load_certs(what: &'static str, path: &Path) -> Result<Vec<CertificateDer<'static>>, TlsError> {
+    load_all(what, "certificate", path)
 }
 
 /// The private key of a PEM file (PKCS#8, PKCS#1 or SEC1).
@@ -77,15 +82,7 @@ pub fn load_key(path: &Path) -> Result<PrivateKeyDer<'static>, TlsError> {
 
 /// Every CRL of a PEM file.
 pub fn load_crls(path: &Path) -> Result<Vec<CertificateRevocationListDer<'static>>, TlsError> {
-    let file_error = |reason: String| TlsError::File { what: "CRL", path: path.to_owned(), reason };
-    let crls = CertificateRevocationListDer::pem_file_iter(path)
-        .map_err(|e| file_error(e.to_string()))?
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| file_error(e.to_string()))?;
-    if crls.is_empty() {
-        return Err(file_error("no PEM X509 CRL in it".into()));
-    }
-    Ok(crls)
+    load_all("CRL", "X509 CRL", path)
 }
 
 fn roots(what: &'static str, path: &Path) -> Result<RootCertStore, TlsError> {
