@@ -121,7 +121,8 @@ class Ws:
 
 
 class FakeGateway:
-    """A listener standing in for a gateway: records each connection's first lines."""
+    """A listener standing in for a gateway: records each connection's first lines (without the client tag the
+    HMI ends them with; the answers repeat it, as the gateway's do)."""
 
     def __init__(self):
         self.sock = socket.create_server(("127.0.0.1", 0))
@@ -140,8 +141,12 @@ class FakeGateway:
             conn.sendall(b"OK RCP 1.0 rcp_gateway ready, session 1\n")
             with conn, conn.makefile("r") as f:
                 for i, line in enumerate(f, start=1):
-                    self.lines.append(line.rstrip("\n"))
-                    conn.sendall(f"OK COMMAND {i} COMPLETED\n".encode())
+                    text, _, tag = line.rstrip("\n").rpartition(" #")
+                    if not text:
+                        text, tag = line.rstrip("\n"), ""
+                    self.lines.append(text)
+                    suffix = f" #{tag}" if tag else ""
+                    conn.sendall(f"OK COMMAND {i} COMPLETED{suffix}\n".encode())
 
     def close(self):
         self.sock.close()

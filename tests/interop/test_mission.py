@@ -154,11 +154,9 @@ def rtt() -> float:
     return 2 * DELAY_S
 
 
-@pytest.fixture
-def mission(procs, tmp_path, request):
-    # The launcher takes the ground domain as an offset from the robot's, so the ground id is the higher one.
-    domain_id, ground = free_domains(2)
-    m = write_mission(tmp_path, domain_id, ground, antenna_in_reach=getattr(request, "param", False))
+def launch_mission(procs, tmp_path, m: dict, domain_id: int):
+    """Starts `rcp_launch` on the scenario `write_mission` wrote, waits for both RCP ports and the simulator's
+    truth, and yields the mission's facts with the launcher, the truth and the scriptable arm client."""
     launcher = procs.start("rcp_launch", "--config", str(m["scenario"]), "--no-build", "--bin-dir", str(BIN_DIR),
                            domain=domain_id)
     wait_listening(procs, launcher, m["gateway_port"], 60, "the gateway's RCP port")
@@ -171,6 +169,14 @@ def mission(procs, tmp_path, request):
                "robot_domain": domain_id}
     finally:
         arm.close()
+
+
+@pytest.fixture
+def mission(procs, tmp_path, request):
+    # The launcher takes the ground domain as an offset from the robot's, so the ground id is the higher one.
+    domain_id, ground = free_domains(2)
+    m = write_mission(tmp_path, domain_id, ground, antenna_in_reach=getattr(request, "param", False))
+    yield from launch_mission(procs, tmp_path, m, domain_id)
 
 
 def assert_motion_sequence(c: RcpClient, cid: int, last: str):

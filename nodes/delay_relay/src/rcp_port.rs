@@ -432,9 +432,15 @@ fn tagged(line: &[u8]) -> Vec<u8> {
     v
 }
 
+/// A refused line as its refusal quotes it: its first bytes, then its client tag when the start does not end
+/// with it, so that the refusal ends with the line's tag as every reply to a tagged line does.
 fn preview(line: &[u8]) -> String {
     let text = String::from_utf8_lossy(&line[..line.len().min(PREVIEW_BYTES)]);
-    text.trim_end().to_owned()
+    let text = text.trim_end();
+    match rcp_protocol::split_tag(line) {
+        Ok((_, Some(tag))) if !text.ends_with(&format!(" {tag}")) => format!("{text} {tag}"),
+        _ => text.to_owned(),
+    }
 }
 
 /// Reads whatever comes, in chunks of at most `max` bytes, until end of stream.
@@ -474,5 +480,19 @@ async fn read_lines<R: AsyncRead + Unpin>(r: R, max: usize, tx: mpsc::Sender<Vec
     }
     if !line.is_empty() {
         let _ = tx.send(line).await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::preview;
+
+    #[test]
+    fn a_refusal_quotes_the_lines_start_and_ends_with_its_tag() {
+        assert_eq!(preview(b"MOVE HEAD UP 10 DEGREES #h1"), "MOVE HEAD UP 10 DEGREES #h1");
+        let long = format!("SET step_length 0.04 {} #set-7", "x".repeat(60));
+        let quoted = preview(long.as_bytes());
+        assert!(quoted.starts_with("SET step_length 0.04 xxx") && quoted.ends_with("x #set-7"), "{quoted}");
+        assert_eq!(preview(b"QUERY POSITION\r"), "QUERY POSITION");
     }
 }

@@ -75,8 +75,8 @@ pub fn run(conn: &mut Connection, events: &mpsc::Receiver<BatchEvent>, first_lin
     let mut input_over_at: Option<Instant> = None;
     let mut closed = None;
     let send = |conn: &mut Connection, tracker: &mut CommandTracker, out: &mut dyn Write, line: &str| -> Result<(), CliError> {
-        conn.send_line(line)?;
-        tracker.sent(line);
+        let (_, wire) = tracker.tagged(line);
+        conn.send_line(&wire)?;
         if opts.echo {
             writeln!(out, "> {}", crate::secret::redact(line)).map_err(|source| CliError::Output { source })?;
         }
@@ -112,7 +112,7 @@ pub fn run(conn: &mut Connection, events: &mpsc::Receiver<BatchEvent>, first_lin
             }
             BatchEvent::InputEnd => input_over_at = Some(Instant::now()),
             BatchEvent::Server(ServerEvent::Line(line)) => {
-                writeln!(out, "{}", style::render(&style::sanitise(&line), opts.colour)).map_err(|source| CliError::Output { source })?;
+                writeln!(out, "{}", style::render(&style::sanitise(crate::track::shown(&line)), opts.colour)).map_err(|source| CliError::Output { source })?;
                 let _ = out.flush();
                 if let Some(update) = tracker.received(&line) {
                     match update.state {

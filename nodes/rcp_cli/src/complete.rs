@@ -16,6 +16,8 @@ pub struct Seen {
     strategies: Vec<String>,
     /// GRABs waiting for a choice, with what they were offered.
     offers: BTreeMap<u64, Vec<String>>,
+    /// Commands queued or running (for `STOP <cmd_id>`).
+    running: std::collections::BTreeSet<u64>,
     profiles: Vec<String>,
     labels: Vec<String>,
     params: Vec<String>,
@@ -75,9 +77,16 @@ impl Seen {
                 self.offers.insert(s.command.0, s.strategies);
             }
             Ok(ServerLine::Reply(r)) => match r.body {
-                ReplyBody::Queued => {}
+                ReplyBody::Queued => {
+                    self.running.insert(r.id.0);
+                }
+                ReplyBody::Started => {
+                    self.offers.remove(&r.id.0);
+                    self.running.insert(r.id.0);
+                }
                 ReplyBody::Completed(Some(result)) => {
                     self.offers.remove(&r.id.0);
+                    self.running.remove(&r.id.0);
                     if let Some(list) = result.strip_prefix("SENSORS ") {
                         for l in bracketed(list) {
                             remember(&mut self.labels, l);
@@ -90,9 +99,10 @@ impl Seen {
                         remember(&mut self.params, rest.split_whitespace().next().unwrap_or(""));
                     }
                 }
-                // Started (the choice was made), or the end: the GRAB no longer waits.
+                // The end: the command no longer runs, a GRAB no longer waits.
                 _ => {
                     self.offers.remove(&r.id.0);
+                    self.running.remove(&r.id.0);
                 }
             },
             _ => {}
@@ -250,6 +260,10 @@ fn skip_optional(slots: &[Slot], states: &[usize]) -> Vec<usize> {
 fn values(v: Value, previous: Option<&str>, seen: &Seen) -> Vec<Candidate> {
     match v {
         Value::Object => seen.objects.iter().map(|id| Candidate { display: format!("OBJECT({id})"), replacement: format!("OBJECT({id})") }).collect(),
+        // `STOP <cmd_id>`: what runs or waits; `USE STRATEGY FOR <cmd_id>`: the GRABs asking.
+        Value::CommandId if previous.is_some_and(|p| p.eq_ignore_ascii_case("STOP")) => {
+            seen.running.iter().map(|id| value(&id.to_string())).collect()
+        }
         Value::CommandId => seen.offers.keys().map(|id| value(&id.to_string())).collect(),
         Value::Strategy => {
             let offered = previous.and_then(|p| p.parse::<u64>().ok()).and_then(|id| seen.offers.get(&id));
@@ -292,7 +306,7 @@ mod tests {
         assert_eq!(shown("MOVE HEAD ", &s), vec!["UP", "DOWN", "LEFT", "RIGHT"]);
         assert_eq!(shown("MOVE WALKING FORWARD 3 ", &s), vec!["STEPS"]);
         assert_eq!(shown("MOVE TURNING LEFT 30 D", &s), vec!["DEGREES"]);
-        assert_eq!(shown("QUERY ", &s), vec!["PARAM", "SENSOR", "POSITION"]);
+        assert_eq!(shown("QUERY ", &s), vec!["PARAM", "SENSOR", "POSITION", "QUEUE"]);
         assert_eq!(shown("CONTROL ", &s), vec!["BEGIN", "END"]);
         assert_eq!(shown("USE ", &s), vec!["STRATEGY"]);
         assert_eq!(shown("USE STRATEGY ", &s), vec!["FOR"]);
@@ -338,6 +352,11 @@ mod tests {
         assert!(shown("USE STRATEGY FOR ", &s).is_empty(), "the GRAB started: no longer waiting");
         // Names once offered are still offered for a command the console did not see asking.
         assert_eq!(shown("USE STRATEGY FOR 30 ", &s), vec!["left_arm", "right_arm"]);
+        // STOP <cmd_id> offers what runs or waits, tagged or not.
+        s.observe("OK COMMAND 16 QUEUED #_3");
+        assert_eq!(shown("STOP ", &s), vec!["14", "16"]);
+        s.observe("OK COMMAND 14 INTERRUPTEDBY 17");
+        assert_eq!(shown("DIRECT STOP ", &s), vec!["16"]);
     }
 
     #[test]

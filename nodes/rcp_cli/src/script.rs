@@ -230,9 +230,9 @@ impl ScriptRunner {
     }
 
     fn send(&mut self, line: Option<usize>, text: String, now: Duration, out: &mut Vec<Action>) -> usize {
-        let index = self.tracker.sent(&text);
+        let (index, wire) = self.tracker.tagged(&text);
         self.sent.push(Sent { line, at: now, ended: None });
-        out.push(Action::Send(text));
+        out.push(Action::Send(wire));
         index
     }
 
@@ -298,7 +298,11 @@ impl ScriptRunner {
     /// can have (a STOP or a DIRECT) is another session's.
     fn resolve_interrupts(&mut self) {
         let might_be_ours = self.tracker.commands().iter().any(|c| {
-            c.id.is_none() && matches!(rcp_protocol::parse_str(&c.text), Ok(rcp_protocol::Command::Stop | rcp_protocol::Command::Direct(_)))
+            c.id.is_none()
+                && matches!(
+                    rcp_protocol::parse_tagged_line(c.text.as_bytes()).0,
+                    Ok(rcp_protocol::Command::Stop | rcp_protocol::Command::StopOne { .. } | rcp_protocol::Command::Direct(_))
+                )
         });
         for (index, id, by) in std::mem::take(&mut self.unresolved) {
             if self.tracker.by_id(by).is_some() {

@@ -18,7 +18,7 @@ fn sends(actions: &[Action]) -> Vec<&str> {
     actions
         .iter()
         .filter_map(|a| match a {
-            Action::Send(l) => Some(l.as_str()),
+            Action::Send(l) => Some(crate::track::shown(l)),
             Action::Ask { .. } => None,
         })
         .collect()
@@ -175,11 +175,10 @@ fn asking_the_operator_takes_a_name_a_number_or_enter_and_asks_again_otherwise()
     assert!(r.on_line("SELECT STRATEGY FOR 2 [right_arm, left_arm]", s(0.2)).is_empty());
     assert_eq!(r.choose(1, "both", s(5.0)), vec![Action::Ask { command: 1, offered: offered.clone() }]);
     assert_eq!(r.choose(1, "7", s(5.0)), vec![Action::Ask { command: 1, offered: offered.clone() }]);
-    assert_eq!(
-        r.choose(1, " 2 ", s(6.0)),
-        vec![Action::Send("USE STRATEGY FOR 1 left_arm".into()), Action::Ask { command: 2, offered: offered.clone() }]
-    );
-    assert_eq!(r.choose(2, "", s(7.0)), vec![Action::Send("USE STRATEGY FOR 2 right_arm".into())]);
+    let chosen = r.choose(1, " 2 ", s(6.0));
+    assert_eq!(sends(&chosen), ["USE STRATEGY FOR 1 left_arm"]);
+    assert_eq!(chosen[1..], [Action::Ask { command: 2, offered: offered.clone() }]);
+    assert_eq!(sends(&r.choose(2, "", s(7.0))), ["USE STRATEGY FOR 2 right_arm"]);
     assert!(r.choose(2, "left_arm", s(8.0)).is_empty(), "answered already");
     let mut r = runner("GRAB OBJECT(antenna)\n", ScriptOptions { strategy: StrategyPolicy::Ask, ..opts() });
     r.start(s(0.0));

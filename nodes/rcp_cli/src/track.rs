@@ -1,17 +1,21 @@
 //! Which reply belongs to which line a client sent, and the state each command is in: sans-IO, shared by the
 //! terminal client (to know when a script's commands are all done) and the HMI (to show every command's state).
 //!
-//! The gateway numbers every line it receives and answers lines in the order it read them, so the first reply
-//! carrying an id the client has not seen is the answer to its oldest line still without an id. Later replies
-//! with that id (STARTED, COMPLETED, ...) move the same command on.
+//! Lines are paired with replies by client tag: [`CommandTracker::tagged`] ends each line without a tag of its
+//! own with the tracker's (`#_<n>`), and the gateway ends every line about that command with it. A line sent
+//! untagged ([`CommandTracker::sent`]) is paired by order: the gateway answers untagged lines in the order it read
+//! them, so the first reply without a tag carrying an id the client has not seen is the answer to its oldest
+//! untagged line still without an id. Later replies with a known id (STARTED, COMPLETED, ...) move the same
+//! command on, tagged or not.
 //!
 //! A line the delay relay refuses (`KO LINK BUFFER_FULL ...; line not sent: <its start>`) never reaches the
-//! gateway and gets no id: it is the oldest unanswered line that begins as the refusal quotes it, and it fails
-//! there, so that the replies after it still pair with their own lines.
+//! gateway and gets no id: the refusal carries the line's tag, or, for an untagged line, it is the oldest
+//! unanswered untagged line that begins as the refusal quotes it. It fails there, so that the replies after it
+//! still pair with their own lines.
 
 use std::collections::{BTreeMap, VecDeque};
 
-use rcp_protocol::{decode_server_line, ReplyBody, ServerLine};
+use rcp_protocol::{decode_server_line, split_reply_tag, ReplyBody, ServerLine};
 
 /// Where one command stands.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -57,10 +61,24 @@ impl CommandState {
 pub struct TrackedCommand {
     /// Position among the lines sent on this connection, from 0.
     pub index: usize,
+    /// The line as the user wrote it (with a tag of its own, not with the tracker's).
     pub text: String,
+    /// The tag its replies carry, if it was sent with one.
+    pub tag: Option<String>,
     /// The gateway's command id, once its first reply came.
     pub id: Option<u64>,
     pub state: CommandState,
+}
+
+/// The tracker's own tags are this and the line's index (`#_7`).
+const AUTO_TAG: &str = "_";
+
+/// A server line as a person should see it: without the tracker's own tag (a tag the user wrote stays).
+pub fn shown(line: &str) -> &str {
+    match split_reply_tag(line) {
+        (body, Some(tag)) if tag.strip_prefix(AUTO_TAG).is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit())) => body,
+        _ => line.trim_end_matches(['\r', '\n']),
+    }
 }
 
 /// What the relay says after a line it did not send: the line's start follows.
@@ -89,20 +107,37 @@ impl CommandTracker {
         Self::default()
     }
 
-    /// Records a line as sent; returns its index.
+    /// Records a line as sent as it is; returns its index. A tag of its own pairs its replies; without one they
+    /// are paired by order.
     pub fn sent(&mut self, text: &str) -> usize {
+        let tag = split_reply_tag(text).1.map(str::to_owned);
         let index = self.commands.len();
-        self.commands.push(TrackedCommand { index, text: text.to_owned(), id: None, state: CommandState::Sent });
+        self.commands.push(TrackedCommand { index, text: text.to_owned(), tag, id: None, state: CommandState::Sent });
         self.unanswered.push_back(index);
         index
     }
 
+    /// Records a line to send, and returns its index and the line to put on the wire: ended with the tracker's
+    /// own tag (`#_<index>`) unless it has one of its own, so its replies are paired by tag.
+    pub fn tagged(&mut self, text: &str) -> (usize, String) {
+        let text = text.trim_end_matches(['\r', '\n']);
+        if split_reply_tag(text).1.is_some() {
+            return (self.sent(text), text.to_owned());
+        }
+        let index = self.sent(text);
+        let tag = format!("{AUTO_TAG}{index}");
+        let wire = format!("{text} #{tag}");
+        self.commands[index].tag = Some(tag);
+        (index, wire)
+    }
+
     /// Reads one server line (undecodable lines change nothing).
     pub fn received(&mut self, line: &str) -> Option<Update> {
-        if let Some(refusal) = line.strip_prefix("KO LINK ") {
-            return self.not_sent(refusal);
+        let (body, tag) = split_reply_tag(line);
+        if let Some(refusal) = body.strip_prefix("KO LINK ") {
+            return self.not_sent(refusal, tag);
         }
-        match decode_server_line(line).ok()? {
+        match decode_server_line(body).ok()? {
             ServerLine::Reply(reply) => {
                 let state = match reply.body {
                     ReplyBody::Queued => CommandState::Queued,
@@ -111,18 +146,26 @@ impl CommandTracker {
                     ReplyBody::InterruptedBy(by) => CommandState::Interrupted { by: by.0 },
                     ReplyBody::Ko { code, text } => CommandState::Failed { code: code.to_string(), text },
                 };
-                self.set(reply.id.0, state)
+                self.set(reply.id.0, tag, state)
             }
-            ServerLine::SelectStrategy(select) => self.set(select.command.0, CommandState::ChoosingStrategy(select.strategies)),
+            ServerLine::SelectStrategy(select) => {
+                self.set(select.command.0, tag, CommandState::ChoosingStrategy(select.strategies))
+            }
             ServerLine::Greeting(_) | ServerLine::Refusal(_) | ServerLine::Notify { .. } => None,
         }
     }
 
-    /// A relay refusal of one line: `<CODE> <text>; line not sent: <the line's first bytes>`.
-    fn not_sent(&mut self, refusal: &str) -> Option<Update> {
+    /// A relay refusal of one line: `<CODE> <text>; line not sent: <the line's first bytes>`, with the line's tag.
+    fn not_sent(&mut self, refusal: &str, tag: Option<&str>) -> Option<Update> {
         let (_, quoted) = refusal.rsplit_once(NOT_SENT)?;
         let quoted = quoted.trim();
-        let at = self.unanswered.iter().position(|&i| self.commands[i].text.trim().starts_with(quoted))?;
+        let at = match tag {
+            Some(tag) => self.unanswered.iter().position(|&i| self.commands[i].tag.as_deref() == Some(tag))?,
+            None => self
+                .unanswered
+                .iter()
+                .position(|&i| self.commands[i].tag.is_none() && self.commands[i].text.trim().starts_with(quoted))?,
+        };
         let index = self.unanswered.remove(at)?;
         let (code, text) = refusal.split_once(' ').unwrap_or((refusal, ""));
         let state = CommandState::Failed { code: format!("LINK {code}"), text: text.to_owned() };
@@ -130,11 +173,19 @@ impl CommandTracker {
         Some(Update { index, id: 0, state })
     }
 
-    fn set(&mut self, id: u64, state: CommandState) -> Option<Update> {
+    /// The line a reply is about: by id once known, else the unanswered line with the reply's tag, else (no tag)
+    /// the oldest unanswered untagged line, or the oldest unanswered line when all are tagged (a gateway that does
+    /// not repeat tags).
+    fn set(&mut self, id: u64, tag: Option<&str>, state: CommandState) -> Option<Update> {
         let index = match self.by_id.get(&id) {
             Some(&i) => i,
             None => {
-                let i = self.unanswered.pop_front()?;
+                let commands = &self.commands;
+                let at = self.unanswered.iter().position(|&i| commands[i].tag.as_deref() == tag).or_else(|| {
+                    // A gateway that does not repeat tags answers every line in order.
+                    tag.is_none().then_some(0).filter(|_| !self.unanswered.is_empty())
+                })?;
+                let i = self.unanswered.remove(at)?;
                 self.by_id.insert(id, i);
                 self.commands[i].id = Some(id);
                 i
@@ -237,5 +288,49 @@ mod tests {
         assert_eq!(t.commands()[0].state, CommandState::Interrupted { by: 23 });
         // Replies nobody asked for are ignored rather than pinned on a line.
         assert_eq!(t.received("OK COMMAND 99 COMPLETED"), None);
+    }
+
+    #[test]
+    fn tagged_lines_pair_by_tag_whatever_the_order_of_their_replies() {
+        let mut t = CommandTracker::new();
+        let (_, query) = t.tagged("QUERY PARAM step_length");
+        assert_eq!(query, "QUERY PARAM step_length #_0");
+        let (_, walk) = t.tagged("MOVE WALKING FORWARD 2 STEPS");
+        let (stop, own) = t.tagged("STOP #mine");
+        assert_eq!((walk.as_str(), own.as_str()), ("MOVE WALKING FORWARD 2 STEPS #_1", "STOP #mine"));
+        let plain = t.sent("QUERY POSITION");
+        // The STOP's answer comes first: it is paired by its own tag, not taken for the query's.
+        let u = t.received("OK COMMAND 12 COMPLETED #mine").expect("stop");
+        assert_eq!((u.index, u.id), (stop, 12));
+        // An untagged reply pairs with the untagged line, never with a tagged one.
+        assert_eq!(t.received("OK COMMAND 13 COMPLETED POSITION 0.000 0.000 1.000").map(|u| u.index), Some(plain));
+        assert_eq!(t.received("OK COMMAND 11 QUEUED #_1").map(|u| u.index), Some(1));
+        // Once the id is known, a reply without the tag still finds its line.
+        assert_eq!(t.received("OK COMMAND 11 STARTED").map(|u| u.index), Some(1));
+        assert_eq!(t.received("OK COMMAND 10 COMPLETED PARAM step_length 0.03 #_0").map(|u| (u.index, u.id)), Some((0, 10)));
+        // A tag of nobody's line changes nothing.
+        assert_eq!(t.received("OK COMMAND 99 COMPLETED #_42"), None);
+        assert_eq!(t.commands()[2].text, "STOP #mine");
+        assert_eq!(t.commands()[1].text, "MOVE WALKING FORWARD 2 STEPS", "the text is the user's, without the tracker's tag");
+    }
+
+    #[test]
+    fn a_relay_refusal_pairs_by_the_tag_it_carries() {
+        let mut t = CommandTracker::new();
+        t.tagged("QUERY POSITION");
+        t.tagged("MOVE HEAD UP 10 DEGREES");
+        let u = t.received("KO LINK DOWN the uplink never comes back up; line not sent: MOVE HEAD UP 10 DEGREES #_1 #_1").expect("refusal");
+        assert_eq!((u.index, u.id), (1, 0));
+        assert!(matches!(u.state, CommandState::Failed { ref code, .. } if code == "LINK DOWN"));
+        assert_eq!(t.received("OK COMMAND 4 COMPLETED POSITION 0.000 0.000 1.000 #_0").map(|u| u.index), Some(0));
+        assert!(t.all_final());
+    }
+
+    #[test]
+    fn only_the_trackers_own_tags_are_hidden_from_people() {
+        assert_eq!(shown("OK COMMAND 5 QUEUED #_12\r\n"), "OK COMMAND 5 QUEUED");
+        assert_eq!(shown("OK COMMAND 5 QUEUED #mine"), "OK COMMAND 5 QUEUED #mine");
+        assert_eq!(shown("OK COMMAND 5 QUEUED #_x"), "OK COMMAND 5 QUEUED #_x");
+        assert_eq!(shown("NOTIFY LINK UP"), "NOTIFY LINK UP");
     }
 }

@@ -63,8 +63,15 @@ fn serve(stream: TcpStream, first_id: u64, script: &dyn Fn(&str, u64) -> Vec<Ste
     }
     for (l, id) in BufReader::new(stream).lines().zip(first_id..) {
         let Ok(l) = l else { return };
+        // As the gateway does: a client tag is no part of the command, and every line about it repeats it.
+        let (l, tag) = rcp_protocol::split_reply_tag(&l);
+        let l = l.to_owned();
         let _ = tx.send(l.clone());
-        let mut steps = script(&l, id).into_iter();
+        let with_tag = |step: Step| match (step, tag) {
+            (Step::Line(text), Some(tag)) => Step::Line(format!("{text} #{tag}")),
+            (step, _) => step,
+        };
+        let mut steps = script(&l, id).into_iter().map(with_tag);
         let mut later = vec![];
         for step in steps.by_ref() {
             if matches!(step, Step::Pause(_)) {

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
 use rcp_protocol::encode::Refusal;
-use rcp_protocol::{parse_line, Command, CommandId, FrameEvent, LineFramer};
+use rcp_protocol::{parse_tagged_line, Command, CommandId, FrameEvent, LineFramer};
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::net::tcp::OwnedReadHalf;
 use tokio::net::{TcpListener, TcpStream};
@@ -119,13 +119,15 @@ struct SessionIo {
     early: Vec<(u64, FrameEvent)>,
 }
 
-/// A STOP or DIRECT STOP: taken before every other waiting line, and never held by the line rate.
+/// A STOP or DIRECT STOP (of everything or of one command, tagged or not): taken before every other waiting line,
+/// and never held by the line rate.
 fn is_stop(event: &FrameEvent) -> bool {
     let FrameEvent::Line(bytes) = event else { return false };
-    match parse_line(bytes) {
-        Ok(Command::Stop) => true,
-        Ok(Command::Direct(inner)) => matches!(*inner, Command::Stop),
-        _ => false,
+    let stop = |c: &Command| matches!(c, Command::Stop | Command::StopOne { .. });
+    match parse_tagged_line(bytes).0 {
+        Ok(Command::Direct(inner)) => stop(&inner),
+        Ok(command) => stop(&command),
+        Err(_) => false,
     }
 }
 

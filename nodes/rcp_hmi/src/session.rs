@@ -166,7 +166,8 @@ impl Session {
                 if self.phase != LinkPhase::Connected {
                     return out;
                 }
-                out.push(Action::ToPage(ServerMsg::Rcp { dir: "in", text: line.clone(), index: None, t_ms: now_ms }));
+                let shown = rcp_cli::track::shown(&line).to_owned();
+                out.push(Action::ToPage(ServerMsg::Rcp { dir: "in", text: shown, index: None, t_ms: now_ms }));
                 if let Some(u) = self.tracker.received(&line) {
                     if let Some(c) = self.tracker.commands().get(u.index) {
                         out.push(cmd_msg(u.index, Some(u.id).filter(|&id| id != 0), &mask_secret(&c.text), &u.state));
@@ -200,8 +201,8 @@ impl Session {
     }
 
     fn send(&mut self, text: &str, now_ms: u64, out: &mut Vec<Action>) {
-        let index = self.tracker.sent(text);
-        out.push(Action::Send(text.to_owned()));
+        let (index, wire) = self.tracker.tagged(text);
+        out.push(Action::Send(wire));
         // The secret is the operator's; the log shows it masked, as the gateway's transcript does.
         let shown = mask_secret(text);
         out.push(Action::ToPage(ServerMsg::Rcp { dir: "out", text: shown.clone(), index: Some(index), t_ms: now_ms }));
@@ -272,7 +273,7 @@ mod tests {
     }
 
     fn sent(actions: &[Action]) -> Vec<String> {
-        actions.iter().filter_map(|a| if let Action::Send(s) = a { Some(s.clone()) } else { None }).collect()
+        actions.iter().filter_map(|a| if let Action::Send(s) = a { Some(rcp_cli::track::shown(s).to_owned()) } else { None }).collect()
     }
 
     fn page(actions: &[Action]) -> Vec<ServerMsg> {

@@ -10,7 +10,8 @@ use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::net::TcpListener;
 use tokio_tungstenite::tungstenite::Message;
 
-/// One gateway session: greeting, then each line answered COMPLETED with the next id; returns the lines read.
+/// One gateway session: greeting, then each line answered COMPLETED with the next id (and the line's tag); returns
+/// the lines read, without their tags.
 async fn gateway_session(listener: &TcpListener, first_id: u64, lines: usize) -> Vec<String> {
     let (stream, _) = tokio::time::timeout(LIMIT, listener.accept()).await.expect("the HMI never connected").expect("accept");
     let (r, mut w) = stream.into_split();
@@ -19,8 +20,11 @@ async fn gateway_session(listener: &TcpListener, first_id: u64, lines: usize) ->
     let mut got = vec![];
     for i in 0..lines {
         let l = tokio::time::timeout(LIMIT, r.next_line()).await.expect("line in time").expect("read").expect("line");
-        w.write_all(format!("OK COMMAND {} COMPLETED\n", first_id + i as u64).as_bytes()).await.expect("reply");
-        got.push(l);
+        // As the gateway does: the reply repeats the line's client tag.
+        let (l, tag) = rcp_protocol::split_reply_tag(&l);
+        let tag = tag.map(|t| format!(" #{t}")).unwrap_or_default();
+        w.write_all(format!("OK COMMAND {} COMPLETED{tag}\n", first_id + i as u64).as_bytes()).await.expect("reply");
+        got.push(l.to_owned());
     }
     got
 }

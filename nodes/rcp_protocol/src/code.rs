@@ -52,7 +52,8 @@ pub enum KoCode {
     StrategyTimeout,
     /// USE STRATEGY names a strategy that was not offered.
     UnknownStrategy,
-    /// USE STRATEGY names a command that is not waiting for a strategy.
+    /// USE STRATEGY names a command that is not waiting for a strategy; STOP <id> names one that is neither waiting
+    /// nor running (or a change already sent to the robot).
     NotWaiting,
     /// QUERY PARAM or SET names a parameter not in the name map.
     UnknownParam,

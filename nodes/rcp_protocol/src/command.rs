@@ -296,6 +296,12 @@ pub enum Command {
     Motion(Motion),
     /// `STOP`: ends the running motions at the nearest stable posture and clears the queue. It is never queued.
     Stop,
+    /// `STOP <cmd_id>`: ends that one command, queued or running (a running motion at the nearest stable posture);
+    /// the rest of the queue goes on.
+    StopOne {
+        /// The command to end.
+        command: CommandId,
+    },
     /// `COMBINE <motion>`: run now, alongside the running motion, if their body parts are disjoint.
     Combine(Box<Command>),
     /// `DIRECT <command>`: bypass the queue.
@@ -319,6 +325,8 @@ pub enum Command {
     },
     /// `QUERY POSITION`.
     QueryPosition,
+    /// `QUERY QUEUE`: the motions running and waiting, `QUEUE [<id>:<STATE>, ...]`.
+    QueryQueue,
     /// `POSITION <x> <y> <confidence>`: the operator's fix of the robot's position.
     Position {
         /// Forward along the corridor, metres.
@@ -356,13 +364,14 @@ impl Command {
             Command::ControlBegin => "CONTROL BEGIN",
             Command::ControlEnd => "CONTROL END",
             Command::Motion(motion) => motion.name(),
-            Command::Stop => "STOP",
+            Command::Stop | Command::StopOne { .. } => "STOP",
             Command::Combine(_) => "COMBINE",
             Command::Direct(_) => "DIRECT",
             Command::QueryParam { .. } => "QUERY PARAM",
             Command::Set { .. } => "SET",
             Command::QuerySensor { .. } => "QUERY SENSOR",
             Command::QueryPosition => "QUERY POSITION",
+            Command::QueryQueue => "QUERY QUEUE",
             Command::Position { .. } => "POSITION",
             Command::UseStrategy { .. } => "USE STRATEGY",
             Command::Subscribe { .. } => "SUBSCRIBE",

@@ -43,9 +43,10 @@ pub enum DecodeError {
     },
 }
 
-/// Reads one gateway line (terminator optional).
+/// Reads one gateway line (terminator optional); a client tag at its end (` #<tag>`) is not part of any field:
+/// [`crate::split_reply_tag`] gives it.
 pub fn decode_server_line(line: &str) -> Result<ServerLine, DecodeError> {
-    let line = line.trim_end_matches(['\r', '\n']);
+    let (line, _tag) = crate::tag::split_reply_tag(line);
     let malformed = |what| DecodeError::Malformed { what, line: line.to_owned() };
     let (first, rest) = split_word(line);
     let (second, rest) = split_word(rest);

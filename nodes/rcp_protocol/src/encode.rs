@@ -278,6 +278,32 @@ pub fn sensor_values_result<'a>(readings: impl IntoIterator<Item = (&'a str, &'a
     out
 }
 
+/// Where a motion of QUERY QUEUE's answer stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QueueState {
+    /// Running (its goal sent, or a GRAB in its strategy dialogue).
+    Started,
+    /// Waiting to start.
+    Queued,
+}
+
+impl QueueState {
+    /// `STARTED` or `QUEUED`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            QueueState::Started => "STARTED",
+            QueueState::Queued => "QUEUED",
+        }
+    }
+}
+
+/// QUERY QUEUE's result: `QUEUE [<id>:<STATE>, ...]`, running first, then waiting in the order they will start;
+/// `QUEUE []` when idle.
+pub fn queue_result(entries: impl IntoIterator<Item = (CommandId, QueueState)>) -> String {
+    let items: Vec<String> = entries.into_iter().map(|(id, state)| format!("{id}:{}", state.as_str())).collect();
+    list_result("QUEUE", items.iter().map(String::as_str))
+}
+
 fn list_result<'a>(head: &str, items: impl IntoIterator<Item = &'a str>) -> String {
     format!("{head} [{}]", join_list(items))
 }

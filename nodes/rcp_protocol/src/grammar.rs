@@ -208,9 +208,9 @@ pub const FORMS: &[Form] = &[
     },
     Form {
         name: "STOP",
-        slots: &[kw(&["STOP"])],
+        slots: &[kw(&["STOP"]), Slot::Optional(Value::CommandId)],
         answers: Answers::Immediate,
-        summary: "stop every motion at the nearest stable posture and clear the queue; answered once the robot is still",
+        summary: "stop every motion at the nearest stable posture and clear the queue, answered once the robot is still; with an id, end that one command and let the rest go on",
         example: "STOP",
     },
     Form {
@@ -254,6 +254,13 @@ pub const FORMS: &[Form] = &[
         answers: Answers::Immediate,
         summary: "the robot's position estimate: POSITION <x> <y> <confidence> (metres, 0..1)",
         example: "QUERY POSITION",
+    },
+    Form {
+        name: "QUERY QUEUE",
+        slots: &[kw(&["QUERY"]), kw(&["QUEUE"])],
+        answers: Answers::Immediate,
+        summary: "the motions running and waiting: QUEUE [<id>:STARTED|QUEUED, ...], running first, then in the order they start",
+        example: "QUERY QUEUE",
     },
     Form {
         name: "POSITION",
@@ -358,7 +365,7 @@ mod tests {
         assert_eq!(names(&["goto"]), vec!["GOTO OBJECT(<id>)", "GOTO <x> <y>"]);
         assert_eq!(names(&["MOVE"]).len(), 3);
         assert_eq!(names(&["move", "head"]), vec!["MOVE HEAD UP|DOWN|LEFT|RIGHT <degrees> DEGREES"]);
-        assert_eq!(names(&["QUERY"]).len(), 3);
+        assert_eq!(names(&["QUERY"]).len(), 4);
         assert!(names(&["FLY"]).is_empty() && names(&[]).is_empty());
         assert!(names(&["MOVE", "WALKING", "FORWARD"]).is_empty());
         assert_eq!(command_words()[..4], ["CONNECT", "DISCONNECT", "CONTROL", "MOVE"]);

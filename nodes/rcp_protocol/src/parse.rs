@@ -5,6 +5,7 @@ use crate::command::{
     Command, CommandId, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, TurnDirection,
     WalkDirection,
 };
+use crate::tag::ClientTag;
 use crate::MAX_LINE_BYTES;
 
 /// Why a line is not a command. Each maps to a [`KoCode`] through [`ParseError::code`]; the `Display` text is the
@@ -104,6 +105,9 @@ pub enum ParseError {
         /// The wrapped command's keywords.
         inner: String,
     },
+    /// A last word beginning with `#` that is no client tag.
+    #[error("{0}")]
+    BadTag(#[from] crate::tag::BadTag),
     /// A name outside the notification kinds.
     #[error("{command}: unknown notification kind {word:?} (kinds: ALL, OBJECT, CONTROL, LINK, PROGRESS, FAULT)")]
     UnknownKind {
@@ -126,7 +130,8 @@ impl ParseError {
             | ParseError::Unexpected { .. }
             | ParseError::Trailing { .. }
             | ParseError::BadObject { .. }
-            | ParseError::UnknownKind { .. } => KoCode::Syntax,
+            | ParseError::UnknownKind { .. }
+            | ParseError::BadTag(_) => KoCode::Syntax,
             ParseError::BadNumber { .. } | ParseError::OutOfRange { .. } => KoCode::BadNumber,
             ParseError::NotCombinable { .. } => KoCode::NotCombinable,
         }
@@ -141,6 +146,19 @@ pub fn parse_line(line: &[u8]) -> Result<Command, ParseError> {
     }
     let text = std::str::from_utf8(line).map_err(|e| ParseError::NotUtf8 { valid_up_to: e.valid_up_to() })?;
     parse_str(text)
+}
+
+/// Parses one line that may end with a client tag (` #<tag>`, see [`crate::tag`]): the command, and the tag
+/// its replies must carry. A line whose tag is malformed is a [`ParseError::BadTag`] with no tag.
+pub fn parse_tagged_line(line: &[u8]) -> (Result<Command, ParseError>, Option<ClientTag>) {
+    let line = strip_terminator(line);
+    if line.len() > MAX_LINE_BYTES {
+        return (Err(ParseError::TooLong { len: line.len(), max: MAX_LINE_BYTES }), None);
+    }
+    match crate::tag::split_tag(line) {
+        Ok((body, tag)) => (parse_line(body), tag),
+        Err(e) => (Err(e.into()), None),
+    }
 }
 
 /// Parses one line given as text (with or without its LF / CRLF).
@@ -243,7 +261,18 @@ fn parse_command(first: &str, mut words: Words<'_>, top_level: bool) -> Result<C
             Ok(command)
         }
         "MOVE" => parse_move(words).map(Command::Motion),
-        "STOP" => words.end("STOP").map(|()| Command::Stop),
+        "STOP" => match words.next() {
+            None => Ok(Command::Stop),
+            Some(id_text) => {
+                let command = id_text.parse::<u64>().map(CommandId).map_err(|_| ParseError::Unexpected {
+                    command: "STOP",
+                    expected: "the end of the line or a command id",
+                    found: id_text.to_owned(),
+                })?;
+                words.end("STOP")?;
+                Ok(Command::StopOne { command })
+            }
+        },
         "COMBINE" | "DIRECT" => {
             let outer: &'static str = if upper == "COMBINE" { "COMBINE" } else { "DIRECT" };
             let inner_first = words.expect_any(outer, "<command>")?;
@@ -298,15 +327,10 @@ fn parse_command(first: &str, mut words: Words<'_>, top_level: bool) -> Result<C
         "USE" => {
             words.expect_keyword("USE STRATEGY", "STRATEGY")?;
             words.expect_keyword("USE STRATEGY", "FOR")?;
-            let id_text = words.expect_any("USE STRATEGY", "<cmd_id>")?;
-            let id = id_text.parse::<u64>().map_err(|_| ParseError::BadNumber {
-                command: "USE STRATEGY",
-                what: "command id",
-                text: id_text.to_owned(),
-            })?;
+            let command = parse_command_id(words.expect_any("USE STRATEGY", "<cmd_id>")?, "USE STRATEGY")?;
             let strategy = words.expect_any("USE STRATEGY", "<strategy>")?.to_owned();
             words.end("USE STRATEGY")?;
-            Ok(Command::UseStrategy { command: CommandId(id), strategy })
+            Ok(Command::UseStrategy { command, strategy })
         }
         "SUBSCRIBE" => Ok(Command::Subscribe { kinds: parse_kinds(words.remainder(), "SUBSCRIBE")? }),
         "UNSUBSCRIBE" => Ok(Command::Unsubscribe { kinds: parse_kinds(words.remainder(), "UNSUBSCRIBE")? }),
@@ -380,8 +404,13 @@ fn parse_count(text: &str) -> Result<u32, ParseError> {
     Ok(steps)
 }
 
+/// A command id the gateway gave (`USE STRATEGY FOR <cmd_id>`, `STOP <cmd_id>`).
+fn parse_command_id(text: &str, command: &'static str) -> Result<CommandId, ParseError> {
+    text.parse::<u64>().map(CommandId).map_err(|_| ParseError::BadNumber { command, what: "command id", text: text.to_owned() })
+}
+
 fn parse_query(mut words: Words<'_>) -> Result<Command, ParseError> {
-    let what = words.expect_any("QUERY", "PARAM, SENSOR or POSITION")?;
+    let what = words.expect_any("QUERY", "PARAM, SENSOR, POSITION or QUEUE")?;
     if is(what, "PARAM") {
         let name = words.next().map(|w| parse_name(w, "QUERY PARAM")).transpose()?;
         words.end("QUERY PARAM")?;
@@ -391,8 +420,11 @@ fn parse_query(mut words: Words<'_>) -> Result<Command, ParseError> {
     } else if is(what, "POSITION") {
         words.end("QUERY POSITION")?;
         Ok(Command::QueryPosition)
+    } else if is(what, "QUEUE") {
+        words.end("QUERY QUEUE")?;
+        Ok(Command::QueryQueue)
     } else {
-        Err(ParseError::Unexpected { command: "QUERY", expected: "PARAM, SENSOR or POSITION", found: what.into() })
+        Err(ParseError::Unexpected { command: "QUERY", expected: "PARAM, SENSOR, POSITION or QUEUE", found: what.into() })
     }
 }
 

@@ -129,6 +129,8 @@ fn variant(c: &Command) -> usize {
         Command::Motion(Motion::Grab { .. }) => 9,
         Command::Motion(Motion::Drop { .. }) => 10,
         Command::Stop => 11,
+        Command::StopOne { .. } => 22,
+        Command::QueryQueue => 23,
         Command::Combine(_) => 12,
         Command::Direct(_) => 13,
         Command::QueryParam { .. } => 14,
@@ -141,7 +143,7 @@ fn variant(c: &Command) -> usize {
         Command::Unsubscribe { .. } => 21,
     }
 }
-const VARIANTS: usize = 22;
+const VARIANTS: usize = 24;
 
 #[test]
 fn every_command_the_parser_knows_has_a_form() {
@@ -167,6 +169,8 @@ fn every_command_the_parser_knows_has_a_form() {
         Command::Motion(Motion::Grab { object: object.clone() }),
         Command::Motion(Motion::Drop { object }),
         Command::Stop,
+        Command::StopOne { command: rcp_protocol::CommandId(7) },
+        Command::QueryQueue,
         Command::Combine(Box::new(Command::Stop)),
         Command::Direct(Box::new(Command::Stop)),
         Command::QueryParam { name: None },

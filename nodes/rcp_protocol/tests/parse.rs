@@ -72,7 +72,35 @@ fn basic_movement() {
         );
     }
     assert_eq!(ok("STOP"), Command::Stop);
-    assert!(matches!(err("STOP NOW"), ParseError::Trailing { .. }));
+    assert!(matches!(err("STOP NOW"), ParseError::Unexpected { command: "STOP", .. }));
+}
+
+#[test]
+fn stop_of_one_command_and_the_queue_query() {
+    assert_eq!(ok("STOP 17"), Command::StopOne { command: rcp_protocol::CommandId(17) });
+    assert_eq!(ok("direct stop 17"), Command::Direct(Box::new(Command::StopOne { command: rcp_protocol::CommandId(17) })));
+    assert!(matches!(err("STOP 17 18"), ParseError::Trailing { command: "STOP", .. }));
+    assert!(matches!(err("STOP -1"), ParseError::Unexpected { command: "STOP", .. }));
+    assert_eq!(ok("QUERY QUEUE"), Command::QueryQueue);
+    assert!(matches!(err("QUERY QUEUE NOW"), ParseError::Trailing { .. }));
+}
+
+#[test]
+fn a_client_tag_is_split_off_before_the_command_is_read() {
+    use rcp_protocol::parse_tagged_line;
+    let (command, tag) = parse_tagged_line(b"MOVE WALKING FORWARD 3 STEPS #w1\r\n");
+    assert_eq!(command, Ok(Command::Motion(Motion::Walk { direction: rcp_protocol::WalkDirection::Forward, steps: 3 })));
+    assert_eq!(tag.as_ref().map(|t| t.as_str()), Some("w1"));
+    // A bad command keeps its tag, so that its KO carries it.
+    let (command, tag) = parse_tagged_line(b"FLY #f");
+    assert!(matches!(command, Err(ParseError::UnknownCommand { .. })));
+    assert_eq!(tag.map(|t| t.to_string()), Some("#f".into()));
+    // A malformed tag is a syntax error, never an argument.
+    let (command, tag) = parse_tagged_line(b"STOP #no.tag");
+    assert_eq!(command.map_err(|e| e.code()), Err(rcp_protocol::KoCode::Syntax));
+    assert_eq!(tag, None);
+    // Without a tag, the line parses as parse_line reads it.
+    assert_eq!(parse_tagged_line(b"STOP"), (Ok(Command::Stop), None));
 }
 
 #[test]

@@ -21,7 +21,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rcp_protocol::encode::{Notification, Reply, ReplyBody};
-use rcp_protocol::{parse_line, Command, CommandId, FrameEvent, KoCode};
+use rcp_protocol::{parse_tagged_line, Command, CommandId, FrameEvent, KoCode};
 use tracing::warn;
 
 pub use contract::{Action, Certificate, CloseReason, RobotReply, RobotRequest, SessionId};
@@ -177,9 +177,9 @@ impl GatewayCore {
         }
         let id = CommandId(self.next_command);
         self.next_command += 1;
-        self.sessions.received(session, id, now);
         let bytes = match event {
             FrameEvent::Overlong { len } => {
+                self.sessions.received(session, id, None, now);
                 out.push(Action::Received { session, command: id, text: format!("<line of {len}+ bytes discarded>") });
                 let text = format!("line over {} bytes, discarded up to its newline", self.config.max_line_bytes);
                 self.sessions.reply(out, session, Reply::ko(id, KoCode::LineTooLong, text));
@@ -187,11 +187,12 @@ impl GatewayCore {
             }
             FrameEvent::Line(bytes) => bytes,
         };
-        let parsed = if bytes.len() > self.config.max_line_bytes {
-            Err(rcp_protocol::ParseError::TooLong { len: bytes.len(), max: self.config.max_line_bytes })
+        let (parsed, tag) = if bytes.len() > self.config.max_line_bytes {
+            (Err(rcp_protocol::ParseError::TooLong { len: bytes.len(), max: self.config.max_line_bytes }), None)
         } else {
-            parse_line(&bytes)
+            parse_tagged_line(&bytes)
         };
+        self.sessions.received(session, id, tag, now);
         // A secret must not reach the transcript (and through it, bags), however the CONNECT was typed.
         let (text, connect_like) = match rcp_protocol::redact(&String::from_utf8_lossy(&bytes)) {
             std::borrow::Cow::Borrowed(line) => (line.to_owned(), false),
@@ -363,6 +364,15 @@ impl GatewayCore {
                 self.scheduler.stop(session, id, sessions, out);
                 Ok(())
             }
+            Command::StopOne { command } => {
+                sessions.may_control(session)?;
+                self.stop_one(session, id, command, out)
+            }
+            Command::QueryQueue => {
+                let result = rcp_protocol::encode::queue_result(self.scheduler.entries());
+                self.sessions.reply(out, session, Reply::completed(id, Some(result)));
+                Ok(())
+            }
             Command::Combine(inner) => {
                 let Command::Motion(motion) = *inner else {
                     return Err(Refusal::new(KoCode::NotCombinable, "COMBINE wraps a motion"));
@@ -403,6 +413,35 @@ impl GatewayCore {
                 Ok(())
             }
         }
+    }
+
+    /// STOP <id>: a motion is the scheduler's to end; a query still waiting on the robot is answered
+    /// `INTERRUPTEDBY` now and its late answer dropped; a change already sent (SET, POSITION) cannot be taken back
+    /// and is refused.
+    fn stop_one(&mut self, session: SessionId, stop: CommandId, target: CommandId, out: &mut Vec<Action>) -> Result<(), Refusal> {
+        if self.scheduler.stop_one(stop, session, target, &mut self.sessions, out) {
+            return Ok(());
+        }
+        match self.ops.get(&target) {
+            Some(PendingOp::SetParam { .. } | PendingOp::SetPose { .. }) => {
+                let text = format!("command {target} is a change already sent to the robot, which may have made it; its answer follows");
+                return Err(Refusal::new(KoCode::NotWaiting, text));
+            }
+            Some(PendingOp::GetParam { .. }) | None => {}
+        }
+        if let Some(op) = self.end_op(target) {
+            self.sessions.reply(out, op.session(), Reply { id: target, body: ReplyBody::InterruptedBy(stop) });
+            self.sessions.reply(out, session, Reply::completed(stop, None));
+            return Ok(());
+        }
+        if let Some(at) = self.delayed.iter().position(|d| d.id == target) {
+            let connect = self.delayed.remove(at);
+            self.sessions.reply(out, connect.session, Reply { id: target, body: ReplyBody::InterruptedBy(stop) });
+            self.sessions.reply(out, session, Reply::completed(stop, None));
+            return Ok(());
+        }
+        let text = format!("command {target} is neither waiting nor running: it has ended, or there never was one");
+        Err(Refusal::new(KoCode::NotWaiting, text))
     }
 
     /// DIRECT: a motion preempts what needs its body parts; any other plain command is the command itself, since
@@ -446,6 +485,8 @@ fn ko_body(error: &RobotError) -> ReplyBody {
     ReplyBody::Ko { code, text: error.to_string() }
 }
 
+#[cfg(test)]
+mod control_tests;
 #[cfg(test)]
 mod limit_tests;
 #[cfg(test)]

@@ -10,6 +10,8 @@
 //!    motions are cancelled and answered when they end, and the robot is told to stop whatever it executes. The
 //!    STOP is answered once all of them have ended and the robot confirmed it stands still.
 //! 5. A queued motion that failed without being interrupted halts the queue behind it under `on_failure: halt`.
+//! 6. STOP <id> ends that one command: a waiting one at once, a running one at its nearest stable posture (the
+//!    STOP is answered once it has ended). Nothing else is touched, and the queue goes on behind it.
 //!
 //! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`].
 
@@ -19,7 +21,7 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use rcp_protocol::encode::{Notification, Reply, ReplyBody};
+use rcp_protocol::encode::{Notification, QueueState, Reply, ReplyBody};
 use rcp_protocol::{BodyPart, CommandId, KoCode, Motion};
 
 use super::sessions::Sessions;
@@ -163,6 +165,46 @@ impl Scheduler {
         out.push(Action::Robot(RobotRequest::StopRobot { id: stop }));
         self.stops.push(PendingStop { id: stop, session, waiting, robot: None });
         self.pump(out);
+    }
+
+    /// STOP <id> (rule 6): ends one command. Queued or waiting, it is answered `INTERRUPTEDBY` at once; running,
+    /// it is cancelled and the STOP is answered once it has ended. Returns `false` when the scheduler does not
+    /// hold `target` (the core then looks among its other commands).
+    pub(super) fn stop_one(
+        &mut self,
+        stop: CommandId,
+        session: SessionId,
+        target: CommandId,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) -> bool {
+        let waiting = self.queue.iter().position(|p| p.id == target).and_then(|i| self.queue.remove(i)).or_else(|| {
+            let i = self.direct.iter().position(|p| p.id == target)?;
+            Some(self.direct.remove(i))
+        });
+        if let Some(pending) = waiting {
+            sessions.reply(out, pending.session, Reply { id: pending.id, body: ReplyBody::InterruptedBy(stop) });
+            sessions.reply(out, session, Reply::completed(stop, None));
+            self.pump(out);
+            return true;
+        }
+        if !self.running.iter().any(|r| r.id == target) {
+            return false;
+        }
+        let waiting = self.interrupt(&[target], stop, sessions, out);
+        // No robot-wide stop: the other motions (a COMBINEd head motion, say) go on.
+        self.stops.push(PendingStop { id: stop, session, waiting, robot: Some(Ok(())) });
+        self.answer_stops(sessions, out);
+        self.pump(out);
+        true
+    }
+
+    /// QUERY QUEUE: the running motions (in the order they started), then the waiting DIRECT motions, then the
+    /// queue in order.
+    pub(super) fn entries(&self) -> Vec<(CommandId, QueueState)> {
+        let running = self.running.iter().map(|r| (r.id, QueueState::Started));
+        let waiting = self.direct.iter().chain(&self.queue).map(|p| (p.id, QueueState::Queued));
+        running.chain(waiting).collect()
     }
 
     /// The planner accepted the goal: the motion has started.

@@ -10,13 +10,13 @@
 //!    need no secret: one more such CONNECT is `KO ... UNAVAILABLE` and the session stays unauthenticated. With
 //!    rule 1, a quarter of the slots is always left to sessions that know a secret.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Instant;
 
-use rcp_protocol::encode::{self, Greeting, Notification, Reply};
-use rcp_protocol::{CommandId, KoCode, NotificationSet};
+use rcp_protocol::encode::{self, Greeting, Notification, Reply, ReplyBody};
+use rcp_protocol::{ClientTag, CommandId, KoCode, NotificationSet};
 
 use super::{Action, Certificate, CloseReason, Refusal, SessionId};
 use crate::config::GatewayConfig;
@@ -43,8 +43,10 @@ struct Session {
     may_control: bool,
     subscriptions: NotificationSet,
     last_input: Instant,
-    /// First answers go out in the order of the lines (a client tells ids apart by it).
+    /// First answers of untagged lines go out in the order of the lines (a client tells ids apart by it).
     order: ReplyOrder,
+    /// The client tags of the session's commands not yet finally answered: every line about one ends with it.
+    tags: HashMap<CommandId, ClientTag>,
 }
 
 /// Every open session, the control lock, and the only way lines reach a session.
@@ -152,6 +154,7 @@ impl Sessions {
             subscriptions,
             last_input: now,
             order: Default::default(),
+            tags: HashMap::new(),
         };
         self.open.insert(session, state);
         self.unauthenticated.push_back((now + self.config.auth_timeout(), session));
@@ -170,11 +173,17 @@ impl Sessions {
     }
 
     /// A line arrived from `session` and was given `id`: the session is not idle, and `id`'s first answer is due
-    /// after those of the lines before it.
-    pub(super) fn received(&mut self, session: SessionId, id: CommandId, now: Instant) {
+    /// after those of the lines before it, unless the line is tagged: a tagged command's lines carry its tag and
+    /// go out at once (the client pairs them by tag).
+    pub(super) fn received(&mut self, session: SessionId, id: CommandId, tag: Option<ClientTag>, now: Instant) {
         if let Some(state) = self.open.get_mut(&session) {
             state.last_input = now;
-            state.order.received(id);
+            match tag {
+                Some(tag) => {
+                    state.tags.insert(id, tag);
+                }
+                None => state.order.received(id),
+            }
         }
     }
 
@@ -364,7 +373,8 @@ impl Sessions {
         for (session, state) in &mut self.open {
             let wanted = state.profile.is_some() && kind.is_none_or(|k| state.subscriptions.contains(k));
             if wanted && Some(*session) != except {
-                for (command, text) in state.order.deliver(command, text.clone()) {
+                let text = tagged(state, command, text.clone());
+                for (command, text) in state.order.deliver(command, text) {
                     out.push(Action::Send { session: *session, command, text });
                 }
             }
@@ -372,16 +382,33 @@ impl Sessions {
     }
 
     pub(super) fn reply(&mut self, out: &mut Vec<Action>, session: SessionId, reply: Reply) {
+        let last = matches!(reply.body, ReplyBody::Completed(_) | ReplyBody::Ko { .. } | ReplyBody::InterruptedBy(_));
         self.send(out, session, Some(reply.id), reply.to_string());
+        if last {
+            // Nothing more is said about the command: its tag is done with.
+            if let Some(state) = self.open.get_mut(&session) {
+                state.tags.remove(&reply.id);
+            }
+        }
     }
 
     pub(super) fn send(&mut self, out: &mut Vec<Action>, session: SessionId, command: Option<CommandId>, text: String) {
         // Replies to a closed session go nowhere: its motions still run and end (supervisory control).
         if let Some(state) = self.open.get_mut(&session) {
+            let text = tagged(state, command, text);
             for (command, text) in state.order.deliver(command, text) {
                 out.push(Action::Send { session, command, text });
             }
         }
+    }
+
+}
+
+/// `text` with the session's tag for `command` at its end, when the client tagged that command.
+fn tagged(state: &Session, command: Option<CommandId>, text: String) -> String {
+    match command.and_then(|id| state.tags.get(&id)) {
+        Some(tag) => format!("{text} {tag}"),
+        None => text,
     }
 }
 

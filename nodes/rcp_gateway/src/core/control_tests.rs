@@ -1,0 +1,140 @@
+//! Per-command control (issue 16, item 2): `STOP <id>`, `QUERY QUEUE` and client tags, through the whole core.
+
+use rcp_protocol::{CommandId, KoCode, ReplyBody};
+
+use super::tests::{config, ko_code, replies, requests, texts, Harness};
+use super::*;
+use crate::robot::{ParamValue, RobotError};
+
+fn queue(h: &mut Harness, s: SessionId) -> String {
+    let out = h.line(s, "QUERY QUEUE");
+    match replies(&out, s).as_slice() {
+        [(_, ReplyBody::Completed(Some(result)))] => result.clone(),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn stop_of_the_middle_of_three_queued_motions_lets_the_others_run() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 2 STEPS"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let turn = replies(&h.line(s, "MOVE TURNING LEFT 10 DEGREES"), s)[0].0;
+    let head = replies(&h.line(s, "MOVE HEAD LEFT 10 DEGREES"), s)[0].0;
+    assert_eq!(queue(&mut h, s), format!("QUEUE [{walk}:STARTED, {turn}:QUEUED, {head}:QUEUED]"));
+
+    let out = h.line(s, &format!("STOP {turn}"));
+    let stop = CommandId(head.0 + 2);
+    assert_eq!(replies(&out, s), vec![(turn, ReplyBody::InterruptedBy(stop)), (stop, ReplyBody::Completed(None))]);
+    assert!(requests(&out).is_empty(), "the walk goes on, and the robot is not stopped: {out:?}");
+    assert_eq!(queue(&mut h, s), format!("QUEUE [{walk}:STARTED, {head}:QUEUED]"));
+    // The walk ends as it would have; the head motion after it starts.
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Ok(None) });
+    assert_eq!(replies(&out, s), vec![(walk, ReplyBody::Completed(None))]);
+    assert!(matches!(requests(&out).as_slice(), [RobotRequest::StartMotion(goal)] if goal.id == head));
+}
+
+#[test]
+fn stop_of_the_running_motion_cancels_it_alone_and_answers_once_it_has_ended() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 9 STEPS"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let turn = replies(&h.line(s, "MOVE TURNING LEFT 10 DEGREES"), s)[0].0;
+    let head = replies(&h.line(s, "COMBINE MOVE HEAD UP 5 DEGREES"), s);
+    assert!(head.is_empty(), "COMBINE answers when accepted: {head:?}");
+    let head = CommandId(turn.0 + 1);
+    h.robot(RobotReply::MotionAccepted { id: head });
+
+    let stop = CommandId(head.0 + 1);
+    let out = h.line(s, &format!("DIRECT STOP {walk}"));
+    assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: walk }], "only the walk is cancelled");
+    assert!(replies(&out, s).is_empty(), "answered once the walk has ended: {out:?}");
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
+    let answered = replies(&out, s);
+    assert_eq!(answered[..2], [(walk, ReplyBody::InterruptedBy(stop)), (stop, ReplyBody::Completed(None))]);
+    // The queue goes on behind the stopped walk (no halt: it was stopped, not failed), beside the head motion.
+    assert!(matches!(requests(&out).as_slice(), [RobotRequest::StartMotion(goal)] if goal.id == turn), "{out:?}");
+    assert_eq!(queue(&mut h, s), format!("QUEUE [{head}:STARTED, {turn}:STARTED]"));
+}
+
+#[test]
+fn stop_of_a_command_that_is_not_there_is_refused_and_a_query_in_flight_is_ended() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    assert_eq!(ko_code(&h.line(s, "STOP 999"), s), KoCode::NotWaiting);
+    assert_eq!(queue(&mut h, s), "QUEUE []");
+    // A query waiting on a node: it ends now, and the node's late answer is dropped.
+    let out = h.line(s, "QUERY PARAM step_length #q");
+    let query = match requests(&out).as_slice() {
+        [RobotRequest::GetParam { id, .. }] => *id,
+        other => panic!("{other:?}"),
+    };
+    let out = h.line(s, &format!("STOP {query} #s"));
+    let stop = CommandId(query.0 + 1);
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {query} INTERRUPTEDBY {stop} #q"), format!("OK COMMAND {stop} COMPLETED #s")]);
+    assert!(h.robot(RobotReply::Param { id: query, result: Ok(ParamValue::Float(0.05)) }).is_empty());
+    // A change already sent cannot be taken back.
+    let out = h.line(s, "SET step_length 0.04");
+    let set = match requests(&out).as_slice() {
+        [RobotRequest::SetParam { id, .. }] => *id,
+        other => panic!("{other:?}"),
+    };
+    let out = h.line(s, &format!("STOP {set} #s2"));
+    let text = &texts(&out, s)[0];
+    assert!(text.starts_with(&format!("KO COMMAND {} NOT_WAITING", set.0 + 1)) && text.ends_with("its answer follows #s2"), "{text}");
+    // An observer may query the queue, not stop.
+    let o = h.connected("observer");
+    assert_eq!(queue(&mut h, o), "QUEUE []");
+    assert_eq!(ko_code(&h.line(o, "STOP 1"), o), KoCode::Forbidden);
+}
+
+#[test]
+fn every_reply_to_a_tagged_line_carries_its_tag() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let out = h.line(s, "MOVE WALKING FORWARD 2 STEPS #walk-1");
+    let walk = replies(&out, s)[0].0;
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {walk} QUEUED #walk-1")]);
+    let out = h.robot(RobotReply::MotionAccepted { id: walk });
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {walk} STARTED #walk-1")]);
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Ok(None) });
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {walk} COMPLETED #walk-1")]);
+    // A KO carries it too, a parse error included; an untagged line gets none.
+    assert!(texts(&h.line(s, "FLY TO THE MOON #f"), s)[0].ends_with(" #f"));
+    assert!(!texts(&h.line(s, "QUERY QUEUE"), s)[0].contains('#'));
+    // A malformed tag is a syntax error, not an argument.
+    let out = h.line(s, "QUERY POSITION #no.tag");
+    assert_eq!(ko_code(&out, s), KoCode::Syntax);
+    assert!(texts(&out, s)[0].contains("client tag \"#no.tag\""), "{out:?}");
+    // The CONNECT reply of a tagged CONNECT, and its transcript line without the secret.
+    let t = h.open();
+    let out = h.line(t, "CONNECT operator hoap3 #c");
+    assert!(texts(&out, t)[0].ends_with("PROFILE operator CONTROL #c"), "{out:?}");
+    assert!(out.iter().any(|a| matches!(a, Action::Received { text, .. } if text == "CONNECT operator *** #c")), "{out:?}");
+}
+
+#[test]
+fn a_tagged_stop_is_answered_before_the_slow_answers_of_its_own_session() {
+    // Untagged lines are answered in order; a tagged one is not held behind them (the client pairs by tag).
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let out = h.line(s, "QUERY PARAM step_length");
+    let query = match requests(&out).as_slice() {
+        [RobotRequest::GetParam { id, .. }] => *id,
+        other => panic!("{other:?}"),
+    };
+    let out = h.line(s, "MOVE WALKING FORWARD 2 STEPS #w");
+    let walk = CommandId(query.0 + 1);
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {walk} QUEUED #w")], "not held behind the query");
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let stop = CommandId(walk.0 + 1);
+    h.line(s, "STOP #s");
+    h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
+    let out = h.robot(RobotReply::RobotStopped { id: stop, result: Ok(()) });
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {stop} COMPLETED #s")]);
+    // The query's answer comes when the node answers, untagged.
+    let out = h.robot(RobotReply::Param { id: query, result: Ok(ParamValue::Float(0.05)) });
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {query} COMPLETED PARAM step_length 0.05")]);
+}

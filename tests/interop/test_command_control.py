@@ -1,0 +1,122 @@
+"""Per-command control over the delayed link (issue 16, item 2), against the whole stack under `rcp_launch` in
+real time with the relay's 3 s each way and no outage: three motions sent at once, each with a client tag; the
+queue looked at while two wait; `STOP <id>` of the middle one (it ends at once, the others go on); `STOP <id>` of
+the running one (it ends at its nearest stable posture, the queue goes on to the head motion); every reply ends
+with the tag of its line; and the simulator's truth shows the turn really stopped early."""
+import math
+import re
+import time
+
+import pytest
+import yaml
+
+from conftest import free_domains
+from rcp_client import RcpClient
+from test_mission import SECRET, Truth, launch_mission, write_mission
+
+DELAY_S = 3.0
+
+
+@pytest.fixture
+def stack(procs, tmp_path):
+    domain_id, ground = free_domains(2)
+    m = write_mission(tmp_path, domain_id, ground)
+    scenario = yaml.safe_load(m["scenario"].read_text())
+    scenario["launch"]["time_scale"] = 1.0
+    m["scenario"].write_text(yaml.safe_dump(scenario, sort_keys=False))
+    relay_cfg = tmp_path / "config" / "delay_relay.yaml"
+    relay = yaml.safe_load(relay_cfg.read_text())
+    relay["uplink"]["outages"] = []
+    relay_cfg.write_text(yaml.safe_dump(relay, sort_keys=False))
+    yield from launch_mission(procs, tmp_path, m, domain_id)
+
+
+def tagged(c: RcpClient, tag: str, pred, timeout: float, what: str) -> str:
+    return c.wait_line(lambda l: l.endswith(f" #{tag}") and pred(l), timeout, f"{what} (#{tag})")
+
+
+def id_of(line: str) -> int:
+    return int(re.match(r"^(?:OK|KO) COMMAND (\d+) ", line).group(1))
+
+
+class Turned:
+    """How far the robot has turned since the start, by the simulator's truth: sampled often enough (the yaw
+    wraps at 180 degrees) while waiting for lines."""
+
+    def __init__(self, truth: Truth):
+        self.truth = truth
+        self.last = math.degrees(truth.yaw())
+        self.total = 0.0
+
+    def sample(self) -> float:
+        yaw = math.degrees(self.truth.yaw())
+        self.total += (yaw - self.last + 180) % 360 - 180
+        self.last = yaw
+        return self.total
+
+    def wait(self, c: RcpClient, tag: str, pred, timeout: float, what: str) -> str:
+        """As `tagged`, sampling the yaw meanwhile."""
+        deadline = time.monotonic() + timeout
+        while True:
+            self.sample()
+            found = [l for l in c.all_lines() if l.endswith(f" #{tag}") and pred(l)]
+            if found:
+                return found[0]
+            assert time.monotonic() < deadline, f"no line for {what} (#{tag}) within {timeout:.0f}s: {c.all_lines()[-10:]}"
+            time.sleep(0.1)
+
+
+def test_stop_of_one_command_and_the_queue_over_the_delayed_link(stack):
+    truth = stack["truth"]
+    rtt = 2 * DELAY_S
+    c = RcpClient("127.0.0.1", stack["relay_port"])
+    turned = Turned(truth)
+    try:
+        # Everything at once: the queue is on the robot side, and tags tell the answers apart.
+        for line in (f"CONNECT operator {SECRET} #c", "CONTROL BEGIN #cb", "MOVE TURNING LEFT 180 DEGREES #turn",
+                     "MOVE WALKING FORWARD 3 STEPS #walk", "MOVE HEAD LEFT 30 DEGREES #head"):
+            c.sock.sendall(line.encode() + b"\n")
+        assert tagged(c, "c", lambda l: True, 2 * rtt, "CONNECT").endswith("PROFILE operator CONTROL #c")
+        turn = id_of(tagged(c, "turn", lambda l: " QUEUED" in l, 2 * rtt, "the turn queued"))
+        walk = id_of(tagged(c, "walk", lambda l: " QUEUED" in l, rtt, "the walk queued"))
+        head = id_of(tagged(c, "head", lambda l: " QUEUED" in l, rtt, "the head motion queued"))
+        turned.wait(c, "turn", lambda l: " STARTED" in l, rtt, "the turn started")
+
+        # The queue while two wait; the middle one taken out (it ends at once, the turn goes on); the queue again;
+        # then the running turn stopped. All in one go: the turn (about 11 s) is still running when they arrive.
+        c.sock.sendall(f"QUERY QUEUE #q1\nSTOP {walk} #s1\nQUERY QUEUE #q2\nSTOP {turn} #s2\n".encode())
+        q1 = turned.wait(c, "q1", lambda l: True, 2 * rtt, "the first queue answer")
+        assert q1.endswith(f"COMPLETED QUEUE [{turn}:STARTED, {walk}:QUEUED, {head}:QUEUED] #q1"), "\n".join(c.all_lines())
+        s1 = turned.wait(c, "s1", lambda l: True, rtt, "the STOP of the walk")
+        stop1 = id_of(s1)
+        assert s1 == f"OK COMMAND {stop1} COMPLETED #s1"
+        assert f"OK COMMAND {walk} INTERRUPTEDBY {stop1} #walk" in c.all_lines()
+        q2 = turned.wait(c, "q2", lambda l: True, rtt, "the second queue answer")
+        assert q2.endswith(f"COMPLETED QUEUE [{turn}:STARTED, {head}:QUEUED] #q2"), q2
+
+        # The running turn stopped: it ends at a stable posture, the STOP answers after it, the head motion runs.
+        s2 = turned.wait(c, "s2", lambda l: True, rtt, "the STOP of the turn")
+        stop2 = id_of(s2)
+        assert s2 == f"OK COMMAND {stop2} COMPLETED #s2"
+        lines = c.all_lines()
+        ended = lines.index(f"OK COMMAND {turn} INTERRUPTEDBY {stop2} #turn")
+        assert ended < lines.index(s2), lines[-10:]
+        at_stop = turned.sample()
+        turned.wait(c, "head", lambda l: " COMPLETED" in l, 2 * rtt, "the head motion, after the stopped turn")
+        total = turned.sample()
+        assert 20 < total < 160, f"the turn of 180 degrees was stopped early: {total:.0f} degrees by the truth"
+        assert abs(total - at_stop) < 2, f"the robot turned on after its STOP: {at_stop:.1f} then {total:.1f} degrees"
+        # No walk happened: it was taken out of the queue before it started.
+        assert not any(l.startswith(f"OK COMMAND {walk} STARTED") for l in c.all_lines())
+
+        # Every reply to a command ended with its line's tag; none came without.
+        for l in c.all_lines():
+            m = re.match(r"^(?:OK|KO) COMMAND (\d+) ", l)
+            if m and int(m.group(1)) in (turn, walk, head, stop1, stop2):
+                assert re.search(r" #(turn|walk|head|s1|s2)$", l), l
+        # A STOP of a command that has ended is refused, tagged too.
+        c.sock.sendall(f"STOP {walk} #s3\n".encode())
+        s3 = tagged(c, "s3", lambda l: True, 2 * rtt, "the STOP of an ended command")
+        assert re.match(rf"^KO COMMAND \d+ NOT_WAITING command {walk} is neither waiting nor running", s3), s3
+    finally:
+        c.close()
