@@ -120,3 +120,30 @@ def test_stop_of_one_command_and_the_queue_over_the_delayed_link(stack):
         assert re.match(rf"^KO COMMAND \d+ NOT_WAITING command {walk} is neither waiting nor running", s3), s3
     finally:
         c.close()
+
+
+def test_a_guarded_walk_stops_where_the_antenna_comes_into_view_over_the_delayed_link(stack):
+    """The paper's task, "walk until the antenna is seen", without a round trip: the robot side ends the walk."""
+    truth = stack["truth"]
+    rtt = 2 * DELAY_S
+    steps, step_m = 30, 0.05
+    x0, _ = truth.xy()
+    c = RcpClient("127.0.0.1", stack["relay_port"])
+    try:
+        for line in (f"CONNECT operator {SECRET}", "CONTROL BEGIN", "MOVE HEAD DOWN 14 DEGREES #head",
+                     f"MOVE WALKING FORWARD {steps} STEPS UNTIL DETECTED OBJECT(antenna) #walk"):
+            c.sock.sendall(line.encode() + b"\n")
+        done = tagged(c, "walk", lambda l: " COMPLETED" in l or l.startswith("KO"), 60 + 2 * rtt, "the guarded walk")
+        m = re.match(r"^OK COMMAND \d+ COMPLETED AT (-?[\d.]+) (-?[\d.]+) (-?[\d.]+) UNTIL DETECTED OBJECT\(antenna\) #walk$",
+                     done)
+        assert m, done
+        lines = c.all_lines()
+        detected = next(i for i, l in enumerate(lines) if l.startswith("NOTIFY OBJECT DETECTED OBJECT(antenna) "))
+        assert detected < lines.index(done), lines[-8:]
+        # Fewer steps than asked, by the simulator's truth; the reported estimate is near it.
+        x, _ = truth.xy()
+        walked = x - x0
+        assert 0.1 < walked < steps * step_m - 0.2, f"walked {walked:.2f} m of the {steps * step_m:.2f} m asked"
+        assert abs(float(m.group(1)) - x) < 0.15, (done, x)
+    finally:
+        c.close()

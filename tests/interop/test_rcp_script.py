@@ -70,9 +70,11 @@ def test_the_lunar_script_does_the_task_and_a_failing_line_stops_a_script(missio
         assert f"> USE STRATEGY FOR {grab_id} {best}" in lines, out
 
         # The `&` walk overlaps the query after it: sent and answered before the walk's end.
-        walk_id = rows["MOVE WALKING FORWARD 20 STEPS"][0][1]
+        walk_id = rows["MOVE WALKING FORWARD 30 STEPS UNTIL DETECTED OBJECT(antenna)"][0][1]
         query_id = rows["QUERY POSITION"][0][1]
-        walk_end = next(i for i, l in enumerate(lines) if l.startswith(f"OK COMMAND {walk_id} COMPLETED"))
+        # The walk ended where the antenna came into view, by its guard, on the robot's side.
+        walk_end = next(i for i, l in enumerate(lines) if l.startswith(f"OK COMMAND {walk_id} COMPLETED AT ")
+                        and l.endswith("UNTIL DETECTED OBJECT(antenna)"))
         assert lines.index("> QUERY POSITION") < walk_end, out
         answer = next(i for i, l in enumerate(lines) if l.startswith(f"OK COMMAND {query_id} COMPLETED POSITION"))
         assert answer < walk_end, out

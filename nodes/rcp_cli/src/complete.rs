@@ -269,6 +269,11 @@ fn values(v: Value, previous: Option<&str>, seen: &Seen) -> Vec<Candidate> {
             let offered = previous.and_then(|p| p.parse::<u64>().ok()).and_then(|id| seen.offers.get(&id));
             offered.unwrap_or(&seen.strategies).iter().map(|s| value(s)).collect()
         }
+        Value::Guard => seen
+            .objects
+            .iter()
+            .flat_map(|id| ["DETECTED", "LOST"].map(|kind| value(&format!("UNTIL {kind} OBJECT({id})"))))
+            .collect(),
         Value::Profile => seen.profiles.iter().map(|p| value(p)).collect(),
         Value::NotificationKind => NotificationKind::ALL.iter().map(|k| value(k.as_str())).collect(),
         Value::SensorLabel => seen.labels.iter().map(|l| value(l)).collect(),

@@ -94,7 +94,8 @@ mod tests {
     #[test]
     fn help_of_a_command_shows_its_forms_answers_and_an_example() {
         let text = help(&words(&["goto"]));
-        assert!(text.contains("GOTO OBJECT(<id>)\n") && text.contains("GOTO <x> <y>\n"), "{text}");
+        let guard = " [UNTIL DETECTED|LOST OBJECT(<id>)]\n";
+        assert!(text.contains(&format!("GOTO OBJECT(<id>){guard}")) && text.contains(&format!("GOTO <x> <y>{guard}")), "{text}");
         assert!(text.contains("a motion: OK COMMAND <id> QUEUED") && text.contains("e.g. GOTO OBJECT(antenna)"), "{text}");
         let text = help(&words(&["use", "strategy"]));
         assert!(text.starts_with("USE STRATEGY FOR <cmd_id> <strategy>\n") && text.contains("answered at once"), "{text}");

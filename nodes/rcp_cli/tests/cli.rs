@@ -552,7 +552,7 @@ fn interactive_console_helps_and_completes_from_the_grammar_and_what_it_heard() 
     typed("help GRAB");
     keys(&["Enter"]);
     let pane = wait_pane(&session, "the help of GRAB", |p| p.contains("e.g. GRAB OBJECT(antenna)"));
-    assert!(pane.lines().any(|l| l.trim_end() == "GRAB OBJECT(<id>)"), "{pane}");
+    assert!(pane.lines().any(|l| l.trim_end() == "GRAB OBJECT(<id>) [UNTIL DETECTED|LOST OBJECT(<id>)]"), "{pane}");
     assert!(pane.contains("a motion: OK COMMAND <id> QUEUED"), "{pane}");
     typed("help");
     keys(&["Enter"]);

@@ -382,6 +382,11 @@ pub enum RobotEvent {
 pub trait RobotView: Send + Sync + 'static {
     /// Current pose estimate, `None` before the first one.
     fn pose_estimate(&self) -> Option<PoseEstimate>;
+    /// The heading of the current estimate, radians counter-clockwise from the corridor's axis; `None` before the
+    /// first one.
+    fn heading_rad(&self) -> Option<f64> {
+        None
+    }
     /// Every sensor label, in a stable order.
     fn sensor_labels(&self) -> Vec<String>;
     /// The latest reading of one label (one line of text), `None` before the first sample or for an unknown label.

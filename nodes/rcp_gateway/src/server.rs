@@ -557,7 +557,7 @@ async fn state_task<R: RobotPort>(
                 None => break,
             },
             event = events.recv(), if events_open => match event {
-                Ok(event) => shell.core.on_event(event, &mut shell.out),
+                Ok(event) => shell.core.on_event(event, &*shell.robot, &mut shell.out),
                 Err(broadcast::error::RecvError::Lagged(n)) => warn!(lost = n, "robot events lagged"),
                 Err(broadcast::error::RecvError::Closed) => events_open = false,
             },
@@ -638,7 +638,7 @@ impl<R: RobotPort> Shell<R> {
         if let RobotReply::MotionFinished { id, .. } = &reply {
             self.cancels.remove(id);
         }
-        self.core.on_robot(reply, Instant::now().into_std(), &mut self.out);
+        self.core.on_robot(reply, Instant::now().into_std(), &*self.robot, &mut self.out);
     }
 
     /// Carries out the core's actions; an overflow found on the way is fed back and carried out too.

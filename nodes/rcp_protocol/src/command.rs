@@ -13,7 +13,7 @@ impl fmt::Display for CommandId {
 }
 
 /// A scenario object's name, as in `OBJECT(antenna)`: ASCII letters, digits, `_`, `-` and `.`, case kept.
-#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ObjectId(String);
 
 impl ObjectId {
@@ -276,6 +276,35 @@ impl fmt::Display for NotificationSet {
     }
 }
 
+/// What ends a guarded motion early, evaluated on the robot's side (no round trip): `UNTIL DETECTED OBJECT(<id>)`
+/// or `UNTIL LOST OBJECT(<id>)`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Guard {
+    /// The object comes into the camera's view (or is in view when the motion starts).
+    Detected(ObjectId),
+    /// The object leaves the camera's view (or is out of view when the motion starts).
+    Lost(ObjectId),
+}
+
+impl Guard {
+    /// The object the guard watches.
+    pub fn object(&self) -> &ObjectId {
+        match self {
+            Guard::Detected(o) | Guard::Lost(o) => o,
+        }
+    }
+}
+
+impl fmt::Display for Guard {
+    /// `UNTIL DETECTED OBJECT(antenna)`, as written and as the COMPLETED line names it.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Guard::Detected(o) => write!(f, "UNTIL DETECTED OBJECT({})", o.as_str()),
+            Guard::Lost(o) => write!(f, "UNTIL LOST OBJECT({})", o.as_str()),
+        }
+    }
+}
+
 /// One parsed client line.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Command {
@@ -294,6 +323,13 @@ pub enum Command {
     ControlEnd,
     /// `MOVE ...`, `GOTO ...`, `GRAB ...`, `DROP ...`: queued motion.
     Motion(Motion),
+    /// `<motion> UNTIL ...`: a motion the robot ends itself once the guard holds.
+    Guarded {
+        /// The motion.
+        motion: Motion,
+        /// When it ends early.
+        guard: Guard,
+    },
     /// `STOP`: ends the running motions at the nearest stable posture and clears the queue. It is never queued.
     Stop,
     /// `STOP <cmd_id>`: ends that one command, queued or running (a running motion at the nearest stable posture);
@@ -363,7 +399,7 @@ impl Command {
             Command::Disconnect => "DISCONNECT",
             Command::ControlBegin => "CONTROL BEGIN",
             Command::ControlEnd => "CONTROL END",
-            Command::Motion(motion) => motion.name(),
+            Command::Motion(motion) | Command::Guarded { motion, .. } => motion.name(),
             Command::Stop | Command::StopOne { .. } => "STOP",
             Command::Combine(_) => "COMBINE",
             Command::Direct(_) => "DIRECT",

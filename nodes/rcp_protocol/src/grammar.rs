@@ -41,6 +41,8 @@ pub enum Value {
     Strategy,
     /// A notification kind (`OBJECT`, `PROGRESS`).
     NotificationKind,
+    /// A motion's guard: `UNTIL DETECTED|LOST OBJECT(<id>)`.
+    Guard,
 }
 
 impl Value {
@@ -63,6 +65,7 @@ impl Value {
             Value::CommandId => "<cmd_id>",
             Value::Strategy => "<strategy>",
             Value::NotificationKind => "<kind>",
+            Value::Guard => "UNTIL DETECTED|LOST OBJECT(<id>)",
         }
     }
 }
@@ -187,21 +190,21 @@ pub const FORMS: &[Form] = &[
     },
     Form {
         name: "MOVE WALKING",
-        slots: &[kw(&["MOVE"]), kw(&["WALKING"]), kw(&["FORWARD", "BACKWARD"]), Slot::Value(Value::Steps), kw(&["STEPS"])],
+        slots: &[kw(&["MOVE"]), kw(&["WALKING"]), kw(&["FORWARD", "BACKWARD"]), Slot::Value(Value::Steps), kw(&["STEPS"]), Slot::Optional(Value::Guard)],
         answers: Answers::Motion,
         summary: "walk n steps (n >= 1) forward or backward",
         example: "MOVE WALKING FORWARD 4 STEPS",
     },
     Form {
         name: "MOVE TURNING",
-        slots: &[kw(&["MOVE"]), kw(&["TURNING"]), kw(&["LEFT", "RIGHT"]), Slot::Value(Value::Degrees), kw(&["DEGREES"])],
+        slots: &[kw(&["MOVE"]), kw(&["TURNING"]), kw(&["LEFT", "RIGHT"]), Slot::Value(Value::Degrees), kw(&["DEGREES"]), Slot::Optional(Value::Guard)],
         answers: Answers::Motion,
         summary: "turn on the spot, 0 < degrees <= 360; left is counter-clockwise seen from above",
         example: "MOVE TURNING LEFT 90 DEGREES",
     },
     Form {
         name: "MOVE HEAD",
-        slots: &[kw(&["MOVE"]), kw(&["HEAD"]), kw(&["UP", "DOWN", "LEFT", "RIGHT"]), Slot::Value(Value::Degrees), kw(&["DEGREES"])],
+        slots: &[kw(&["MOVE"]), kw(&["HEAD"]), kw(&["UP", "DOWN", "LEFT", "RIGHT"]), Slot::Value(Value::Degrees), kw(&["DEGREES"]), Slot::Optional(Value::Guard)],
         answers: Answers::Motion,
         summary: "tilt or pan the head by 0 < degrees <= 180, relative to where it is",
         example: "MOVE HEAD DOWN 14 DEGREES",
@@ -271,28 +274,28 @@ pub const FORMS: &[Form] = &[
     },
     Form {
         name: "GOTO",
-        slots: &[kw(&["GOTO"]), Slot::Value(Value::Object)],
+        slots: &[kw(&["GOTO"]), Slot::Value(Value::Object), Slot::Optional(Value::Guard)],
         answers: Answers::Motion,
         summary: "walk to within approach_range of an object",
         example: "GOTO OBJECT(antenna)",
     },
     Form {
         name: "GOTO",
-        slots: &[kw(&["GOTO"]), Slot::Value(Value::X), Slot::Value(Value::Y)],
+        slots: &[kw(&["GOTO"]), Slot::Value(Value::X), Slot::Value(Value::Y), Slot::Optional(Value::Guard)],
         answers: Answers::Motion,
         summary: "walk to a point (metres: x forward along the corridor, y to the left)",
         example: "GOTO 1.5 -0.2",
     },
     Form {
         name: "GRAB",
-        slots: &[kw(&["GRAB"]), Slot::Value(Value::Object)],
+        slots: &[kw(&["GRAB"]), Slot::Value(Value::Object), Slot::Optional(Value::Guard)],
         answers: Answers::Motion,
         summary: "grasp an object; when both arms reach, the robot asks SELECT STRATEGY FOR <id> [...] first",
         example: "GRAB OBJECT(antenna)",
     },
     Form {
         name: "DROP",
-        slots: &[kw(&["DROP"]), Slot::Value(Value::Object)],
+        slots: &[kw(&["DROP"]), Slot::Value(Value::Object), Slot::Optional(Value::Guard)],
         answers: Answers::Motion,
         summary: "put down an object held",
         example: "DROP OBJECT(antenna)",
@@ -349,9 +352,9 @@ mod tests {
         let shown: Vec<String> = FORMS.iter().map(|f| f.to_string()).collect();
         for expected in [
             "CONNECT <profile> [<secret>]",
-            "MOVE WALKING FORWARD|BACKWARD <n> STEPS",
+            "MOVE WALKING FORWARD|BACKWARD <n> STEPS [UNTIL DETECTED|LOST OBJECT(<id>)]",
             "QUERY SENSOR [<label>, ...]",
-            "GOTO OBJECT(<id>)",
+            "GOTO OBJECT(<id>) [UNTIL DETECTED|LOST OBJECT(<id>)]",
             "USE STRATEGY FOR <cmd_id> <strategy>",
             "SUBSCRIBE [ALL | <kind>, ...]",
         ] {
@@ -362,9 +365,9 @@ mod tests {
     #[test]
     fn forms_are_found_by_their_leading_words_in_any_case() {
         let names = |words: &[&str]| forms_named(words).iter().map(|f| f.to_string()).collect::<Vec<_>>();
-        assert_eq!(names(&["goto"]), vec!["GOTO OBJECT(<id>)", "GOTO <x> <y>"]);
+        assert_eq!(names(&["goto"]), vec!["GOTO OBJECT(<id>) [UNTIL DETECTED|LOST OBJECT(<id>)]", "GOTO <x> <y> [UNTIL DETECTED|LOST OBJECT(<id>)]"]);
         assert_eq!(names(&["MOVE"]).len(), 3);
-        assert_eq!(names(&["move", "head"]), vec!["MOVE HEAD UP|DOWN|LEFT|RIGHT <degrees> DEGREES"]);
+        assert_eq!(names(&["move", "head"]), vec!["MOVE HEAD UP|DOWN|LEFT|RIGHT <degrees> DEGREES [UNTIL DETECTED|LOST OBJECT(<id>)]"]);
         assert_eq!(names(&["QUERY"]).len(), 4);
         assert!(names(&["FLY"]).is_empty() && names(&[]).is_empty());
         assert!(names(&["MOVE", "WALKING", "FORWARD"]).is_empty());

@@ -2,7 +2,7 @@
 
 use crate::code::KoCode;
 use crate::command::{
-    Command, CommandId, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, TurnDirection,
+    Command, CommandId, Guard, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, TurnDirection,
     WalkDirection,
 };
 use crate::tag::ClientTag;
@@ -260,7 +260,14 @@ fn parse_command(first: &str, mut words: Words<'_>, top_level: bool) -> Result<C
             words.end("CONTROL")?;
             Ok(command)
         }
-        "MOVE" => parse_move(words).map(Command::Motion),
+        "MOVE" | "GOTO" | "GRAB" | "DROP" => {
+            let (body, guard) = split_guard(words.remainder())?;
+            let motion = parse_motion(&upper, Words::new(body))?;
+            Ok(match guard {
+                Some(guard) => Command::Guarded { motion, guard },
+                None => Command::Motion(motion),
+            })
+        }
         "STOP" => match words.next() {
             None => Ok(Command::Stop),
             Some(id_text) => {
@@ -282,7 +289,7 @@ fn parse_command(first: &str, mut words: Words<'_>, top_level: bool) -> Result<C
             }
             let inner = parse_command(inner_first, words, false)?;
             if outer == "COMBINE" {
-                if !matches!(inner, Command::Motion(_)) {
+                if !matches!(inner, Command::Motion(_) | Command::Guarded { .. }) {
                     return Err(ParseError::NotCombinable { outer, inner: inner.name().to_owned() });
                 }
                 Ok(Command::Combine(Box::new(inner)))
@@ -307,23 +314,6 @@ fn parse_command(first: &str, mut words: Words<'_>, top_level: bool) -> Result<C
             words.end("POSITION")?;
             Ok(Command::Position { x_m, y_m, confidence })
         }
-        "GOTO" => {
-            let rest = words.remainder();
-            if rest.is_empty() {
-                return Err(ParseError::Missing { command: "GOTO", expected: "OBJECT(<id>) or <x> <y>" });
-            }
-            if starts_with_ignore_case(rest, "OBJECT") {
-                let object = parse_object(rest, "GOTO")?;
-                return Ok(Command::Motion(Motion::GotoObject { object }));
-            }
-            let mut coords = Words::new(rest);
-            let x_m = parse_number(coords.expect_any("GOTO", "<x>")?, "GOTO", "x")?;
-            let y_m = parse_number(coords.expect_any("GOTO", "<y>")?, "GOTO", "y")?;
-            coords.end("GOTO")?;
-            Ok(Command::Motion(Motion::GotoPoint { x_m, y_m }))
-        }
-        "GRAB" => Ok(Command::Motion(Motion::Grab { object: parse_object(words.remainder(), "GRAB")? })),
-        "DROP" => Ok(Command::Motion(Motion::Drop { object: parse_object(words.remainder(), "DROP")? })),
         "USE" => {
             words.expect_keyword("USE STRATEGY", "STRATEGY")?;
             words.expect_keyword("USE STRATEGY", "FOR")?;
@@ -407,6 +397,57 @@ fn parse_count(text: &str) -> Result<u32, ParseError> {
 /// A command id the gateway gave (`USE STRATEGY FOR <cmd_id>`, `STOP <cmd_id>`).
 fn parse_command_id(text: &str, command: &'static str) -> Result<CommandId, ParseError> {
     text.parse::<u64>().map(CommandId).map_err(|_| ParseError::BadNumber { command, what: "command id", text: text.to_owned() })
+}
+
+/// A motion, its first word (upper case) already read; any guard already split off.
+fn parse_motion(first: &str, mut words: Words<'_>) -> Result<Motion, ParseError> {
+    match first {
+        "MOVE" => parse_move(words),
+        "GOTO" => {
+            let rest = words.remainder();
+            if rest.is_empty() {
+                return Err(ParseError::Missing { command: "GOTO", expected: "OBJECT(<id>) or <x> <y>" });
+            }
+            if starts_with_ignore_case(rest, "OBJECT") {
+                let object = parse_object(rest, "GOTO")?;
+                return Ok(Motion::GotoObject { object });
+            }
+            let mut coords = Words::new(rest);
+            let x_m = parse_number(coords.expect_any("GOTO", "<x>")?, "GOTO", "x")?;
+            let y_m = parse_number(coords.expect_any("GOTO", "<y>")?, "GOTO", "y")?;
+            coords.end("GOTO")?;
+            Ok(Motion::GotoPoint { x_m, y_m })
+        }
+        "GRAB" => Ok(Motion::Grab { object: parse_object(words.remainder(), "GRAB")? }),
+        "DROP" => Ok(Motion::Drop { object: parse_object(words.remainder(), "DROP")? }),
+        _ => Err(ParseError::UnknownCommand { word: first.to_owned() }),
+    }
+}
+
+/// Splits `<motion> UNTIL DETECTED|LOST OBJECT(<id>)` into the motion's words and the guard.
+fn split_guard(rest: &str) -> Result<(&str, Option<Guard>), ParseError> {
+    let mut at = None;
+    let mut offset = 0;
+    for word in rest.split(is_space) {
+        if word.eq_ignore_ascii_case("UNTIL") {
+            at = Some(offset);
+            break;
+        }
+        offset += word.len() + 1;
+    }
+    let Some(at) = at else { return Ok((rest, None)) };
+    let (body, guard) = (&rest[..at], &rest[at + "UNTIL".len()..]);
+    let mut words = Words::new(guard);
+    let kind = words.expect_any("UNTIL", "DETECTED or LOST")?;
+    let object = parse_object(words.remainder(), "UNTIL")?;
+    let guard = if is(kind, "DETECTED") {
+        Guard::Detected(object)
+    } else if is(kind, "LOST") {
+        Guard::Lost(object)
+    } else {
+        return Err(ParseError::Unexpected { command: "UNTIL", expected: "DETECTED or LOST", found: kind.into() });
+    };
+    Ok((body, Some(guard)))
 }
 
 fn parse_query(mut words: Words<'_>) -> Result<Command, ParseError> {

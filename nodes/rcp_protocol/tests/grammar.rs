@@ -25,6 +25,7 @@ fn samples(v: Value) -> &'static [&'static str] {
         Value::CommandId => &["21"],
         Value::Strategy => &["left_arm"],
         Value::NotificationKind => &["OBJECT", "progress"],
+        Value::Guard => &["UNTIL DETECTED OBJECT(antenna)", "until lost object( rock )"],
     }
 }
 
@@ -63,7 +64,7 @@ fn expand(form: &Form) -> Vec<String> {
 
 fn answers_of(c: &Command) -> Answers {
     match c {
-        Command::Motion(_) => Answers::Motion,
+        Command::Motion(_) | Command::Guarded { .. } => Answers::Motion,
         Command::Combine(_) | Command::Direct(_) => Answers::AsInner,
         _ => Answers::Immediate,
     }
@@ -131,6 +132,7 @@ fn variant(c: &Command) -> usize {
         Command::Stop => 11,
         Command::StopOne { .. } => 22,
         Command::QueryQueue => 23,
+        Command::Guarded { .. } => 24,
         Command::Combine(_) => 12,
         Command::Direct(_) => 13,
         Command::QueryParam { .. } => 14,
@@ -143,7 +145,7 @@ fn variant(c: &Command) -> usize {
         Command::Unsubscribe { .. } => 21,
     }
 }
-const VARIANTS: usize = 24;
+const VARIANTS: usize = 25;
 
 #[test]
 fn every_command_the_parser_knows_has_a_form() {
@@ -167,7 +169,8 @@ fn every_command_the_parser_knows_has_a_form() {
         Command::Motion(Motion::GotoObject { object: object.clone() }),
         Command::Motion(Motion::GotoPoint { x_m: 0.0, y_m: 0.0 }),
         Command::Motion(Motion::Grab { object: object.clone() }),
-        Command::Motion(Motion::Drop { object }),
+        Command::Motion(Motion::Drop { object: object.clone() }),
+        Command::Guarded { motion: Motion::GotoPoint { x_m: 0.0, y_m: 0.0 }, guard: rcp_protocol::Guard::Lost(object) },
         Command::Stop,
         Command::StopOne { command: rcp_protocol::CommandId(7) },
         Command::QueryQueue,

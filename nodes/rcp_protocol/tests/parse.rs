@@ -76,6 +76,28 @@ fn basic_movement() {
 }
 
 #[test]
+fn a_motion_may_end_with_a_guard() {
+    use rcp_protocol::{Guard, WalkDirection};
+    let antenna = ObjectId::new("antenna").expect("id");
+    let walk = Motion::Walk { direction: WalkDirection::Forward, steps: 60 };
+    assert_eq!(
+        ok("MOVE WALKING FORWARD 60 STEPS UNTIL DETECTED OBJECT(antenna)"),
+        Command::Guarded { motion: walk.clone(), guard: Guard::Detected(antenna.clone()) }
+    );
+    assert_eq!(
+        ok("goto 1 2 until lost object( antenna )"),
+        Command::Guarded { motion: Motion::GotoPoint { x_m: 1.0, y_m: 2.0 }, guard: Guard::Lost(antenna.clone()) }
+    );
+    let combined = ok("COMBINE MOVE HEAD LEFT 40 DEGREES UNTIL DETECTED OBJECT(antenna)");
+    assert!(matches!(combined, Command::Combine(inner) if matches!(*inner, Command::Guarded { .. })));
+    assert_eq!(Guard::Detected(antenna).to_string(), "UNTIL DETECTED OBJECT(antenna)");
+    assert!(matches!(err("MOVE WALKING FORWARD 6 STEPS UNTIL"), ParseError::Missing { command: "UNTIL", .. }));
+    assert!(matches!(err("MOVE WALKING FORWARD 6 STEPS UNTIL SEEN OBJECT(antenna)"), ParseError::Unexpected { command: "UNTIL", .. }));
+    assert!(matches!(err("MOVE WALKING FORWARD 6 STEPS UNTIL DETECTED antenna"), ParseError::BadObject { .. }));
+    assert!(matches!(err("MOVE WALKING FORWARD UNTIL DETECTED OBJECT(antenna)"), ParseError::Missing { .. } | ParseError::BadNumber { .. }));
+}
+
+#[test]
 fn stop_of_one_command_and_the_queue_query() {
     assert_eq!(ok("STOP 17"), Command::StopOne { command: rcp_protocol::CommandId(17) });
     assert_eq!(ok("direct stop 17"), Command::Direct(Box::new(Command::StopOne { command: rcp_protocol::CommandId(17) })));

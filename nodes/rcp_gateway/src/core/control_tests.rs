@@ -4,7 +4,7 @@ use rcp_protocol::{CommandId, KoCode, ReplyBody};
 
 use super::tests::{config, ko_code, replies, requests, texts, Harness};
 use super::*;
-use crate::robot::{ParamValue, RobotError};
+use crate::robot::{ParamValue, RobotError, RobotEvent};
 
 fn queue(h: &mut Harness, s: SessionId) -> String {
     let out = h.line(s, "QUERY QUEUE");
@@ -137,4 +137,83 @@ fn a_tagged_stop_is_answered_before_the_slow_answers_of_its_own_session() {
     // The query's answer comes when the node answers, untagged.
     let out = h.robot(RobotReply::Param { id: query, result: Ok(ParamValue::Float(0.05)) });
     assert_eq!(texts(&out, s), [format!("OK COMMAND {query} COMPLETED PARAM step_length 0.05")]);
+}
+
+fn antenna() -> rcp_protocol::ObjectId {
+    rcp_protocol::ObjectId::new("antenna").expect("id")
+}
+
+fn seen(object: rcp_protocol::ObjectId) -> RobotEvent {
+    RobotEvent::ObjectDetected { object, x_m: 2.2, y_m: 0.1 }
+}
+
+#[test]
+fn a_guarded_walk_stops_when_the_object_comes_into_view_and_completes_naming_the_guard() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 60 STEPS UNTIL DETECTED OBJECT(antenna) #w"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let turn = replies(&h.line(s, "MOVE TURNING LEFT 10 DEGREES"), s)[0].0;
+    // Another object in view is no reason to stop.
+    let rock = rcp_protocol::ObjectId::new("rock").expect("id");
+    assert!(requests(&h.event(seen(rock))).is_empty());
+    // The antenna: the walk is cancelled at once, on the robot's side, and completes where the robot stood.
+    let out = h.event(seen(antenna()));
+    assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: walk }]);
+    assert!(texts(&out, s).iter().any(|t| t.starts_with("NOTIFY OBJECT DETECTED OBJECT(antenna)")), "{out:?}");
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
+    assert_eq!(texts(&out, s)[0], format!("OK COMMAND {walk} COMPLETED AT 1.250 -0.500 0.0 UNTIL DETECTED OBJECT(antenna) #w"));
+    // It did what was asked: the queue goes on.
+    assert!(matches!(requests(&out).as_slice(), [RobotRequest::StartMotion(goal)] if goal.id == turn), "{out:?}");
+}
+
+#[test]
+fn a_guard_that_already_holds_ends_the_motion_before_it_moves() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    h.event(seen(antenna()));
+    let out = h.line(s, "MOVE WALKING FORWARD 60 STEPS UNTIL DETECTED OBJECT(antenna)");
+    let walk = replies(&out, s)[0].0;
+    assert_eq!(replies(&out, s)[1], (walk, ReplyBody::Completed(Some("AT 1.250 -0.500 0.0 UNTIL DETECTED OBJECT(antenna)".into()))));
+    assert!(requests(&out).is_empty(), "no goal for a motion whose guard holds: {out:?}");
+    // UNTIL LOST of an object out of view holds at once too; of one in view, it waits for the object to leave.
+    let out = h.line(s, "MOVE HEAD LEFT 30 DEGREES UNTIL LOST OBJECT(rock)");
+    assert!(requests(&out).is_empty(), "{out:?}");
+    let out = h.line(s, "COMBINE MOVE HEAD LEFT 30 DEGREES UNTIL LOST OBJECT(antenna)");
+    let head = match requests(&out).as_slice() {
+        [RobotRequest::StartMotion(goal)] => goal.id,
+        other => panic!("{other:?}"),
+    };
+    h.robot(RobotReply::MotionAccepted { id: head });
+    let out = h.event(RobotEvent::ObjectLost { object: antenna() });
+    assert_eq!(requests(&out), vec![RobotRequest::CancelMotion { id: head }]);
+    // The motion ending on its own as the cancel went out still names its guard.
+    let out = h.robot(RobotReply::MotionFinished { id: head, outcome: Ok(None) });
+    assert_eq!(replies(&out, s), vec![(head, ReplyBody::Completed(Some("AT 1.250 -0.500 0.0 UNTIL LOST OBJECT(antenna)".into())))]);
+}
+
+#[test]
+fn a_guarded_motion_that_ends_first_or_fails_is_answered_as_any_motion() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 2 STEPS UNTIL DETECTED OBJECT(antenna)"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Ok(None) });
+    assert_eq!(replies(&out, s), vec![(walk, ReplyBody::Completed(None))]);
+    // Seen after the end: nothing to stop.
+    assert!(requests(&h.event(seen(antenna()))).is_empty());
+    h.event(RobotEvent::ObjectLost { object: antenna() });
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 9 STEPS UNTIL DETECTED OBJECT(antenna)"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let failed = RobotError::Failed { planner: "/gait_planner".into(), reason: "fell".into() };
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(failed) });
+    assert_eq!(ko_code(&out, s), KoCode::Failed);
+    // A STOP before the guard: interrupted, as any motion.
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 9 STEPS UNTIL DETECTED OBJECT(antenna)"), s)[0].0;
+    h.robot(RobotReply::MotionAccepted { id: walk });
+    let stop = CommandId(walk.0 + 1);
+    h.line(s, &format!("STOP {walk}"));
+    h.event(seen(antenna()));
+    let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
+    assert_eq!(replies(&out, s)[0], (walk, ReplyBody::InterruptedBy(stop)));
 }

@@ -223,8 +223,9 @@ impl GatewayCore {
         self.sessions.close(session, reason, out);
     }
 
-    /// An answer from the robot.
-    pub fn on_robot(&mut self, reply: RobotReply, now: Instant, out: &mut Vec<Action>) {
+    /// An answer from the robot (`view`: where the robot is now, for what a guarded motion's end reports).
+    pub fn on_robot(&mut self, reply: RobotReply, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
+        self.scheduler.robot_at(view);
         let (scheduler, sessions) = (&mut self.scheduler, &mut self.sessions);
         match reply {
             RobotReply::MotionAccepted { id } => scheduler.on_accepted(id, sessions, out),
@@ -238,8 +239,15 @@ impl GatewayCore {
         }
     }
 
-    /// An unsolicited robot event: becomes a notification for the sessions that chose its kind.
-    pub fn on_event(&mut self, event: RobotEvent, out: &mut Vec<Action>) {
+    /// An unsolicited robot event: becomes a notification for the sessions that chose its kind, and an object
+    /// coming into view or leaving it may end guarded motions (`view`: where the robot is now).
+    pub fn on_event(&mut self, event: RobotEvent, view: &dyn RobotView, out: &mut Vec<Action>) {
+        self.scheduler.robot_at(view);
+        match &event {
+            RobotEvent::ObjectDetected { object, .. } => self.scheduler.seen(object, true, &mut self.sessions, out),
+            RobotEvent::ObjectLost { object } => self.scheduler.seen(object, false, &mut self.sessions, out),
+            RobotEvent::Link { .. } | RobotEvent::Fault { .. } => {}
+        }
         let notification = match event {
             RobotEvent::ObjectDetected { object, x_m, y_m } => Notification::ObjectDetected { object, x_m, y_m },
             RobotEvent::ObjectLost { object } => Notification::ObjectLost { object },
@@ -266,7 +274,7 @@ impl GatewayCore {
             }
         }
         self.scheduler.expire_choices(now, &mut self.sessions, out);
-        self.scheduler.pump(out);
+        self.scheduler.pump(&mut self.sessions, out);
     }
 
     /// The earliest time [`tick`](Self::tick) has something to do.
@@ -357,7 +365,13 @@ impl GatewayCore {
             Command::ControlEnd => sessions.control_end(session, id, out),
             Command::Motion(motion) => {
                 sessions.in_control(session)?;
-                self.scheduler.enqueue(session, id, motion, sessions, out)
+                self.scheduler.robot_at(view);
+                self.scheduler.enqueue(session, id, motion, None, sessions, out)
+            }
+            Command::Guarded { motion, guard } => {
+                sessions.in_control(session)?;
+                self.scheduler.robot_at(view);
+                self.scheduler.enqueue(session, id, motion, Some(guard), sessions, out)
             }
             Command::Stop => {
                 sessions.may_control(session)?;
@@ -374,11 +388,14 @@ impl GatewayCore {
                 Ok(())
             }
             Command::Combine(inner) => {
-                let Command::Motion(motion) = *inner else {
-                    return Err(Refusal::new(KoCode::NotCombinable, "COMBINE wraps a motion"));
+                let (motion, guard) = match *inner {
+                    Command::Motion(motion) => (motion, None),
+                    Command::Guarded { motion, guard } => (motion, Some(guard)),
+                    _ => return Err(Refusal::new(KoCode::NotCombinable, "COMBINE wraps a motion")),
                 };
                 sessions.in_control(session)?;
-                self.scheduler.combine(session, id, motion, out)
+                self.scheduler.robot_at(view);
+                self.scheduler.combine(session, id, motion, guard, sessions, out)
             }
             Command::Direct(inner) => self.direct(session, id, *inner, now, view, out),
             Command::QueryParam { name: None } => {
@@ -458,7 +475,14 @@ impl GatewayCore {
         match inner {
             Command::Motion(motion) => {
                 self.sessions.in_control(session)?;
-                self.scheduler.direct(session, id, motion, &mut self.sessions, out);
+                self.scheduler.robot_at(view);
+                self.scheduler.direct(session, id, motion, None, &mut self.sessions, out);
+                Ok(())
+            }
+            Command::Guarded { motion, guard } => {
+                self.sessions.in_control(session)?;
+                self.scheduler.robot_at(view);
+                self.scheduler.direct(session, id, motion, Some(guard), &mut self.sessions, out);
                 Ok(())
             }
             Command::Direct(_) | Command::Combine(_) => Err(Refusal::new(KoCode::NotCombinable, "DIRECT wraps one plain command")),

@@ -10,24 +10,27 @@
 //!    motions are cancelled and answered when they end, and the robot is told to stop whatever it executes. The
 //!    STOP is answered once all of them have ended and the robot confirmed it stands still.
 //! 5. A queued motion that failed without being interrupted halts the queue behind it under `on_failure: halt`.
-//! 6. STOP <id> ends that one command: a waiting one at once, a running one at its nearest stable posture (the
+//! 6. A guarded motion (`... UNTIL DETECTED|LOST OBJECT(<id>)`) is cancelled once its guard holds, from the
+//!    detection events, and completes `AT <x> <y> <yaw> <guard>`; one whose guard holds when it would start
+//!    completes at once without moving.
+//! 7. STOP <id> ends that one command: a waiting one at once, a running one at its nearest stable posture (the
 //!    STOP is answered once it has ended). Nothing else is touched, and the queue goes on behind it.
 //!
 //! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`].
 
 mod strategy;
 
-use std::collections::VecDeque;
+use std::collections::{BTreeSet, VecDeque};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rcp_protocol::encode::{Notification, QueueState, Reply, ReplyBody};
-use rcp_protocol::{BodyPart, CommandId, KoCode, Motion};
+use rcp_protocol::{BodyPart, CommandId, Guard, KoCode, Motion, ObjectId};
 
 use super::sessions::Sessions;
 use super::{ko_body, Action, Refusal, RobotRequest, SessionId};
 use crate::config::{FailurePolicy, GatewayConfig};
-use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, RobotError};
+use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, RobotError, RobotView};
 
 /// Which command started a motion, which decides what it waits for and what its failure ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,6 +46,7 @@ struct Pending {
     id: CommandId,
     session: SessionId,
     motion: Motion,
+    guard: Option<Guard>,
 }
 
 #[derive(Debug)]
@@ -68,6 +72,9 @@ struct Running {
     interrupted_by: Option<CommandId>,
     cancel_sent: bool,
     last_progress: Option<Instant>,
+    guard: Option<Guard>,
+    /// The guard held: the motion was cancelled for it, and completes naming it.
+    guard_fired: bool,
 }
 
 /// A STOP that is answered once every motion it ended has ended and the robot has confirmed it is still.
@@ -88,11 +95,87 @@ pub(super) struct Scheduler {
     direct: Vec<Pending>,
     running: Vec<Running>,
     stops: Vec<PendingStop>,
+    /// The objects in the camera's view now, from the detection events.
+    visible: BTreeSet<ObjectId>,
+    /// Where the robot was at the last event: what a guarded motion's end reports.
+    at: Option<At>,
+}
+
+/// The robot's estimated pose, as a guarded motion's `COMPLETED AT <x> <y> <yaw>` gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct At {
+    x_m: f64,
+    y_m: f64,
+    yaw_deg: f64,
 }
 
 impl Scheduler {
     pub(super) fn new(config: Arc<GatewayConfig>) -> Self {
-        Scheduler { config, queue: VecDeque::new(), direct: Vec::new(), running: Vec::new(), stops: Vec::new() }
+        Scheduler {
+            config,
+            queue: VecDeque::new(),
+            direct: Vec::new(),
+            running: Vec::new(),
+            stops: Vec::new(),
+            visible: BTreeSet::new(),
+            at: None,
+        }
+    }
+
+    /// Notes where the robot is now (its estimate), for the end of a guarded motion.
+    pub(super) fn robot_at(&mut self, view: &dyn RobotView) {
+        if let Some(p) = view.pose_estimate() {
+            let yaw_deg = view.heading_rad().unwrap_or(0.0).to_degrees();
+            self.at = Some(At { x_m: p.x_m, y_m: p.y_m, yaw_deg });
+        }
+    }
+
+    /// An object came into view (`in_view`) or left it: the running motions whose guard now holds are cancelled
+    /// (they stop at the nearest stable posture) and complete naming the guard; one still choosing its strategy
+    /// ends at once.
+    pub(super) fn seen(&mut self, object: &ObjectId, in_view: bool, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        if in_view {
+            self.visible.insert(object.clone());
+        } else {
+            self.visible.remove(object);
+        }
+        let mut ended_now = Vec::new();
+        for r in &mut self.running {
+            let holds = r.guard.as_ref().is_some_and(|g| g.object() == object && guard_holds(g, &self.visible));
+            if !holds || r.guard_fired || r.interrupted_by.is_some() {
+                continue;
+            }
+            r.guard_fired = true;
+            match r.phase {
+                Phase::Starting | Phase::Active => {
+                    if !r.cancel_sent {
+                        r.cancel_sent = true;
+                        out.push(Action::Robot(RobotRequest::CancelMotion { id: r.id }));
+                    }
+                }
+                // Not moving yet: nothing to stop.
+                Phase::Choosing { .. } | Phase::ListingStrategies => ended_now.push(r.id),
+            }
+        }
+        for id in ended_now {
+            if let Some(index) = self.running.iter().position(|r| r.id == id) {
+                let r = self.running.remove(index);
+                let body = self.guard_completion(&r);
+                sessions.reply(out, r.session, Reply { id, body });
+                self.ended(id, sessions, out);
+            }
+        }
+        self.pump(sessions, out);
+    }
+
+    /// `COMPLETED AT <x> <y> <yaw> UNTIL ...` of a motion whose guard held.
+    fn guard_completion(&self, r: &Running) -> ReplyBody {
+        let guard = r.guard.as_ref().map(ToString::to_string).unwrap_or_default();
+        let result = match self.at {
+            Some(At { x_m, y_m, yaw_deg }) => format!("AT {x_m:.3} {y_m:.3} {yaw_deg:.1} {guard}"),
+            None => guard,
+        };
+        ReplyBody::Completed(Some(result))
     }
 
     /// Motions waiting in the queue.
@@ -106,6 +189,7 @@ impl Scheduler {
         session: SessionId,
         id: CommandId,
         motion: Motion,
+        guard: Option<Guard>,
         sessions: &mut Sessions,
         out: &mut Vec<Action>,
     ) -> Result<(), Refusal> {
@@ -113,9 +197,9 @@ impl Scheduler {
             let text = format!("the queue holds its maximum of {} motions", self.config.queue_capacity);
             return Err(Refusal::new(KoCode::QueueFull, text));
         }
-        self.queue.push_back(Pending { id, session, motion });
+        self.queue.push_back(Pending { id, session, motion, guard });
         sessions.reply(out, session, Reply { id, body: ReplyBody::Queued });
-        self.pump(out);
+        self.pump(sessions, out);
         Ok(())
     }
 
@@ -125,6 +209,8 @@ impl Scheduler {
         session: SessionId,
         id: CommandId,
         motion: Motion,
+        guard: Option<Guard>,
+        sessions: &mut Sessions,
         out: &mut Vec<Action>,
     ) -> Result<(), Refusal> {
         let busy = self.running.iter().map(|r| (r.id, &r.motion)).chain(self.direct.iter().map(|p| (p.id, &p.motion)));
@@ -134,7 +220,7 @@ impl Scheduler {
                 return Err(Refusal::new(KoCode::BodyBusy, text));
             }
         }
-        self.begin(Pending { id, session, motion }, Origin::Combine, out);
+        self.begin(Pending { id, session, motion, guard }, Origin::Combine, sessions, out);
         Ok(())
     }
 
@@ -144,12 +230,13 @@ impl Scheduler {
         session: SessionId,
         id: CommandId,
         motion: Motion,
+        guard: Option<Guard>,
         sessions: &mut Sessions,
         out: &mut Vec<Action>,
     ) {
         self.preempt(id, &motion, sessions, out);
-        self.direct.push(Pending { id, session, motion });
-        self.pump(out);
+        self.direct.push(Pending { id, session, motion, guard });
+        self.pump(sessions, out);
     }
 
     /// STOP / DIRECT STOP (rule 4): everything queued ends now, everything running is cancelled and answered when
@@ -164,7 +251,7 @@ impl Scheduler {
         let waiting = self.interrupt(&ids, stop, sessions, out);
         out.push(Action::Robot(RobotRequest::StopRobot { id: stop }));
         self.stops.push(PendingStop { id: stop, session, waiting, robot: None });
-        self.pump(out);
+        self.pump(sessions, out);
     }
 
     /// STOP <id> (rule 6): ends one command. Queued or waiting, it is answered `INTERRUPTEDBY` at once; running,
@@ -185,7 +272,7 @@ impl Scheduler {
         if let Some(pending) = waiting {
             sessions.reply(out, pending.session, Reply { id: pending.id, body: ReplyBody::InterruptedBy(stop) });
             sessions.reply(out, session, Reply::completed(stop, None));
-            self.pump(out);
+            self.pump(sessions, out);
             return true;
         }
         if !self.running.iter().any(|r| r.id == target) {
@@ -195,7 +282,7 @@ impl Scheduler {
         // No robot-wide stop: the other motions (a COMBINEd head motion, say) go on.
         self.stops.push(PendingStop { id: stop, session, waiting, robot: Some(Ok(())) });
         self.answer_stops(sessions, out);
-        self.pump(out);
+        self.pump(sessions, out);
         true
     }
 
@@ -245,8 +332,11 @@ impl Scheduler {
     ) {
         let Some(index) = self.running.iter().position(|r| r.id == id) else { return };
         let r = self.running.remove(index);
-        let failed = outcome.is_err() && r.interrupted_by.is_none();
+        // Stopped for its guard (or ending on its own as the cancel went out): it did what was asked.
+        let for_guard = r.guard_fired && matches!(outcome, Ok(_) | Err(RobotError::Cancelled));
+        let failed = outcome.is_err() && r.interrupted_by.is_none() && !for_guard;
         let body = match (outcome, r.interrupted_by) {
+            _ if for_guard => self.guard_completion(&r),
             (Ok(result), _) => ReplyBody::Completed(result),
             (Err(_), Some(by)) => ReplyBody::InterruptedBy(by),
             (Err(e), None) => ko_body(&e),
@@ -256,7 +346,7 @@ impl Scheduler {
             self.failed(&r, sessions, out);
         }
         self.ended(id, sessions, out);
-        self.pump(out);
+        self.pump(sessions, out);
     }
 
     /// The robot's answer to a STOP's request to stop everything.
@@ -287,49 +377,62 @@ impl Scheduler {
     }
 
     /// Starts whatever may start (rules 1 and 3): pending DIRECT motions whose body parts are free, then the
-    /// queue's head once no queued or direct motion runs and its body parts are free.
-    pub(super) fn pump(&mut self, out: &mut Vec<Action>) {
+    /// queue's head once no queued or direct motion runs and its body parts are free (and the next, when a guard
+    /// that already held ended it at once).
+    pub(super) fn pump(&mut self, sessions: &mut Sessions, out: &mut Vec<Action>) {
         let mut index = 0;
         while index < self.direct.len() {
             if self.running.iter().any(|r| shared_part(&self.direct[index].motion, &r.motion).is_some()) {
                 index += 1;
             } else {
                 let pending = self.direct.remove(index);
-                self.begin(pending, Origin::Direct, out);
+                self.begin(pending, Origin::Direct, sessions, out);
             }
         }
-        if !self.direct.is_empty() || self.running.iter().any(|r| r.origin != Origin::Combine) {
-            return;
-        }
-        let Some(head) = self.queue.front() else { return };
-        if self.running.iter().any(|r| shared_part(&head.motion, &r.motion).is_some()) {
-            return;
-        }
-        if let Some(pending) = self.queue.pop_front() {
-            self.begin(pending, Origin::Queue, out);
+        loop {
+            if !self.direct.is_empty() || self.running.iter().any(|r| r.origin != Origin::Combine) {
+                return;
+            }
+            let Some(head) = self.queue.front() else { return };
+            if self.running.iter().any(|r| shared_part(&head.motion, &r.motion).is_some()) {
+                return;
+            }
+            let Some(pending) = self.queue.pop_front() else { return };
+            self.begin(pending, Origin::Queue, sessions, out);
         }
     }
 
-    /// A GRAB first asks for its strategies; every other motion sends its goal.
-    fn begin(&mut self, pending: Pending, origin: Origin, out: &mut Vec<Action>) {
-        let Pending { id, session, motion } = pending;
-        let phase = if let Motion::Grab { object } = &motion {
-            out.push(Action::Robot(RobotRequest::ListStrategies { id, object: object.clone() }));
-            Phase::ListingStrategies
-        } else {
-            out.push(Action::Robot(RobotRequest::StartMotion(MotionGoal { id, motion: motion.clone(), strategy: None })));
-            Phase::Starting
-        };
-        self.running.push(Running {
+    /// A GRAB first asks for its strategies; every other motion sends its goal. A motion whose guard already
+    /// holds (the object it is to walk until seeing is in view) completes at once, without moving.
+    fn begin(&mut self, pending: Pending, origin: Origin, sessions: &mut Sessions, out: &mut Vec<Action>) {
+        let Pending { id, session, motion, guard } = pending;
+        let mut running = Running {
             id,
             session,
             motion,
             origin,
-            phase,
+            phase: Phase::Starting,
             interrupted_by: None,
             cancel_sent: false,
             last_progress: None,
-        });
+            guard,
+            guard_fired: false,
+        };
+        if running.guard.as_ref().is_some_and(|g| guard_holds(g, &self.visible)) {
+            running.guard_fired = true;
+            let body = self.guard_completion(&running);
+            sessions.reply(out, session, Reply { id, body });
+            self.ended(id, sessions, out);
+            return;
+        }
+        if let Motion::Grab { object } = &running.motion {
+            out.push(Action::Robot(RobotRequest::ListStrategies { id, object: object.clone() }));
+            running.phase = Phase::ListingStrategies;
+        } else {
+            let goal = MotionGoal { id, motion: running.motion.clone(), strategy: None };
+            out.push(Action::Robot(RobotRequest::StartMotion(goal)));
+        }
+        self.running.push(running);
     }
 
     /// A motion that was not stopped failed: with `on_failure: halt` the queue behind it is refused, so nothing
@@ -410,6 +513,14 @@ impl Scheduler {
             };
             sessions.reply(out, stop.session, Reply { id: stop.id, body });
         }
+    }
+}
+
+/// Whether the guard holds with `visible` in view.
+fn guard_holds(guard: &Guard, visible: &BTreeSet<ObjectId>) -> bool {
+    match guard {
+        Guard::Detected(object) => visible.contains(object),
+        Guard::Lost(object) => !visible.contains(object),
     }
 }
 

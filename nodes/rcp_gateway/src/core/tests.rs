@@ -86,7 +86,13 @@ impl Harness {
 
     pub(super) fn robot(&mut self, reply: RobotReply) -> Vec<Action> {
         let mut out = Vec::new();
-        self.core.on_robot(reply, self.now, &mut out);
+        self.core.on_robot(reply, self.now, &self.view, &mut out);
+        out
+    }
+
+    pub(super) fn event(&mut self, event: RobotEvent) -> Vec<Action> {
+        let mut out = Vec::new();
+        self.core.on_event(event, &self.view, &mut out);
         out
     }
 
@@ -539,8 +545,8 @@ fn notifications_follow_each_sessions_choice() {
     assert_eq!(replies(&out, b)[0].1, ReplyBody::Completed(Some("SUBSCRIBED []".into())));
     let mut out = Vec::new();
     let object = rcp_protocol::ObjectId::new("antenna").expect("valid name");
-    h.core.on_event(RobotEvent::ObjectDetected { object, x_m: 3.0, y_m: 0.5 }, &mut out);
-    h.core.on_event(RobotEvent::Fault { source: "joint_state_sim".into(), text: "l_knee at limit".into() }, &mut out);
+    h.core.on_event(RobotEvent::ObjectDetected { object, x_m: 3.0, y_m: 0.5 }, &h.view, &mut out);
+    h.core.on_event(RobotEvent::Fault { source: "joint_state_sim".into(), text: "l_knee at limit".into() }, &h.view, &mut out);
     assert_eq!(texts(&out, a), vec!["NOTIFY OBJECT DETECTED OBJECT(antenna) 3.000 0.500", "NOTIFY FAULT joint_state_sim l_knee at limit"]);
     assert!(texts(&out, b).is_empty());
     let out = h.line(a, "SUBSCRIBE");

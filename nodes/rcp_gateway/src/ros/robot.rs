@@ -959,6 +959,10 @@ impl RobotView for RosRobot {
         self.inner.shared.sensors().pose_estimate()
     }
 
+    fn heading_rad(&self) -> Option<f64> {
+        self.inner.shared.sensors().odom().map(|o| o.yaw_rad)
+    }
+
     fn sensor_labels(&self) -> Vec<String> {
         self.inner.shared.sensors().labels()
     }

@@ -57,7 +57,7 @@ impl Scheduler {
                 self.failed(&r, sessions, out);
             }
             self.ended(id, sessions, out);
-            self.pump(out);
+            self.pump(sessions, out);
         }
     }
 
