@@ -123,6 +123,16 @@ struct SessionIo {
 /// and never held by the line rate.
 fn is_stop(event: &FrameEvent) -> bool {
     let FrameEvent::Line(bytes) = event else { return false };
+    // Every line passes here: only one beginning with STOP or DIRECT is worth parsing.
+    let start = bytes.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(bytes.len());
+    let mut head = [0u8; 6];
+    let n = (bytes.len() - start).min(head.len());
+    for (d, s) in head.iter_mut().zip(&bytes[start..start + n]) {
+        *d = s.to_ascii_uppercase();
+    }
+    if !(head[..n].starts_with(b"STOP") || head[..n].starts_with(b"DIRECT")) {
+        return false;
+    }
     let stop = |c: &Command| matches!(c, Command::Stop | Command::StopOne { .. });
     match parse_tagged_line(bytes).0 {
         Ok(Command::Direct(inner)) => stop(&inner),
