@@ -10,9 +10,9 @@ import time
 import pytest
 import yaml
 
-from conftest import free_domains
+from conftest import free_domains, wait_for
 from rcp_client import RcpClient
-from test_mission import SECRET, Truth, launch_mission, write_mission
+from test_mission import SECRET, Truth, launch_mission, mission, write_mission  # noqa: F401  (mission: a fixture)
 
 DELAY_S = 3.0
 
@@ -147,3 +147,47 @@ def test_a_guarded_walk_stops_where_the_antenna_comes_into_view_over_the_delayed
         assert abs(float(m.group(1)) - x) < 0.15, (done, x)
     finally:
         c.close()
+
+
+def test_subscribe_time_stamps_every_line_with_the_simulators_clock(mission):
+    """At 4x the robot's clock is the simulator's /clock: stamps follow it, four times faster than the wall."""
+    from rosgraph_msgs.msg import Clock
+
+    from conftest import RclpyPeer
+
+    m = mission
+    peer = RclpyPeer(m["robot_domain"], "time_probe")
+    latest = {}
+
+    def on_clock(msg):
+        with peer.lock:
+            latest["t"] = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    peer.node.create_subscription(Clock, "/clock", on_clock, 10)
+    c = RcpClient("127.0.0.1", m["gateway_port"])
+    try:
+        wait_for(lambda: "t" in latest, 30, "/clock in rclpy")
+        assert c.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        reply = c.call("SUBSCRIBE TIME", 10)
+        assert re.search(r"SUBSCRIBED \[.*TIME\] @\d+\.\d{3}$", reply), reply
+
+        def stamped(tag: str) -> tuple[float, float, float]:
+            with peer.lock:
+                before = latest["t"]
+            c.sock.sendall(f"QUERY POSITION #{tag}\n".encode())
+            line = c.wait_line(lambda l: f" #{tag} @" in l, 10, f"the stamped answer #{tag}")
+            with peer.lock:
+                after = latest["t"]
+            assert re.match(rf"^OK COMMAND \d+ COMPLETED POSITION \S+ \S+ \S+ #{tag} @\d+\.\d{{3}}$", line), line
+            return before, float(line.rsplit("@", 1)[1]), after
+
+        b1, t1, a1 = stamped("p1")
+        time.sleep(1.5)
+        b2, t2, a2 = stamped("p2")
+        # The stamp is the simulator's clock when the gateway answered (its /clock samples come at 100 Hz).
+        for before, t, after in ((b1, t1, a1), (b2, t2, a2)):
+            assert before - 0.1 <= t <= after + 0.1, (before, t, after)
+        assert t2 - t1 > 4.0, f"{t2 - t1:.2f} s of robot time in 1.5 s of wall time at 4x"
+    finally:
+        c.close()
+        peer.close()

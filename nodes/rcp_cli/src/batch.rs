@@ -112,7 +112,7 @@ pub fn run(conn: &mut Connection, events: &mpsc::Receiver<BatchEvent>, first_lin
             }
             BatchEvent::InputEnd => input_over_at = Some(Instant::now()),
             BatchEvent::Server(ServerEvent::Line(line)) => {
-                writeln!(out, "{}", style::render(&style::sanitise(crate::track::shown(&line)), opts.colour)).map_err(|source| CliError::Output { source })?;
+                writeln!(out, "{}", style::render(&style::sanitise(&crate::track::shown(&line)), opts.colour)).map_err(|source| CliError::Output { source })?;
                 let _ = out.flush();
                 if let Some(update) = tracker.received(&line) {
                     match update.state {

@@ -320,7 +320,7 @@ mod tests {
         assert_eq!(shown("COMBINE MOVE H", &s), vec!["HEAD"]);
         assert!(shown("DIRECT ", &s).contains(&"STOP".to_string()));
         assert_eq!(shown("DIRECT QUERY P", &s), vec!["PARAM", "POSITION"]);
-        assert_eq!(shown("SUBSCRIBE ", &s), vec!["ALL", "OBJECT", "CONTROL", "LINK", "PROGRESS", "FAULT"]);
+        assert_eq!(shown("SUBSCRIBE ", &s), vec!["ALL", "OBJECT", "CONTROL", "LINK", "PROGRESS", "FAULT", "TIME"]);
         assert_eq!(shown("SUBSCRIBE OBJECT, P", &s), vec!["PROGRESS"]);
         // Nothing after a complete command, nothing for a word the grammar does not know.
         assert!(shown("STOP ", &s).is_empty());

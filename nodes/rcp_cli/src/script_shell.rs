@@ -131,7 +131,7 @@ pub fn run(
             match action {
                 Action::Send(line) => {
                     conn.send_line(&line)?;
-                    writeln!(out, "{}", style::render(&format!("> {}", redact(crate::track::shown(&line))), colour)).map_err(|source| CliError::Output { source })?;
+                    writeln!(out, "{}", style::render(&format!("> {}", redact(&crate::track::shown(&line))), colour)).map_err(|source| CliError::Output { source })?;
                 }
                 Action::Ask { command, offered } => match terminal {
                     Some(t) => t.ask(command, &offered, &events_tx)?,
@@ -160,7 +160,7 @@ pub fn run(
         };
         match event {
             ScriptEvent::Server(ServerEvent::Line(line)) => {
-                writeln!(out, "{}", style::render(&style::sanitise(crate::track::shown(&line)), colour)).map_err(|source| CliError::Output { source })?;
+                writeln!(out, "{}", style::render(&style::sanitise(&crate::track::shown(&line)), colour)).map_err(|source| CliError::Output { source })?;
                 actions.extend(runner.on_line(&line, t0.elapsed()));
             }
             ScriptEvent::Server(ServerEvent::Overlong) => {

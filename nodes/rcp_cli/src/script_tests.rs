@@ -14,7 +14,7 @@ fn runner(script: &str, opts: ScriptOptions) -> ScriptRunner {
     ScriptRunner::new(read_script(script).expect("script"), opts, s(0.0))
 }
 
-fn sends(actions: &[Action]) -> Vec<&str> {
+fn sends(actions: &[Action]) -> Vec<std::borrow::Cow<'_, str>> {
     actions
         .iter()
         .filter_map(|a| match a {

@@ -73,11 +73,15 @@ pub struct TrackedCommand {
 /// The tracker's own tags are this and the line's index (`#_7`).
 const AUTO_TAG: &str = "_";
 
-/// A server line as a person should see it: without the tracker's own tag (a tag the user wrote stays).
-pub fn shown(line: &str) -> &str {
-    match split_reply_tag(line) {
-        (body, Some(tag)) if tag.strip_prefix(AUTO_TAG).is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit())) => body,
-        _ => line.trim_end_matches(['\r', '\n']),
+/// A server line as a person should see it: without the tracker's own tag (a tag the user wrote stays, and so
+/// does the robot time after it).
+pub fn shown(line: &str) -> std::borrow::Cow<'_, str> {
+    let s = rcp_protocol::split_reply_suffixes(line);
+    let own = s.tag.and_then(|t| t.strip_prefix(AUTO_TAG)).is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+    match (own, s.time) {
+        (true, Some(time)) => format!("{} @{time}", s.text).into(),
+        (true, None) => s.text.into(),
+        (false, _) => line.trim_end_matches(['\r', '\n']).into(),
     }
 }
 
@@ -332,5 +336,6 @@ mod tests {
         assert_eq!(shown("OK COMMAND 5 QUEUED #mine"), "OK COMMAND 5 QUEUED #mine");
         assert_eq!(shown("OK COMMAND 5 QUEUED #_x"), "OK COMMAND 5 QUEUED #_x");
         assert_eq!(shown("NOTIFY LINK UP"), "NOTIFY LINK UP");
+        assert_eq!(shown("OK COMMAND 5 QUEUED #_12 @1766400000.125"), "OK COMMAND 5 QUEUED @1766400000.125");
     }
 }

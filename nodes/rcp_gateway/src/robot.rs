@@ -387,6 +387,11 @@ pub trait RobotView: Send + Sync + 'static {
     fn heading_rad(&self) -> Option<f64> {
         None
     }
+    /// The robot's clock, nanoseconds since the Unix epoch (simulated time, from `/clock`, when the simulation
+    /// runs scaled); `None` while it is not known yet.
+    fn robot_time_ns(&self) -> Option<i64> {
+        None
+    }
     /// Every sensor label, in a stable order.
     fn sensor_labels(&self) -> Vec<String>;
     /// The latest reading of one label (one line of text), `None` before the first sample or for an unknown label.

@@ -571,7 +571,10 @@ async fn state_task<R: RobotPort>(
                 Err(broadcast::error::RecvError::Lagged(n)) => warn!(lost = n, "robot events lagged"),
                 Err(broadcast::error::RecvError::Closed) => events_open = false,
             },
-            () = alarm.rung() => shell.core.tick(Instant::now().into_std(), &mut shell.out),
+            () = alarm.rung() => {
+                shell.core.set_robot_time(shell.robot.robot_time_ns());
+                shell.core.tick(Instant::now().into_std(), &mut shell.out);
+            }
         }
         shell.execute();
     }

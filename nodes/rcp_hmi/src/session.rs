@@ -166,7 +166,7 @@ impl Session {
                 if self.phase != LinkPhase::Connected {
                     return out;
                 }
-                let shown = rcp_cli::track::shown(&line).to_owned();
+                let shown = rcp_cli::track::shown(&line).into_owned();
                 out.push(Action::ToPage(ServerMsg::Rcp { dir: "in", text: shown, index: None, t_ms: now_ms }));
                 if let Some(u) = self.tracker.received(&line) {
                     if let Some(c) = self.tracker.commands().get(u.index) {
@@ -273,7 +273,7 @@ mod tests {
     }
 
     fn sent(actions: &[Action]) -> Vec<String> {
-        actions.iter().filter_map(|a| if let Action::Send(s) = a { Some(rcp_cli::track::shown(s).to_owned()) } else { None }).collect()
+        actions.iter().filter_map(|a| if let Action::Send(s) = a { Some(rcp_cli::track::shown(s).into_owned()) } else { None }).collect()
     }
 
     fn page(actions: &[Action]) -> Vec<ServerMsg> {

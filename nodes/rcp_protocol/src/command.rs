@@ -175,16 +175,20 @@ pub enum NotificationKind {
     Progress,
     /// A fault on the robot side.
     Fault,
+    /// Not a notification: every line the robot side sends to the session ends with ` @<robot time>`. Asked for
+    /// by name (`SUBSCRIBE ALL` leaves it out; `UNSUBSCRIBE ALL` takes it away too).
+    Time,
 }
 
 impl NotificationKind {
     /// Every kind, in the order replies list them.
-    pub const ALL: [NotificationKind; 5] = [
+    pub const ALL: [NotificationKind; 6] = [
         NotificationKind::Object,
         NotificationKind::Control,
         NotificationKind::Link,
         NotificationKind::Progress,
         NotificationKind::Fault,
+        NotificationKind::Time,
     ];
 
     /// The keyword on the wire.
@@ -195,6 +199,7 @@ impl NotificationKind {
             NotificationKind::Link => "LINK",
             NotificationKind::Progress => "PROGRESS",
             NotificationKind::Fault => "FAULT",
+            NotificationKind::Time => "TIME",
         }
     }
 
@@ -216,9 +221,9 @@ impl NotificationSet {
     /// No kind.
     pub const EMPTY: NotificationSet = NotificationSet(0);
 
-    /// Every kind.
+    /// Every kind of notification (what `SUBSCRIBE ALL` adds): all but [`NotificationKind::Time`].
     pub fn all() -> Self {
-        NotificationKind::ALL.into_iter().collect()
+        NotificationKind::ALL.into_iter().filter(|k| *k != NotificationKind::Time).collect()
     }
 
     /// Whether `kind` is in the set.

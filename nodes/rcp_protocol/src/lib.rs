@@ -28,7 +28,7 @@ pub use encode::{Greeting, Notification, Refusal, Reply, ReplyBody, SelectStrate
 pub use framer::{FrameEvent, LineFramer};
 pub use parse::{parse_line, parse_str, parse_tagged_line, ParseError};
 pub use redact::redact;
-pub use tag::{split_reply_tag, split_tag, BadTag, ClientTag};
+pub use tag::{split_reply_suffixes, split_reply_tag, split_tag, BadTag, ClientTag, ReplySuffixes};
 
 /// The longest line content (without its LF or CRLF) either side may send, in bytes.
 pub const MAX_LINE_BYTES: usize = 1024;

@@ -109,7 +109,7 @@ pub enum ParseError {
     #[error("{0}")]
     BadTag(#[from] crate::tag::BadTag),
     /// A name outside the notification kinds.
-    #[error("{command}: unknown notification kind {word:?} (kinds: ALL, OBJECT, CONTROL, LINK, PROGRESS, FAULT)")]
+    #[error("{command}: unknown notification kind {word:?} (kinds: ALL, OBJECT, CONTROL, LINK, PROGRESS, FAULT, TIME)")]
     UnknownKind {
         /// The command being read.
         command: &'static str,
@@ -501,6 +501,9 @@ fn parse_kinds(text: &str, command: &'static str) -> Result<NotificationSet, Par
     for word in parse_list(text, command)? {
         if is(&word, "ALL") {
             set = set.union(NotificationSet::all());
+            if command == "UNSUBSCRIBE" {
+                set.insert(NotificationKind::Time);
+            }
         } else {
             set.insert(NotificationKind::from_keyword(&word).ok_or(ParseError::UnknownKind { command, word })?);
         }

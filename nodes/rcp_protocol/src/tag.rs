@@ -60,17 +60,50 @@ pub fn split_tag(line: &[u8]) -> Result<(&[u8], Option<ClientTag>), BadTag> {
     }
 }
 
-/// Splits a robot-side line into its text and the tag at its end, if any: `"OK COMMAND 5 QUEUED #m1"` is
-/// `("OK COMMAND 5 QUEUED", Some("m1"))`. Only a valid tag counts.
-pub fn split_reply_tag(line: &str) -> (&str, Option<&str>) {
+/// A robot-side line taken apart: its text, then the client tag and the robot time that may end it, in that
+/// order (`OK COMMAND 5 QUEUED #m1 @1766400000.125`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ReplySuffixes<'a> {
+    /// The line without them.
+    pub text: &'a str,
+    /// The client tag, without its `#`.
+    pub tag: Option<&'a str>,
+    /// The robot time, without its `@` (`SUBSCRIBE TIME`).
+    pub time: Option<&'a str>,
+}
+
+/// Splits the robot time (` @<seconds>`) and the client tag (` #<tag>`) off a robot-side line. Only a valid tag
+/// and a plain decimal time count.
+pub fn split_reply_suffixes(line: &str) -> ReplySuffixes<'_> {
     let line = line.trim_end_matches(['\r', '\n']);
-    match line.rsplit_once(' ') {
+    let (line, time) = match line.rsplit_once(' ') {
+        Some((text, word)) => match word.strip_prefix('@').filter(|t| is_time(t)) {
+            Some(time) => (text.trim_end_matches(' '), Some(time)),
+            None => (line, None),
+        },
+        None => (line, None),
+    };
+    let (text, tag) = match line.rsplit_once(' ') {
         Some((text, word)) => match word.strip_prefix('#').filter(|t| ClientTag::new(t).is_some()) {
             Some(tag) => (text.trim_end_matches(' '), Some(tag)),
             None => (line, None),
         },
         None => (line, None),
-    }
+    };
+    ReplySuffixes { text, tag, time }
+}
+
+/// Splits a robot-side line into its text and the tag at its end, if any (a robot time after the tag is dropped):
+/// `"OK COMMAND 5 QUEUED #m1"` is `("OK COMMAND 5 QUEUED", Some("m1"))`. Only a valid tag counts.
+pub fn split_reply_tag(line: &str) -> (&str, Option<&str>) {
+    let s = split_reply_suffixes(line);
+    (s.text, s.tag)
+}
+
+/// `1766400000.125`: digits, one dot, digits.
+fn is_time(text: &str) -> bool {
+    let (whole, frac) = text.split_once('.').unwrap_or((text, "0"));
+    !whole.is_empty() && !frac.is_empty() && whole.bytes().chain(frac.bytes()).all(|b| b.is_ascii_digit())
 }
 
 fn trim_end(line: &[u8]) -> &[u8] {
@@ -112,5 +145,16 @@ mod tests {
         // A quoted word is no tag.
         assert_eq!(split_reply_tag("KO COMMAND 5 SYNTAX found \"#x\""), ("KO COMMAND 5 SYNTAX found \"#x\"", None));
         assert_eq!(ClientTag::new("t1").map(|t| t.to_string()), Some("#t1".into()));
+    }
+
+    #[test]
+    fn the_robot_time_comes_after_the_tag() {
+        let s = split_reply_suffixes("OK COMMAND 5 QUEUED #m1 @1766400000.125\n");
+        assert_eq!((s.text, s.tag, s.time), ("OK COMMAND 5 QUEUED", Some("m1"), Some("1766400000.125")));
+        let s = split_reply_suffixes("NOTIFY LINK UP 3.000 3.000 0 0 @12.500");
+        assert_eq!((s.text, s.tag, s.time), ("NOTIFY LINK UP 3.000 3.000 0 0", None, Some("12.500")));
+        assert_eq!(split_reply_tag("OK COMMAND 5 QUEUED #m1 @3.5"), ("OK COMMAND 5 QUEUED", Some("m1")));
+        // An @ word that is no time stays text.
+        assert_eq!(split_reply_suffixes("KO COMMAND 5 SYNTAX at @home").time, None);
     }
 }

@@ -217,3 +217,27 @@ fn a_guarded_motion_that_ends_first_or_fails_is_answered_as_any_motion() {
     let out = h.robot(RobotReply::MotionFinished { id: walk, outcome: Err(RobotError::Cancelled) });
     assert_eq!(replies(&out, s)[0], (walk, ReplyBody::InterruptedBy(stop)));
 }
+
+#[test]
+fn subscribe_time_ends_every_line_to_the_session_with_the_robots_clock_after_the_tag() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    let other = h.connected("observer");
+    // The robot's clock not known yet: nothing to stamp with.
+    assert_eq!(texts(&h.line(s, "SUBSCRIBE TIME"), s)[0].split(' ').last(), Some("TIME]"));
+    h.view.time_ns = Some(1_766_400_000_125_000_000);
+    let out = h.line(s, "MOVE WALKING FORWARD 2 STEPS #w");
+    let walk = replies(&out, s)[0].0;
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {walk} QUEUED #w @1766400000.125")]);
+    // Robot events are stamped with the clock they came at; other sessions get no stamp.
+    h.view.time_ns = Some(176_640_000_350_000_000);
+    let out = h.event(RobotEvent::ObjectLost { object: antenna() });
+    assert!(texts(&out, s)[0].ends_with(" @176640000.350"), "{out:?}");
+    let out = h.robot(RobotReply::MotionAccepted { id: walk });
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {walk} STARTED #w @176640000.350")]);
+    assert!(!texts(&h.line(other, "QUERY QUEUE"), other)[0].contains('@'));
+    // SUBSCRIBE ALL does not add it; UNSUBSCRIBE ALL takes it away.
+    assert!(!texts(&h.line(other, "SUBSCRIBE ALL"), other)[0].contains("TIME"));
+    assert!(texts(&h.line(s, "UNSUBSCRIBE ALL"), s)[0].ends_with("SUBSCRIBED []"));
+    assert!(!texts(&h.line(s, "QUERY QUEUE"), s)[0].contains('@'));
+}

@@ -170,11 +170,18 @@ impl GatewayCore {
         self.sessions.open(now, peer, Some(certificate), out)
     }
 
+    /// The robot's clock now (ns since the epoch; `None`: not known), for `SUBSCRIBE TIME`. The entry points that
+    /// are given the robot's view read it themselves.
+    pub fn set_robot_time(&mut self, ns: Option<i64>) {
+        self.sessions.set_robot_time(ns);
+    }
+
     /// One framed line (or overlong report) from a session.
     pub fn on_line(&mut self, session: SessionId, event: FrameEvent, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
         if !self.sessions.contains(session) {
             return;
         }
+        self.sessions.set_robot_time(view.robot_time_ns());
         let id = CommandId(self.next_command);
         self.next_command += 1;
         let bytes = match event {
@@ -226,6 +233,7 @@ impl GatewayCore {
     /// An answer from the robot (`view`: where the robot is now, for what a guarded motion's end reports).
     pub fn on_robot(&mut self, reply: RobotReply, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
         self.scheduler.robot_at(view);
+        self.sessions.set_robot_time(view.robot_time_ns());
         let (scheduler, sessions) = (&mut self.scheduler, &mut self.sessions);
         match reply {
             RobotReply::MotionAccepted { id } => scheduler.on_accepted(id, sessions, out),
@@ -243,6 +251,7 @@ impl GatewayCore {
     /// coming into view or leaving it may end guarded motions (`view`: where the robot is now).
     pub fn on_event(&mut self, event: RobotEvent, view: &dyn RobotView, out: &mut Vec<Action>) {
         self.scheduler.robot_at(view);
+        self.sessions.set_robot_time(view.robot_time_ns());
         match &event {
             RobotEvent::ObjectDetected { object, .. } => self.scheduler.seen(object, true, &mut self.sessions, out),
             RobotEvent::ObjectLost { object } => self.scheduler.seen(object, false, &mut self.sessions, out),

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use rcp_protocol::encode::{self, Greeting, Notification, Reply, ReplyBody};
-use rcp_protocol::{ClientTag, CommandId, KoCode, NotificationSet};
+use rcp_protocol::{ClientTag, CommandId, KoCode, NotificationKind, NotificationSet};
 
 use super::{Action, Certificate, CloseReason, Refusal, SessionId};
 use crate::config::GatewayConfig;
@@ -62,11 +62,28 @@ pub(super) struct Sessions {
     /// Sessions opened and not yet authenticated, oldest first, with their auth deadline (entries of sessions
     /// that authenticated or closed since are skipped when met).
     unauthenticated: VecDeque<(Instant, SessionId)>,
+    /// The robot's clock now (ns since the epoch), for the sessions that asked for `SUBSCRIBE TIME`.
+    robot_time_ns: Option<i64>,
 }
 
 impl Sessions {
     pub(super) fn new(config: Arc<GatewayConfig>) -> Self {
-        Sessions { config, next_session: 1, open: BTreeMap::new(), lock: None, idle_check: None, unauthenticated: VecDeque::new() }
+        Sessions {
+            config,
+            next_session: 1,
+            open: BTreeMap::new(),
+            lock: None,
+            idle_check: None,
+            unauthenticated: VecDeque::new(),
+            robot_time_ns: None,
+        }
+    }
+
+    /// The robot's clock now: what lines made from here on are stamped with.
+    pub(super) fn set_robot_time(&mut self, ns: Option<i64>) {
+        if ns.is_some() {
+            self.robot_time_ns = ns;
+        }
     }
 
     /// Where a session connects from.
@@ -373,7 +390,7 @@ impl Sessions {
         for (session, state) in &mut self.open {
             let wanted = state.profile.is_some() && kind.is_none_or(|k| state.subscriptions.contains(k));
             if wanted && Some(*session) != except {
-                let text = tagged(state, command, text.clone());
+                let text = stamped(state, self.robot_time_ns, tagged(state, command, text.clone()));
                 for (command, text) in state.order.deliver(command, text) {
                     out.push(Action::Send { session: *session, command, text });
                 }
@@ -395,13 +412,22 @@ impl Sessions {
     pub(super) fn send(&mut self, out: &mut Vec<Action>, session: SessionId, command: Option<CommandId>, text: String) {
         // Replies to a closed session go nowhere: its motions still run and end (supervisory control).
         if let Some(state) = self.open.get_mut(&session) {
-            let text = tagged(state, command, text);
+            let text = stamped(state, self.robot_time_ns, tagged(state, command, text));
             for (command, text) in state.order.deliver(command, text) {
                 out.push(Action::Send { session, command, text });
             }
         }
     }
 
+}
+
+/// `text` with ` @<robot seconds>.<ms>` at its end, when the session asked for `SUBSCRIBE TIME` and the robot's
+/// clock is known.
+fn stamped(state: &Session, robot_time_ns: Option<i64>, text: String) -> String {
+    match robot_time_ns.filter(|_| state.subscriptions.contains(NotificationKind::Time)) {
+        Some(ns) => format!("{text} @{}.{:03}", ns.div_euclid(1_000_000_000), ns.rem_euclid(1_000_000_000) / 1_000_000),
+        None => text,
+    }
 }
 
 /// `text` with the session's tag for `command` at its end, when the client tagged that command.

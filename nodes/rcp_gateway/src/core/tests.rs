@@ -12,11 +12,15 @@ use crate::robot::{MotionFeedback, MotionGoal, ParamValue, PoseEstimate, RobotEr
 
 pub(super) struct View {
     pose: Option<PoseEstimate>,
+    pub(super) time_ns: Option<i64>,
 }
 
 impl RobotView for View {
     fn pose_estimate(&self) -> Option<PoseEstimate> {
         self.pose
+    }
+    fn robot_time_ns(&self) -> Option<i64> {
+        self.time_ns
     }
     fn sensor_labels(&self) -> Vec<String> {
         vec!["imu".into(), "l_foot_force".into(), "camera".into()]
@@ -33,7 +37,7 @@ impl RobotView for View {
 pub(super) struct Harness {
     pub(super) core: GatewayCore,
     pub(super) now: Instant,
-    view: View,
+    pub(super) view: View,
 }
 
 pub(super) fn config() -> GatewayConfig {
@@ -45,7 +49,7 @@ impl Harness {
         Harness {
             core: GatewayCore::new(Arc::new(config)),
             now: Instant::now(),
-            view: View { pose: Some(PoseEstimate { x_m: 1.25, y_m: -0.5, confidence: 0.8 }) },
+            view: View { pose: Some(PoseEstimate { x_m: 1.25, y_m: -0.5, confidence: 0.8 }), time_ns: None },
         }
     }
 

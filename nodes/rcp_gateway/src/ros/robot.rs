@@ -16,6 +16,7 @@ use std::time::{Duration, Instant as StdInstant, SystemTime};
 
 use futures::StreamExt;
 use rcp_common::heartbeat::{self, Gone, Liveness, LivenessTracker, Peers};
+use rcp_common::clock::Clock;
 use rcp_common::{matching, qos, CommonError, RosNode};
 use rcp_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion};
 use rcp_msgs::nav_msgs::Odometry;
@@ -152,6 +153,8 @@ impl Shared {
 
 struct Inner {
     node: RosNode,
+    /// The robot's clock (`/clock` when the node runs on simulated time), for `SUBSCRIBE TIME`.
+    clock: Clock,
     config: RosRobotConfig,
     shared: Arc<Shared>,
     walk: ActionPort<WalkAction>,
@@ -254,6 +257,7 @@ impl RosRobot {
         config: RosRobotConfig,
         notifications: mpsc::Sender<Notification>,
     ) -> Result<Self, RosRobotError> {
+        let clock = Clock::for_node(&mut node)?;
         let walk = action_port::<WalkAction>(&mut node, names::WALK)?;
         let turn = action_port::<TurnAction>(&mut node, names::TURN)?;
         let goto = action_port::<GoToAction>(&mut node, names::GOTO)?;
@@ -356,6 +360,7 @@ impl RosRobot {
         }
 
         let inner = Arc::new(Inner {
+            clock,
             node,
             config,
             shared,
@@ -961,6 +966,11 @@ impl RobotView for RosRobot {
 
     fn heading_rad(&self) -> Option<f64> {
         self.inner.shared.sensors().odom().map(|o| o.yaw_rad)
+    }
+
+    fn robot_time_ns(&self) -> Option<i64> {
+        // 0: no /clock sample yet.
+        Some(self.inner.clock.now_ns()).filter(|ns| *ns > 0)
     }
 
     fn sensor_labels(&self) -> Vec<String> {
