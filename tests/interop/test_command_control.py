@@ -188,6 +188,19 @@ def test_subscribe_time_stamps_every_line_with_the_simulators_clock(mission):
         for before, t, after in ((b1, t1, a1), (b2, t2, a2)):
             assert before - 0.1 <= t <= after + 0.1, (before, t, after)
         assert t2 - t1 > 4.0, f"{t2 - t1:.2f} s of robot time in 1.5 s of wall time at 4x"
+
+        # Time-tagged motions start by the robot's clock: AFTER from the line's arrival, AT at a robot time.
+        assert c.call("CONTROL BEGIN", 10).endswith("COMPLETED @" + c.all_lines()[-1].rsplit("@", 1)[1])
+        c.sock.sendall(b"AFTER 4 SECONDS MOVE HEAD LEFT 10 DEGREES #after\n")
+        queued = c.wait_line(lambda l: " QUEUED #after @" in l, 10, "the AFTER motion queued")
+        tq = float(queued.rsplit("@", 1)[1])
+        c.sock.sendall(f"AT {tq + 6:.3f} MOVE HEAD RIGHT 10 DEGREES #at\n".encode())
+        started = c.wait_line(lambda l: " STARTED #after @" in l, 10, "the AFTER motion started")
+        ts = float(started.rsplit("@", 1)[1])
+        assert 4.0 <= ts - tq < 6.0, f"started {ts - tq:.2f} s of robot time after it was queued"
+        started = c.wait_line(lambda l: " STARTED #at @" in l, 10, "the AT motion started")
+        assert float(started.rsplit("@", 1)[1]) >= tq + 6, (tq, started)
+        c.wait_line(lambda l: " COMPLETED " in l and " #at @" in l, 10, "the AT motion completed")
     finally:
         c.close()
         peer.close()

@@ -195,7 +195,7 @@ fn after_form(slots: &[Slot], words: &[&str], seen: &Seen, out: &mut Vec<Candida
                 Slot::Value(v @ (Value::Motion | Value::Command)) => {
                     let inner = &words[n..];
                     for form in FORMS {
-                        if *v == Value::Command || form.answers == Answers::Motion {
+                        if *v == Value::Command || plain_motion(form) {
                             after_form(form.slots, inner, seen, out);
                         }
                     }
@@ -218,7 +218,7 @@ fn after_form(slots: &[Slot], words: &[&str], seen: &Seen, out: &mut Vec<Candida
         match slots.get(s) {
             Some(Slot::Keyword(kws)) => out.extend(kws.iter().map(|k| keyword(k))),
             Some(Slot::Value(Value::Motion)) => {
-                out.extend(FORMS.iter().filter(|f| f.answers == Answers::Motion).filter_map(|f| first_word(f.slots)).map(keyword));
+                out.extend(FORMS.iter().filter(|f| plain_motion(f)).filter_map(|f| first_word(f.slots)).map(keyword));
             }
             Some(Slot::Value(Value::Command)) => out.extend(grammar::command_words().into_iter().map(keyword)),
             Some(Slot::Value(v) | Slot::Optional(v)) => out.extend(values(*v, previous, seen)),
@@ -254,6 +254,11 @@ fn skip_optional(slots: &[Slot], states: &[usize]) -> Vec<usize> {
         }
     }
     all
+}
+
+/// A motion's own form, not one that carries a motion (`AT`, `AFTER`): what may follow COMBINE, AT or AFTER.
+fn plain_motion(form: &grammar::Form) -> bool {
+    form.answers == Answers::Motion && !form.slots.contains(&Slot::Value(Value::Motion))
 }
 
 /// The values heard so far for a placeholder (`previous`: the word before it, the command id for a strategy).

@@ -310,6 +310,15 @@ impl fmt::Display for Guard {
     }
 }
 
+/// When a time-tagged motion may start, by the robot's clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StartTime {
+    /// `AT <t>`: no earlier than robot time t, seconds since the Unix epoch.
+    At(f64),
+    /// `AFTER <s> SECONDS`: no earlier than s seconds after the gateway read the line.
+    After(f64),
+}
+
 /// One parsed client line.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Command {
@@ -342,6 +351,13 @@ pub enum Command {
     StopOne {
         /// The command to end.
         command: CommandId,
+    },
+    /// `AT <t> <motion>` / `AFTER <s> SECONDS <motion>`: a queued motion that starts no earlier than a robot time.
+    Timed {
+        /// When it may start.
+        when: StartTime,
+        /// The motion (plain or guarded).
+        inner: Box<Command>,
     },
     /// `COMBINE <motion>`: run now, alongside the running motion, if their body parts are disjoint.
     Combine(Box<Command>),
@@ -406,6 +422,8 @@ impl Command {
             Command::ControlEnd => "CONTROL END",
             Command::Motion(motion) | Command::Guarded { motion, .. } => motion.name(),
             Command::Stop | Command::StopOne { .. } => "STOP",
+            Command::Timed { when: StartTime::At(_), .. } => "AT",
+            Command::Timed { when: StartTime::After(_), .. } => "AFTER",
             Command::Combine(_) => "COMBINE",
             Command::Direct(_) => "DIRECT",
             Command::QueryParam { .. } => "QUERY PARAM",

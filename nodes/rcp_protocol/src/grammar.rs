@@ -43,6 +43,10 @@ pub enum Value {
     NotificationKind,
     /// A motion's guard: `UNTIL DETECTED|LOST OBJECT(<id>)`.
     Guard,
+    /// A robot time, seconds since the Unix epoch.
+    Time,
+    /// A number of seconds.
+    Seconds,
 }
 
 impl Value {
@@ -66,6 +70,8 @@ impl Value {
             Value::Strategy => "<strategy>",
             Value::NotificationKind => "<kind>",
             Value::Guard => "UNTIL DETECTED|LOST OBJECT(<id>)",
+            Value::Time => "<t>",
+            Value::Seconds => "<s>",
         }
     }
 }
@@ -215,6 +221,20 @@ pub const FORMS: &[Form] = &[
         answers: Answers::Immediate,
         summary: "stop every motion at the nearest stable posture and clear the queue, answered once the robot is still; with an id, end that one command and let the rest go on",
         example: "STOP",
+    },
+    Form {
+        name: "AT",
+        slots: &[kw(&["AT"]), Slot::Value(Value::Time), Slot::Value(Value::Motion)],
+        answers: Answers::Motion,
+        summary: "queue a motion that starts no earlier than robot time t (seconds since the epoch, as SUBSCRIBE TIME stamps)",
+        example: "AT 1766400060 MOVE HEAD LEFT 30 DEGREES",
+    },
+    Form {
+        name: "AFTER",
+        slots: &[kw(&["AFTER"]), Slot::Value(Value::Seconds), kw(&["SECONDS"]), Slot::Value(Value::Motion)],
+        answers: Answers::Motion,
+        summary: "queue a motion that starts no earlier than s seconds of robot time after the gateway read the line",
+        example: "AFTER 10 SECONDS MOVE WALKING FORWARD 4 STEPS",
     },
     Form {
         name: "COMBINE",

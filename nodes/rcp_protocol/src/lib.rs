@@ -20,7 +20,8 @@ pub mod tag;
 
 pub use code::KoCode;
 pub use command::{
-    BodyPart, Command, CommandId, Guard, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, TurnDirection,
+    BodyPart, Command, CommandId, Guard, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, StartTime,
+    TurnDirection,
     WalkDirection,
 };
 pub use decode::{decode_server_line, DecodeError, ServerLine};

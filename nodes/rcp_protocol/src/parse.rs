@@ -2,7 +2,7 @@
 
 use crate::code::KoCode;
 use crate::command::{
-    Command, CommandId, Guard, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, TurnDirection,
+    Command, CommandId, Guard, HeadDirection, Motion, StartTime, NotificationKind, NotificationSet, ObjectId, TurnDirection,
     WalkDirection,
 };
 use crate::tag::ClientTag;
@@ -313,6 +313,27 @@ fn parse_command(first: &str, mut words: Words<'_>, top_level: bool) -> Result<C
             check_range("POSITION", "confidence", confidence, (0.0..=1.0).contains(&confidence), "[0, 1]")?;
             words.end("POSITION")?;
             Ok(Command::Position { x_m, y_m, confidence })
+        }
+        "AT" | "AFTER" => {
+            let outer: &'static str = if upper == "AT" { "AT" } else { "AFTER" };
+            let value = parse_number(words.expect_any(outer, if outer == "AT" { "<t>" } else { "<s>" })?, outer, "time")?;
+            let when = if outer == "AT" {
+                check_range("AT", "time", value, value >= 0.0, "[0, inf)")?;
+                StartTime::At(value)
+            } else {
+                words.expect_keyword("AFTER", "SECONDS")?;
+                check_range("AFTER", "seconds", value, value >= 0.0, "[0, inf)")?;
+                StartTime::After(value)
+            };
+            let inner_first = words.expect_any(outer, "<motion>")?;
+            if !top_level {
+                return Err(ParseError::NotCombinable { outer, inner: inner_first.to_ascii_uppercase() });
+            }
+            let inner = parse_command(inner_first, words, false)?;
+            if !matches!(inner, Command::Motion(_) | Command::Guarded { .. }) {
+                return Err(ParseError::NotCombinable { outer, inner: inner.name().to_owned() });
+            }
+            Ok(Command::Timed { when, inner: Box::new(inner) })
         }
         "USE" => {
             words.expect_keyword("USE STRATEGY", "STRATEGY")?;

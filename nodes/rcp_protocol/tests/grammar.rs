@@ -26,6 +26,8 @@ fn samples(v: Value) -> &'static [&'static str] {
         Value::Strategy => &["left_arm"],
         Value::NotificationKind => &["OBJECT", "progress"],
         Value::Guard => &["UNTIL DETECTED OBJECT(antenna)", "until lost object( rock )"],
+        Value::Time => &["1766400060", "1766400060.125"],
+        Value::Seconds => &["10", "0.5"],
     }
 }
 
@@ -64,7 +66,7 @@ fn expand(form: &Form) -> Vec<String> {
 
 fn answers_of(c: &Command) -> Answers {
     match c {
-        Command::Motion(_) | Command::Guarded { .. } => Answers::Motion,
+        Command::Motion(_) | Command::Guarded { .. } | Command::Timed { .. } => Answers::Motion,
         Command::Combine(_) | Command::Direct(_) => Answers::AsInner,
         _ => Answers::Immediate,
     }
@@ -133,6 +135,7 @@ fn variant(c: &Command) -> usize {
         Command::StopOne { .. } => 22,
         Command::QueryQueue => 23,
         Command::Guarded { .. } => 24,
+        Command::Timed { .. } => 25,
         Command::Combine(_) => 12,
         Command::Direct(_) => 13,
         Command::QueryParam { .. } => 14,
@@ -145,7 +148,7 @@ fn variant(c: &Command) -> usize {
         Command::Unsubscribe { .. } => 21,
     }
 }
-const VARIANTS: usize = 25;
+const VARIANTS: usize = 26;
 
 #[test]
 fn every_command_the_parser_knows_has_a_form() {
@@ -172,6 +175,10 @@ fn every_command_the_parser_knows_has_a_form() {
         Command::Motion(Motion::Drop { object: object.clone() }),
         Command::Guarded { motion: Motion::GotoPoint { x_m: 0.0, y_m: 0.0 }, guard: rcp_protocol::Guard::Lost(object) },
         Command::Stop,
+        Command::Timed {
+            when: rcp_protocol::StartTime::After(1.0),
+            inner: Box::new(Command::Motion(Motion::GotoPoint { x_m: 0.0, y_m: 0.0 })),
+        },
         Command::StopOne { command: rcp_protocol::CommandId(7) },
         Command::QueryQueue,
         Command::Combine(Box::new(Command::Stop)),

@@ -98,6 +98,23 @@ fn a_motion_may_end_with_a_guard() {
 }
 
 #[test]
+fn time_tagged_motions() {
+    use rcp_protocol::StartTime;
+    let head = Command::Motion(Motion::Head { direction: HeadDirection::Left, degrees: 30.0 });
+    assert_eq!(ok("AT 1766400060.5 MOVE HEAD LEFT 30 DEGREES"), Command::Timed { when: StartTime::At(1766400060.5), inner: Box::new(head.clone()) });
+    assert_eq!(ok("after 10 seconds move head left 30 degrees"), Command::Timed { when: StartTime::After(10.0), inner: Box::new(head) });
+    assert!(matches!(
+        ok("AFTER 2 SECONDS MOVE WALKING FORWARD 3 STEPS UNTIL DETECTED OBJECT(antenna)"),
+        Command::Timed { inner, .. } if matches!(*inner, Command::Guarded { .. })
+    ));
+    assert!(matches!(err("AT 5 QUERY POSITION"), ParseError::NotCombinable { outer: "AT", .. }));
+    assert!(matches!(err("AT 5 DIRECT STOP"), ParseError::NotCombinable { .. }));
+    assert!(matches!(err("DIRECT AT 5 MOVE HEAD UP 5 DEGREES"), ParseError::NotCombinable { .. }));
+    assert!(matches!(err("AFTER 5 MOVE HEAD UP 5 DEGREES"), ParseError::Unexpected { .. }));
+    assert!(matches!(err("AFTER -1 SECONDS MOVE HEAD UP 5 DEGREES"), ParseError::OutOfRange { .. }));
+}
+
+#[test]
 fn stop_of_one_command_and_the_queue_query() {
     assert_eq!(ok("STOP 17"), Command::StopOne { command: rcp_protocol::CommandId(17) });
     assert_eq!(ok("direct stop 17"), Command::Direct(Box::new(Command::StopOne { command: rcp_protocol::CommandId(17) })));

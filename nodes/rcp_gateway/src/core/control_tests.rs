@@ -1,5 +1,7 @@
 //! Per-command control (issue 16, item 2): `STOP <id>`, `QUERY QUEUE` and client tags, through the whole core.
 
+use std::time::Duration;
+
 use rcp_protocol::{CommandId, KoCode, ReplyBody};
 
 use super::tests::{config, ko_code, replies, requests, texts, Harness};
@@ -240,4 +242,36 @@ fn subscribe_time_ends_every_line_to_the_session_with_the_robots_clock_after_the
     assert!(!texts(&h.line(other, "SUBSCRIBE ALL"), other)[0].contains("TIME"));
     assert!(texts(&h.line(s, "UNSUBSCRIBE ALL"), s)[0].ends_with("SUBSCRIBED []"));
     assert!(!texts(&h.line(s, "QUERY QUEUE"), s)[0].contains('@'));
+}
+
+#[test]
+fn a_time_tagged_motion_waits_at_the_head_of_the_queue_for_the_robots_clock() {
+    let mut h = Harness::new(config());
+    let s = h.controlling();
+    assert_eq!(ko_code(&h.line(s, "AFTER 2 SECONDS MOVE HEAD LEFT 10 DEGREES"), s), KoCode::NoData, "no clock yet");
+    let t0 = 1_766_400_000_000_000_000i64;
+    h.view.time_ns = Some(t0);
+    let out = h.line(s, "AFTER 2 SECONDS MOVE HEAD LEFT 10 DEGREES #h");
+    let head = replies(&out, s)[0].0;
+    assert_eq!(texts(&out, s), [format!("OK COMMAND {head} QUEUED #h")]);
+    assert!(requests(&out).is_empty(), "not before its time");
+    // The motion queued behind it waits with it.
+    let walk = replies(&h.line(s, "MOVE WALKING FORWARD 2 STEPS"), s)[0].0;
+    assert_eq!(queue(&mut h, s), format!("QUEUE [{head}:QUEUED, {walk}:QUEUED]"));
+    assert!(h.core.next_deadline().is_some(), "the core looks again soon");
+    // Robot time runs (faster than the wall, when simulated): due at t0 + 2 s, not before.
+    h.view.time_ns = Some(t0 + 1_999_000_000);
+    h.core.set_robot_time(h.view.time_ns);
+    assert!(requests(&h.advance(Duration::from_millis(20))).is_empty());
+    h.core.set_robot_time(Some(t0 + 2_000_000_000));
+    let out = h.advance(Duration::from_millis(20));
+    assert!(matches!(requests(&out).as_slice(), [RobotRequest::StartMotion(goal)] if goal.id == head), "{out:?}");
+    // AT a time already past starts at once.
+    let out = h.line(s, "AT 1766399000 COMBINE MOVE HEAD UP 5 DEGREES");
+    assert_eq!(ko_code(&out, s), KoCode::NotCombinable);
+    let out = h.robot(RobotReply::MotionFinished { id: head, outcome: Ok(None) });
+    assert!(matches!(requests(&out).as_slice(), [RobotRequest::StartMotion(goal)] if goal.id == walk), "{out:?}");
+    h.robot(RobotReply::MotionFinished { id: walk, outcome: Ok(None) });
+    let out = h.line(s, "AT 1766399000 MOVE HEAD UP 5 DEGREES");
+    assert!(matches!(requests(&out).as_slice(), [RobotRequest::StartMotion(_)]), "{out:?}");
 }

@@ -174,6 +174,7 @@ impl GatewayCore {
     /// are given the robot's view read it themselves.
     pub fn set_robot_time(&mut self, ns: Option<i64>) {
         self.sessions.set_robot_time(ns);
+        self.scheduler.set_time(ns, None);
     }
 
     /// One framed line (or overlong report) from a session.
@@ -182,6 +183,7 @@ impl GatewayCore {
             return;
         }
         self.sessions.set_robot_time(view.robot_time_ns());
+        self.scheduler.set_time(None, Some(now));
         let id = CommandId(self.next_command);
         self.next_command += 1;
         let bytes = match event {
@@ -269,6 +271,7 @@ impl GatewayCore {
     /// Handles what is due at `now`: idle and unauthenticated sessions, held CONNECTs, strategy dialogues that
     /// timed out.
     pub fn tick(&mut self, now: Instant, out: &mut Vec<Action>) {
+        self.scheduler.set_time(None, Some(now));
         self.sessions.close_idle(now, out);
         self.sessions.close_unauthenticated(now, out);
         if self.delayed.iter().any(|d| d.due <= now) {
@@ -289,7 +292,8 @@ impl GatewayCore {
     /// The earliest time [`tick`](Self::tick) has something to do.
     pub fn next_deadline(&self) -> Option<Instant> {
         let delayed = self.delayed.iter().map(|d| d.due).min();
-        [self.scheduler.next_choice_deadline(), self.sessions.idle_check(), self.sessions.auth_check(), delayed]
+        let timed = self.scheduler.next_timed_check();
+        [self.scheduler.next_choice_deadline(), self.sessions.idle_check(), self.sessions.auth_check(), delayed, timed]
             .into_iter()
             .flatten()
             .min()
@@ -375,12 +379,29 @@ impl GatewayCore {
             Command::Motion(motion) => {
                 sessions.in_control(session)?;
                 self.scheduler.robot_at(view);
-                self.scheduler.enqueue(session, id, motion, None, sessions, out)
+                self.scheduler.enqueue(session, id, motion, None, None, sessions, out)
             }
             Command::Guarded { motion, guard } => {
                 sessions.in_control(session)?;
                 self.scheduler.robot_at(view);
-                self.scheduler.enqueue(session, id, motion, Some(guard), sessions, out)
+                self.scheduler.enqueue(session, id, motion, Some(guard), None, sessions, out)
+            }
+            Command::Timed { when, inner } => {
+                sessions.in_control(session)?;
+                self.scheduler.robot_at(view);
+                let Some(now_ns) = view.robot_time_ns() else {
+                    return Err(Refusal::new(KoCode::NoData, "the robot's clock is not known yet (no /clock sample)"));
+                };
+                let not_before_ns = match when {
+                    rcp_protocol::StartTime::At(t) => (t * 1e9) as i64,
+                    rcp_protocol::StartTime::After(s) => now_ns.saturating_add((s * 1e9) as i64),
+                };
+                let (motion, guard) = match *inner {
+                    Command::Motion(motion) => (motion, None),
+                    Command::Guarded { motion, guard } => (motion, Some(guard)),
+                    _ => return Err(Refusal::new(KoCode::NotCombinable, "AT and AFTER carry a motion")),
+                };
+                self.scheduler.enqueue(session, id, motion, guard, Some(not_before_ns), sessions, out)
             }
             Command::Stop => {
                 sessions.may_control(session)?;

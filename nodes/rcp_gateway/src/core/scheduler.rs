@@ -13,7 +13,9 @@
 //! 6. A guarded motion (`... UNTIL DETECTED|LOST OBJECT(<id>)`) is cancelled once its guard holds, from the
 //!    detection events, and completes `AT <x> <y> <yaw> <guard>`; one whose guard holds when it would start
 //!    completes at once without moving.
-//! 7. STOP <id> ends that one command: a waiting one at once, a running one at its nearest stable posture (the
+//! 7. A time-tagged motion (`AT <t>`, `AFTER <s> SECONDS`) waits at the queue's head until the robot's clock reaches
+//!    its time; the motions queued behind it wait with it.
+//! 8. STOP <id> ends that one command: a waiting one at once, a running one at its nearest stable posture (the
 //!    STOP is answered once it has ended). Nothing else is touched, and the queue goes on behind it.
 //!
 //! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`].
@@ -47,6 +49,8 @@ struct Pending {
     session: SessionId,
     motion: Motion,
     guard: Option<Guard>,
+    /// `AT` / `AFTER`: the robot time (ns since the epoch) before which it may not start.
+    not_before_ns: Option<i64>,
 }
 
 #[derive(Debug)]
@@ -99,7 +103,15 @@ pub(super) struct Scheduler {
     visible: BTreeSet<ObjectId>,
     /// Where the robot was at the last event: what a guarded motion's end reports.
     at: Option<At>,
+    /// The robot's clock at the last event (ns since the epoch), for time-tagged motions.
+    robot_time_ns: Option<i64>,
+    /// When the core last handed in "now": a time-tagged motion at the queue's head is looked at again
+    /// [`TIMED_POLL`] after it (robot time may run faster than the wall, so no exact deadline is known).
+    last_now: Option<Instant>,
 }
+
+/// How often a time-tagged motion waiting at the queue's head is looked at.
+const TIMED_POLL: Duration = Duration::from_millis(20);
 
 /// The robot's estimated pose, as a guarded motion's `COMPLETED AT <x> <y> <yaw>` gives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,7 +131,25 @@ impl Scheduler {
             stops: Vec::new(),
             visible: BTreeSet::new(),
             at: None,
+            robot_time_ns: None,
+            last_now: None,
         }
+    }
+
+    /// The robot's clock now, and the gateway's: a time-tagged motion may become due.
+    pub(super) fn set_time(&mut self, robot_time_ns: Option<i64>, now: Option<Instant>) {
+        if robot_time_ns.is_some() {
+            self.robot_time_ns = robot_time_ns;
+        }
+        if now.is_some() {
+            self.last_now = now;
+        }
+    }
+
+    /// When to look again at a time-tagged motion waiting at the queue's head.
+    pub(super) fn next_timed_check(&self) -> Option<Instant> {
+        let waiting = self.queue.front().is_some_and(|p| p.not_before_ns.is_some());
+        waiting.then(|| self.last_now.map(|t| t + TIMED_POLL)).flatten()
     }
 
     /// Notes where the robot is now (its estimate), for the end of a guarded motion.
@@ -128,6 +158,7 @@ impl Scheduler {
             let yaw_deg = view.heading_rad().unwrap_or(0.0).to_degrees();
             self.at = Some(At { x_m: p.x_m, y_m: p.y_m, yaw_deg });
         }
+        self.set_time(view.robot_time_ns(), None);
     }
 
     /// An object came into view (`in_view`) or left it: the running motions whose guard now holds are cancelled
@@ -190,6 +221,7 @@ impl Scheduler {
         id: CommandId,
         motion: Motion,
         guard: Option<Guard>,
+        not_before_ns: Option<i64>,
         sessions: &mut Sessions,
         out: &mut Vec<Action>,
     ) -> Result<(), Refusal> {
@@ -197,7 +229,7 @@ impl Scheduler {
             let text = format!("the queue holds its maximum of {} motions", self.config.queue_capacity);
             return Err(Refusal::new(KoCode::QueueFull, text));
         }
-        self.queue.push_back(Pending { id, session, motion, guard });
+        self.queue.push_back(Pending { id, session, motion, guard, not_before_ns });
         sessions.reply(out, session, Reply { id, body: ReplyBody::Queued });
         self.pump(sessions, out);
         Ok(())
@@ -220,7 +252,7 @@ impl Scheduler {
                 return Err(Refusal::new(KoCode::BodyBusy, text));
             }
         }
-        self.begin(Pending { id, session, motion, guard }, Origin::Combine, sessions, out);
+        self.begin(Pending { id, session, motion, guard, not_before_ns: None }, Origin::Combine, sessions, out);
         Ok(())
     }
 
@@ -235,7 +267,7 @@ impl Scheduler {
         out: &mut Vec<Action>,
     ) {
         self.preempt(id, &motion, sessions, out);
-        self.direct.push(Pending { id, session, motion, guard });
+        self.direct.push(Pending { id, session, motion, guard, not_before_ns: None });
         self.pump(sessions, out);
     }
 
@@ -397,6 +429,10 @@ impl Scheduler {
             if self.running.iter().any(|r| shared_part(&head.motion, &r.motion).is_some()) {
                 return;
             }
+            // AT / AFTER: not before its time by the robot's clock (the queue behind it waits too).
+            if head.not_before_ns.is_some_and(|t| self.robot_time_ns.is_none_or(|now| now < t)) {
+                return;
+            }
             let Some(pending) = self.queue.pop_front() else { return };
             self.begin(pending, Origin::Queue, sessions, out);
         }
@@ -405,7 +441,7 @@ impl Scheduler {
     /// A GRAB first asks for its strategies; every other motion sends its goal. A motion whose guard already
     /// holds (the object it is to walk until seeing is in view) completes at once, without moving.
     fn begin(&mut self, pending: Pending, origin: Origin, sessions: &mut Sessions, out: &mut Vec<Action>) {
-        let Pending { id, session, motion, guard } = pending;
+        let Pending { id, session, motion, guard, .. } = pending;
         let mut running = Running {
             id,
             session,
