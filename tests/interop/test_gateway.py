@@ -15,6 +15,11 @@ CONFIDENCE_SCALE_M = 0.25      # rcp_common::estimate: confidence = exp(-sigma /
 SECRET = "moon-test"           # given through RCP_GATEWAY_SECRET_OPERATOR
 
 
+def sigma_of(confidence: float) -> float:
+    """The position standard deviation of a confidence (rcp_common::estimate: confidence = exp(-sigma / 0.25))."""
+    return 100.0 if confidence <= 0 else min(-0.25 * math.log(min(confidence, 1.0)), 100.0)
+
+
 def confidence_of(cov) -> float:
     return math.exp(-math.sqrt(max(cov[0], 0.0) + max(cov[7], 0.0)) / CONFIDENCE_SCALE_M)
 
@@ -134,15 +139,23 @@ def test_a_position_fix_becomes_initialpose_and_the_odometry_jumps(gateway, rclp
     before = latest.odom.pose.pose.position
     assert abs(before.x - 1.25) > 0.5
     c = gateway.operator()
-    assert c.call("POSITION 1.25 -0.3 0.8", 10).endswith("COMPLETED")
+    # The fix is fused with the robot's own estimate by confidence (inverse variance): the reply gives the result.
+    answer = c.call("POSITION 1.25 -0.3 0.8", 10)
+    fx, fy, fconf = position_of(answer)
+    e = latest.odom.pose.pose.position
+    sa, sb = sigma_of(confidence_of(latest.odom.pose.covariance)), sigma_of(0.8)
+    wa, wb = 1 / sa ** 2, 1 / sb ** 2
+    assert abs(fx - (e.x * wa + 1.25 * wb) / (wa + wb)) < 2e-3 and abs(fy - (e.y * wa - 0.3 * wb) / (wa + wb)) < 2e-3, \
+        (answer, e.x, e.y, sa)
+    assert fconf >= 0.8, answer
 
     def jumped():
         p = latest.odom.pose.pose.position
-        return abs(p.x - 1.25) < 1e-3 and abs(p.y + 0.3) < 1e-3
-    spin_until(rclpy_node, jumped, 20, "/odom at the operator's fix")
-    assert abs(confidence_of(latest.odom.pose.covariance) - 0.8) < 0.01, list(latest.odom.pose.covariance[:8])
-    x, y, conf = position_of(wait_answer(c, "QUERY POSITION", lambda a: " 1.250 " in a, 10, "the fix read back"))
-    assert (x, y) == (1.25, -0.3) and abs(conf - 0.8) < 0.01
+        return abs(p.x - fx) < 2e-3 and abs(p.y - fy) < 2e-3
+    spin_until(rclpy_node, jumped, 20, "/odom at the fused fix")
+    assert abs(confidence_of(latest.odom.pose.covariance) - fconf) < 0.01, list(latest.odom.pose.covariance[:8])
+    x, y, conf = position_of(wait_answer(c, "QUERY POSITION", lambda a: f" {fx:.3f} " in a, 10, "the fix read back"))
+    assert (x, y) == (fx, fy) and abs(conf - fconf) < 0.01
     # An observer may not give fixes.
     o = gateway.client()
     o.call("CONNECT observer", 10)

@@ -44,6 +44,23 @@ pub fn covariance_from_sigma(sigma_m: f64, yaw_sigma_rad: f64) -> [f64; 36] {
     c
 }
 
+/// Two position estimates of one robot, each `(x, y, confidence)`, fused by inverse variance (each weighted by
+/// 1/sigma², sigma from its confidence): the paper's operator and robot "collaborate to improve its accuracy". An
+/// exact one (confidence 1) wins outright; the fix wins a tie of two exact ones.
+pub fn fuse(estimate: (f64, f64, f64), fix: (f64, f64, f64)) -> (f64, f64, f64) {
+    let (sa, sb) = (sigma_from_confidence(estimate.2), sigma_from_confidence(fix.2));
+    if sb <= 0.0 {
+        return (fix.0, fix.1, 1.0);
+    }
+    if sa <= 0.0 {
+        return (estimate.0, estimate.1, 1.0);
+    }
+    let (wa, wb) = (1.0 / (sa * sa), 1.0 / (sb * sb));
+    let x = (estimate.0 * wa + fix.0 * wb) / (wa + wb);
+    let y = (estimate.1 * wa + fix.1 * wb) / (wa + wb);
+    (x, y, confidence_from_sigma((wa + wb).recip().sqrt()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -59,5 +76,19 @@ mod tests {
         assert_eq!(sigma_from_confidence(f64::NAN), MAX_SIGMA_M);
         let cov = covariance_from_sigma(0.3, 0.1);
         assert!((sigma_from_covariance(&cov) - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fusing_weights_each_estimate_by_its_inverse_variance() {
+        // Equal confidences: the midpoint, and more confident than either.
+        let (x, y, c) = fuse((0.0, 0.0, 0.5), (1.0, 0.4, 0.5));
+        assert!((x - 0.5).abs() < 1e-12 && (y - 0.2).abs() < 1e-12 && c > 0.5, "{x} {y} {c}");
+        // A sharp fix moves a vague estimate almost all the way; sigma 0.05 against 0.2: weights 16 to 1.
+        let (x, _, _) = fuse((0.0, 0.0, confidence_from_sigma(0.2)), (1.0, 0.0, confidence_from_sigma(0.05)));
+        assert!((x - 16.0 / 17.0).abs() < 1e-9, "{x}");
+        // No confidence in the fix: the estimate stands; an exact fix: the fix.
+        assert_eq!(fuse((1.0, 2.0, 0.8), (5.0, 5.0, 0.0)).0.round(), 1.0);
+        assert_eq!(fuse((1.0, 2.0, 0.8), (5.0, 5.0, 1.0)), (5.0, 5.0, 1.0));
+        assert_eq!(fuse((1.0, 2.0, 1.0), (5.0, 5.0, 0.9)), (1.0, 2.0, 1.0));
     }
 }

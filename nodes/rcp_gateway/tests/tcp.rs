@@ -436,7 +436,7 @@ mod rosbridge_failures {
         let gw = start(test_config(), Arc::new(NoTranscript)).await;
         let mut early = Client::connected(gw.addr, "operator").await;
         early.ask("CONTROL BEGIN").await;
-        assert!(early.ask("POSITION 7.5 0.25 1").await.ends_with("COMPLETED"));
+        assert!(early.ask("POSITION 7.5 0.25 1").await.ends_with("COMPLETED POSITION 7.500 0.250 1.000"));
         let mut late = Client::connected(gw.addr, "observer").await;
         assert!(late.ask("QUERY POSITION").await.ends_with("POSITION 7.500 0.250 1.000"));
         assert!(late.ask("QUERY SENSOR").await.ends_with("SENSORS [imu, l_foot_force]"));

@@ -50,13 +50,13 @@ impl Refusal {
 enum PendingOp {
     GetParam { session: SessionId, name: String, kind: ParamKind },
     SetParam { session: SessionId, name: String, value: ParamValue },
-    SetPose { session: SessionId },
+    SetPose { session: SessionId, fused: PoseEstimate },
 }
 
 impl PendingOp {
     fn session(&self) -> SessionId {
         match self {
-            PendingOp::GetParam { session, .. } | PendingOp::SetParam { session, .. } | PendingOp::SetPose { session } => *session,
+            PendingOp::GetParam { session, .. } | PendingOp::SetParam { session, .. } | PendingOp::SetPose { session, .. } => *session,
         }
     }
 }
@@ -441,7 +441,7 @@ impl GatewayCore {
             Command::QueryPosition => self.query_position(session, id, view, out),
             Command::Position { x_m, y_m, confidence } => {
                 sessions.in_control(session)?;
-                self.fix_position(session, id, PoseEstimate { x_m, y_m, confidence }, out)
+                self.fix_position(session, id, PoseEstimate { x_m, y_m, confidence }, view, out)
             }
             Command::UseStrategy { command, strategy } => {
                 sessions.in_control(session)?;

@@ -1,11 +1,12 @@
 //! Sensors and position: `QUERY SENSOR` and `QUERY POSITION` answer at once from the robot's caches, `POSITION`
-//! (the operator's fix) is a round trip.
+//! (the operator's fix, fused with the robot's estimate) is a round trip.
 
 use rcp_protocol::encode::{self, Reply};
 use rcp_protocol::{CommandId, KoCode};
 
 use super::{ko_body, Action, GatewayCore, PendingOp, Refusal, RobotRequest, SessionId};
 use crate::robot::{PoseEstimate, RobotError, RobotView};
+use rcp_common::estimate::fuse;
 
 impl GatewayCore {
     /// QUERY SENSOR: the labels, or the latest reading of each label asked for (case aside).
@@ -50,24 +51,33 @@ impl GatewayCore {
         Ok(())
     }
 
-    /// POSITION: the operator's fix goes to the robot.
+    /// POSITION: the operator's fix is fused with the robot's own estimate by confidence (inverse variance), and
+    /// the fused estimate goes to the robot; without an estimate yet, the fix as given.
     pub(super) fn fix_position(
         &mut self,
         session: SessionId,
         id: CommandId,
         fix: PoseEstimate,
+        view: &dyn RobotView,
         out: &mut Vec<Action>,
     ) -> Result<(), Refusal> {
-        self.begin_op(id, PendingOp::SetPose { session })?;
-        out.push(Action::Robot(RobotRequest::SetPose { id, fix }));
+        let fused = match view.pose_estimate() {
+            Some(e) => {
+                let (x_m, y_m, confidence) = fuse((e.x_m, e.y_m, e.confidence), (fix.x_m, fix.y_m, fix.confidence));
+                PoseEstimate { x_m, y_m, confidence }
+            }
+            None => fix,
+        };
+        self.begin_op(id, PendingOp::SetPose { session, fused })?;
+        out.push(Action::Robot(RobotRequest::SetPose { id, fix: fused }));
         Ok(())
     }
 
-    /// The robot's answer to a POSITION.
+    /// The robot's answer to a POSITION: `COMPLETED POSITION <x> <y> <confidence>`, the fused estimate it took.
     pub(super) fn on_pose_set(&mut self, id: CommandId, result: Result<(), RobotError>, out: &mut Vec<Action>) {
-        let Some(PendingOp::SetPose { session }) = self.end_op(id) else { return };
+        let Some(PendingOp::SetPose { session, fused }) = self.end_op(id) else { return };
         let reply = match result {
-            Ok(()) => Reply::completed(id, None),
+            Ok(()) => Reply::completed(id, Some(encode::position_result(fused.x_m, fused.y_m, fused.confidence))),
             Err(e) => Reply { id, body: ko_body(&e) },
         };
         self.sessions.reply(out, session, reply);

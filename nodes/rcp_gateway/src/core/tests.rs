@@ -4,6 +4,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use rcp_protocol::encode;
 use rcp_protocol::{decode_server_line, CommandId, FrameEvent, KoCode, ReplyBody, ServerLine};
 
 use super::*;
@@ -537,6 +538,17 @@ fn sensors_and_position() {
     let op = h.controlling();
     let out = h.line(op, "POSITION 2 0.5 0.95");
     assert!(matches!(requests(&out).as_slice(), [RobotRequest::SetPose { fix, .. }] if fix.confidence == 0.95));
+    // With an estimate, the fix is fused with it by confidence: as sure as the estimate, half way, and surer.
+    h.view.pose = Some(PoseEstimate { x_m: 1.25, y_m: -0.5, confidence: 0.8 });
+    let out = h.line(op, "POSITION 2 0.5 0.8 #f");
+    let (id, fused) = match requests(&out).as_slice() {
+        [RobotRequest::SetPose { id, fix }] => (*id, *fix),
+        other => panic!("{other:?}"),
+    };
+    assert!((fused.x_m - 1.625).abs() < 1e-9 && fused.y_m.abs() < 1e-9 && fused.confidence > 0.8, "{fused:?}");
+    let out = h.robot(RobotReply::PoseSet { id, result: Ok(()) });
+    let answer = encode::position_result(1.625, 0.0, fused.confidence);
+    assert_eq!(replies(&out, op), vec![(id, ReplyBody::Completed(Some(answer)))]);
 }
 
 #[test]
