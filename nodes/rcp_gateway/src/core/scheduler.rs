@@ -18,8 +18,9 @@
 //! 8. STOP <id> ends that one command: a waiting one at once, a running one at its nearest stable posture (the
 //!    STOP is answered once it has ended). Nothing else is touched, and the queue goes on behind it.
 //!
-//! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`].
+//! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`]; guards are [`guards`].
 
+mod guards;
 mod strategy;
 
 use std::collections::{BTreeSet, VecDeque};
@@ -33,6 +34,7 @@ use super::sessions::Sessions;
 use super::{ko_body, Action, Refusal, RobotRequest, SessionId};
 use crate::config::{FailurePolicy, GatewayConfig};
 use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, RobotError, RobotView};
+use guards::{guard_holds, At};
 
 /// Which command started a motion, which decides what it waits for and what its failure ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -113,14 +115,6 @@ pub(super) struct Scheduler {
 /// How often a time-tagged motion waiting at the queue's head is looked at.
 const TIMED_POLL: Duration = Duration::from_millis(20);
 
-/// The robot's estimated pose, as a guarded motion's `COMPLETED AT <x> <y> <yaw>` gives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct At {
-    x_m: f64,
-    y_m: f64,
-    yaw_deg: f64,
-}
-
 impl Scheduler {
     pub(super) fn new(config: Arc<GatewayConfig>) -> Self {
         Scheduler {
@@ -159,54 +153,6 @@ impl Scheduler {
             self.at = Some(At { x_m: p.x_m, y_m: p.y_m, yaw_deg });
         }
         self.set_time(view.robot_time_ns(), None);
-    }
-
-    /// An object came into view (`in_view`) or left it: the running motions whose guard now holds are cancelled
-    /// (they stop at the nearest stable posture) and complete naming the guard; one still choosing its strategy
-    /// ends at once.
-    pub(super) fn seen(&mut self, object: &ObjectId, in_view: bool, sessions: &mut Sessions, out: &mut Vec<Action>) {
-        if in_view {
-            self.visible.insert(object.clone());
-        } else {
-            self.visible.remove(object);
-        }
-        let mut ended_now = Vec::new();
-        for r in &mut self.running {
-            let holds = r.guard.as_ref().is_some_and(|g| g.object() == object && guard_holds(g, &self.visible));
-            if !holds || r.guard_fired || r.interrupted_by.is_some() {
-                continue;
-            }
-            r.guard_fired = true;
-            match r.phase {
-                Phase::Starting | Phase::Active => {
-                    if !r.cancel_sent {
-                        r.cancel_sent = true;
-                        out.push(Action::Robot(RobotRequest::CancelMotion { id: r.id }));
-                    }
-                }
-                // Not moving yet: nothing to stop.
-                Phase::Choosing { .. } | Phase::ListingStrategies => ended_now.push(r.id),
-            }
-        }
-        for id in ended_now {
-            if let Some(index) = self.running.iter().position(|r| r.id == id) {
-                let r = self.running.remove(index);
-                let body = self.guard_completion(&r);
-                sessions.reply(out, r.session, Reply { id, body });
-                self.ended(id, sessions, out);
-            }
-        }
-        self.pump(sessions, out);
-    }
-
-    /// `COMPLETED AT <x> <y> <yaw> UNTIL ...` of a motion whose guard held.
-    fn guard_completion(&self, r: &Running) -> ReplyBody {
-        let guard = r.guard.as_ref().map(ToString::to_string).unwrap_or_default();
-        let result = match self.at {
-            Some(At { x_m, y_m, yaw_deg }) => format!("AT {x_m:.3} {y_m:.3} {yaw_deg:.1} {guard}"),
-            None => guard,
-        };
-        ReplyBody::Completed(Some(result))
     }
 
     /// Motions waiting in the queue.
@@ -549,14 +495,6 @@ impl Scheduler {
             };
             sessions.reply(out, stop.session, Reply { id: stop.id, body });
         }
-    }
-}
-
-/// Whether the guard holds with `visible` in view.
-fn guard_holds(guard: &Guard, visible: &BTreeSet<ObjectId>) -> bool {
-    match guard {
-        Guard::Detected(object) => visible.contains(object),
-        Guard::Lost(object) => !visible.contains(object),
     }
 }
 
