@@ -114,7 +114,8 @@ impl CommandTracker {
     /// Records a line as sent as it is; returns its index. A tag of its own pairs its replies; without one they
     /// are paired by order.
     pub fn sent(&mut self, text: &str) -> usize {
-        let tag = split_reply_tag(text).1.map(str::to_owned);
+        // A malformed tag is none: the gateway answers that line SYNTAX, untagged, in order.
+        let tag = rcp_protocol::split_tag(text.as_bytes()).ok().and_then(|(_, tag)| tag).map(|t| t.as_str().to_owned());
         let index = self.commands.len();
         self.commands.push(TrackedCommand { index, text: text.to_owned(), tag, id: None, state: CommandState::Sent });
         self.unanswered.push_back(index);
@@ -125,10 +126,10 @@ impl CommandTracker {
     /// own tag (`#_<index>`) unless it has one of its own, so its replies are paired by tag.
     pub fn tagged(&mut self, text: &str) -> (usize, String) {
         let text = text.trim_end_matches(['\r', '\n']);
-        if split_reply_tag(text).1.is_some() {
-            return (self.sent(text), text.to_owned());
-        }
         let index = self.sent(text);
+        if self.commands[index].tag.is_some() {
+            return (index, text.to_owned());
+        }
         let tag = format!("{AUTO_TAG}{index}");
         let wire = format!("{text} #{tag}");
         self.commands[index].tag = Some(tag);

@@ -413,6 +413,15 @@ pub enum Command {
 }
 
 impl Command {
+    /// The motion a plain or guarded motion command carries, with its guard; any other command back.
+    pub fn into_motion(self) -> Result<(Motion, Option<Guard>), Command> {
+        match self {
+            Command::Motion(motion) => Ok((motion, None)),
+            Command::Guarded { motion, guard } => Ok((motion, Some(guard))),
+            other => Err(other),
+        }
+    }
+
     /// The command's keywords, for replies and logs, e.g. `CONTROL BEGIN`.
     pub fn name(&self) -> &'static str {
         match self {

@@ -177,6 +177,12 @@ impl GatewayCore {
         self.scheduler.set_time(ns, None);
     }
 
+    /// Where the robot is and its clock, for what the robot's answers and events set going.
+    fn observe(&mut self, view: &dyn RobotView) {
+        self.scheduler.robot_at(view);
+        self.sessions.set_robot_time(view.robot_time_ns());
+    }
+
     /// One framed line (or overlong report) from a session.
     pub fn on_line(&mut self, session: SessionId, event: FrameEvent, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
         if !self.sessions.contains(session) {
@@ -234,8 +240,7 @@ impl GatewayCore {
 
     /// An answer from the robot (`view`: where the robot is now, for what a guarded motion's end reports).
     pub fn on_robot(&mut self, reply: RobotReply, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
-        self.scheduler.robot_at(view);
-        self.sessions.set_robot_time(view.robot_time_ns());
+        self.observe(view);
         let (scheduler, sessions) = (&mut self.scheduler, &mut self.sessions);
         match reply {
             RobotReply::MotionAccepted { id } => scheduler.on_accepted(id, sessions, out),
@@ -252,8 +257,7 @@ impl GatewayCore {
     /// An unsolicited robot event: becomes a notification for the sessions that chose its kind, and an object
     /// coming into view or leaving it may end guarded motions (`view`: where the robot is now).
     pub fn on_event(&mut self, event: RobotEvent, view: &dyn RobotView, out: &mut Vec<Action>) {
-        self.scheduler.robot_at(view);
-        self.sessions.set_robot_time(view.robot_time_ns());
+        self.observe(view);
         match &event {
             RobotEvent::ObjectDetected { object, .. } => self.scheduler.seen(object, true, &mut self.sessions, out),
             RobotEvent::ObjectLost { object } => self.scheduler.seen(object, false, &mut self.sessions, out),
@@ -376,19 +380,10 @@ impl GatewayCore {
             _ if !sessions.is_connected(session) => Err(Refusal::new(KoCode::NotConnected, "CONNECT <profile> [<secret>] first")),
             Command::ControlBegin => sessions.control_begin(session, id, out),
             Command::ControlEnd => sessions.control_end(session, id, out),
-            Command::Motion(motion) => {
-                sessions.in_control(session)?;
-                self.scheduler.robot_at(view);
-                self.scheduler.enqueue(session, id, motion, None, None, sessions, out)
-            }
-            Command::Guarded { motion, guard } => {
-                sessions.in_control(session)?;
-                self.scheduler.robot_at(view);
-                self.scheduler.enqueue(session, id, motion, Some(guard), None, sessions, out)
-            }
+            Command::Motion(motion) => self.queue_motion(session, id, motion, None, None, view, out),
+            Command::Guarded { motion, guard } => self.queue_motion(session, id, motion, Some(guard), None, view, out),
             Command::Timed { when, inner } => {
                 sessions.in_control(session)?;
-                self.scheduler.robot_at(view);
                 let Some(now_ns) = view.robot_time_ns() else {
                     return Err(Refusal::new(KoCode::NoData, "the robot's clock is not known yet (no /clock sample)"));
                 };
@@ -396,12 +391,10 @@ impl GatewayCore {
                     rcp_protocol::StartTime::At(t) => (t * 1e9) as i64,
                     rcp_protocol::StartTime::After(s) => now_ns.saturating_add((s * 1e9) as i64),
                 };
-                let (motion, guard) = match *inner {
-                    Command::Motion(motion) => (motion, None),
-                    Command::Guarded { motion, guard } => (motion, Some(guard)),
-                    _ => return Err(Refusal::new(KoCode::NotCombinable, "AT and AFTER carry a motion")),
+                let Ok((motion, guard)) = inner.into_motion() else {
+                    return Err(Refusal::new(KoCode::NotCombinable, "AT and AFTER carry a motion"));
                 };
-                self.scheduler.enqueue(session, id, motion, guard, Some(not_before_ns), sessions, out)
+                self.queue_motion(session, id, motion, guard, Some(not_before_ns), view, out)
             }
             Command::Stop => {
                 sessions.may_control(session)?;
@@ -418,10 +411,8 @@ impl GatewayCore {
                 Ok(())
             }
             Command::Combine(inner) => {
-                let (motion, guard) = match *inner {
-                    Command::Motion(motion) => (motion, None),
-                    Command::Guarded { motion, guard } => (motion, Some(guard)),
-                    _ => return Err(Refusal::new(KoCode::NotCombinable, "COMBINE wraps a motion")),
+                let Ok((motion, guard)) = inner.into_motion() else {
+                    return Err(Refusal::new(KoCode::NotCombinable, "COMBINE wraps a motion"));
                 };
                 sessions.in_control(session)?;
                 self.scheduler.robot_at(view);
@@ -502,22 +493,34 @@ impl GatewayCore {
         view: &dyn RobotView,
         out: &mut Vec<Action>,
     ) -> Result<(), Refusal> {
-        match inner {
-            Command::Motion(motion) => {
+        match inner.into_motion() {
+            Ok((motion, guard)) => {
                 self.sessions.in_control(session)?;
                 self.scheduler.robot_at(view);
-                self.scheduler.direct(session, id, motion, None, &mut self.sessions, out);
+                self.scheduler.direct(session, id, motion, guard, &mut self.sessions, out);
                 Ok(())
             }
-            Command::Guarded { motion, guard } => {
-                self.sessions.in_control(session)?;
-                self.scheduler.robot_at(view);
-                self.scheduler.direct(session, id, motion, Some(guard), &mut self.sessions, out);
-                Ok(())
+            Err(Command::Direct(_) | Command::Combine(_)) => {
+                Err(Refusal::new(KoCode::NotCombinable, "DIRECT wraps one plain command"))
             }
-            Command::Direct(_) | Command::Combine(_) => Err(Refusal::new(KoCode::NotCombinable, "DIRECT wraps one plain command")),
-            other => self.execute(session, id, other, now, view, out),
+            Err(other) => self.execute(session, id, other, now, view, out),
         }
+    }
+
+    /// A motion (plain, guarded, time-tagged) into the queue, from the session holding control.
+    fn queue_motion(
+        &mut self,
+        session: SessionId,
+        id: CommandId,
+        motion: rcp_protocol::Motion,
+        guard: Option<rcp_protocol::Guard>,
+        not_before_ns: Option<i64>,
+        view: &dyn RobotView,
+        out: &mut Vec<Action>,
+    ) -> Result<(), Refusal> {
+        self.sessions.in_control(session)?;
+        self.scheduler.robot_at(view);
+        self.scheduler.enqueue(session, id, motion, guard, not_before_ns, &mut self.sessions, out)
     }
 }
 
