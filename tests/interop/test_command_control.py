@@ -162,6 +162,7 @@ def test_subscribe_time_stamps_every_line_with_the_simulators_clock(mission):
     def on_clock(msg):
         with peer.lock:
             latest["t"] = msg.clock.sec + msg.clock.nanosec * 1e-9
+            latest["n"] = latest.get("n", 0) + 1
 
     peer.node.create_subscription(Clock, "/clock", on_clock, 10)
     c = RcpClient("127.0.0.1", m["gateway_port"])
@@ -171,22 +172,34 @@ def test_subscribe_time_stamps_every_line_with_the_simulators_clock(mission):
         reply = c.call("SUBSCRIBE TIME", 10)
         assert re.search(r"SUBSCRIBED \[.*TIME\] @\d+\.\d{3}$", reply), reply
 
-        def stamped(tag: str) -> tuple[float, float, float]:
+        def clock() -> float:
             with peer.lock:
-                before = latest["t"]
+                return latest["t"]
+
+        def samples() -> int:
+            with peer.lock:
+                return latest["n"]
+
+        def stamped(tag: str) -> float:
+            before = clock()
             c.sock.sendall(f"QUERY POSITION #{tag}\n".encode())
             line = c.wait_line(lambda l: f" #{tag} @" in l, 10, f"the stamped answer #{tag}")
-            with peer.lock:
-                after = latest["t"]
             assert re.match(rf"^OK COMMAND \d+ COMPLETED POSITION \S+ \S+ \S+ #{tag} @\d+\.\d{{3}}$", line), line
-            return before, float(line.rsplit("@", 1)[1]), after
+            t = float(line.rsplit("@", 1)[1])
+            # The stamp is the simulator's clock when the gateway answered. Both the gateway and this peer
+            # see /clock through DDS, each with its own lag, so compare with slack (0.5 s of robot time is
+            # 125 ms of wall time at 4x), and take the upper bound from samples this peer received after
+            # the answer rather than from whatever sample it held when the line arrived.
+            assert t >= before - 0.5, (before, t)
+            seen = samples()
+            wait_for(lambda: samples() >= seen + 3, 10, "fresh /clock samples after the answer")
+            after = clock()
+            assert t <= after + 0.5, (before, t, after)
+            return t
 
-        b1, t1, a1 = stamped("p1")
+        t1 = stamped("p1")
         time.sleep(1.5)
-        b2, t2, a2 = stamped("p2")
-        # The stamp is the simulator's clock when the gateway answered (its /clock samples come at 100 Hz).
-        for before, t, after in ((b1, t1, a1), (b2, t2, a2)):
-            assert before - 0.1 <= t <= after + 0.1, (before, t, after)
+        t2 = stamped("p2")
         assert t2 - t1 > 4.0, f"{t2 - t1:.2f} s of robot time in 1.5 s of wall time at 4x"
 
         # Time-tagged motions start by the robot's clock: AFTER from the line's arrival, AT at a robot time.
