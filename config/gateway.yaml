@@ -14,6 +14,8 @@ line_rate_hz: 200.0             # lines/s one session may send; beyond it (after
 line_burst: 400                 # its socket later: nothing is refused or lost, STOP from others goes first
 keepalive_s: 30.0               # TCP keepalive on every RCP socket
 idle_timeout_s: 3600.0          # long: lines may cross a link with minutes of delay
+resume_grace_s: 300.0           # a dropped session waits this long for CONNECT ... RESUME <token> (0: never)
+resume_buffer_lines: 10000      # lines kept for it meanwhile; beyond it the oldest are dropped
 max_line_bytes: 1024
 output_queue_lines: 1024
 write_timeout_s: 30.0
@@ -45,7 +47,7 @@ tls:
 # (e.g. RCP_GATEWAY_SECRET_OPERATOR), which wins. `--print-default-config` prints secrets as ***.
 profiles:
   observer: { secret: null, may_control: false }
-  operator: { secret: hoap3, may_control: true }
+  operator: { secret: hoap3, may_control: true, may_take_control: true }
 # RCP name (QUERY PARAM <name>, SET <name> <value>) -> the node's real ROS 2 parameter, read and written over the
 # node's parameter services (rcl_interfaces GetParameters / SetParameters). `min`/`max` are checked by the gateway
 # (OUT_OF_RANGE) and lie inside the node's own range; the node may still refuse a value (BAD_VALUE with its reason,

@@ -108,7 +108,7 @@ class System:
             except (OSError, AssertionError):
                 assert time.monotonic() < deadline, "the gateway does not accept connections"
                 time.sleep(0.05)
-        assert c.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        assert c.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert c.call("CONTROL BEGIN", 10).endswith("COMPLETED")
         c.call("SUBSCRIBE FAULT", 10)
         return c

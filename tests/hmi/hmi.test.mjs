@@ -330,14 +330,15 @@ test('the page survives a gateway restart and an HMI restart, and reconnects', a
   await page.click('[data-testid=walk-forward]');
   await stop('rcp_gateway');
   await waitText('rcp-state', /reconnecting/);
-  // The walk sent before the restart lost its connection before its final reply (or had it already).
-  await page.waitForFunction(() => {
-    const rows = [...document.querySelectorAll('[data-testid=cmd]')].filter((r) => r.dataset.text === 'MOVE WALKING FORWARD 2 STEPS');
-    return ['LOST', 'COMPLETED'].includes(rows[rows.length - 1].dataset.state);
-  });
   await shot('gateway-down');
   await startGateway();
   await waitText('rcp-state', /RCP: connected/, 30000);
+  // The HMI tries to resume its session; the new gateway does not know it (UNKNOWN_SESSION), so the walk sent
+  // before the restart is lost (unless its final reply had come already) and a new session is opened.
+  await page.waitForFunction(() => {
+    const rows = [...document.querySelectorAll('[data-testid=cmd]')].filter((r) => r.dataset.text === 'MOVE WALKING FORWARD 2 STEPS');
+    return ['LOST', 'COMPLETED'].includes(rows[rows.length - 1].dataset.state);
+  }, null, { timeout: 30000 });
   const connects = () => page.locator('[data-testid=cmd][data-text="CONNECT operator ***"][data-state=COMPLETED]').count();
   await page.waitForFunction(() => document.querySelectorAll('[data-testid=cmd][data-text="CONNECT operator ***"][data-state=COMPLETED]').length >= 2);
   const before = await connects();

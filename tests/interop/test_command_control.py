@@ -76,7 +76,7 @@ def test_stop_of_one_command_and_the_queue_over_the_delayed_link(stack):
         for line in (f"CONNECT operator {SECRET} #c", "CONTROL BEGIN #cb", "MOVE TURNING LEFT 180 DEGREES #turn",
                      "MOVE WALKING FORWARD 3 STEPS #walk", "MOVE HEAD LEFT 30 DEGREES #head"):
             c.sock.sendall(line.encode() + b"\n")
-        assert tagged(c, "c", lambda l: True, 2 * rtt, "CONNECT").endswith("PROFILE operator CONTROL #c")
+        assert re.search(r"PROFILE operator CONTROL TOKEN [0-9a-f]{32} #c$", tagged(c, "c", lambda l: True, 2 * rtt, "CONNECT"))
         turn = id_of(tagged(c, "turn", lambda l: " QUEUED" in l, 2 * rtt, "the turn queued"))
         walk = id_of(tagged(c, "walk", lambda l: " QUEUED" in l, rtt, "the walk queued"))
         head = id_of(tagged(c, "head", lambda l: " QUEUED" in l, rtt, "the head motion queued"))
@@ -168,7 +168,7 @@ def test_subscribe_time_stamps_every_line_with_the_simulators_clock(mission):
     c = RcpClient("127.0.0.1", m["gateway_port"])
     try:
         wait_for(lambda: "t" in latest, 30, "/clock in rclpy")
-        assert c.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        assert c.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         reply = c.call("SUBSCRIBE TIME", 10)
         assert re.search(r"SUBSCRIBED \[.*TIME\] @\d+\.\d{3}$", reply), reply
 

@@ -71,7 +71,7 @@ class Stack:
     def operator(self) -> RcpClient:
         c = RcpClient("127.0.0.1", self.port)
         self.clients.append(c)
-        assert c.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        assert c.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert c.call("CONTROL BEGIN", 10).endswith("COMPLETED")
         assert "FAULT" in c.call("SUBSCRIBE FAULT", 10)
         return c

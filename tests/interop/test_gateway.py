@@ -36,7 +36,7 @@ class Gateway:
 
     def operator(self) -> RcpClient:
         c = self.client()
-        assert c.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        assert c.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert c.call("CONTROL BEGIN", 10).endswith("COMPLETED")
         return c
 
@@ -121,7 +121,7 @@ def test_greeting_connect_and_query_position_from_odom(gateway, rclpy_node):
     c = gateway.client()
     assert c.greeting.startswith("OK RCP"), c.greeting
     assert " BAD_SECRET " in c.call("CONNECT operator hoap3", 10), "the environment's secret replaces the shipped one"
-    assert c.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+    assert c.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
     spin_until(rclpy_node, lambda: latest.odom is not None, 20, "/odom")
     answer = wait_answer(c, "QUERY POSITION", lambda a: " COMPLETED POSITION " in a, 20, "a position estimate")
     x, y, conf = position_of(answer)

@@ -32,7 +32,7 @@ def start_gateway(procs, domain, tmp_path, config: str = "", *, listen="127.0.0.
 
 def operator(port, secret=SECRET) -> RcpClient:
     c = RcpClient("127.0.0.1", port)
-    assert c.call(f"CONNECT operator {secret}", 10).endswith("PROFILE operator CONTROL")
+    assert c.call(f"CONNECT operator {secret}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
     assert c.call("CONTROL BEGIN", 10).endswith("COMPLETED")
     return c
 
@@ -62,7 +62,7 @@ def test_a_secret_from_a_file_may_be_served_beyond_loopback(procs, domain_id, tm
     c = RcpClient("127.0.0.1", port)
     try:
         assert " BAD_SECRET " in c.call("CONNECT operator hoap3", 10)
-        assert c.call("CONNECT operator file-secret", 10).endswith("PROFILE operator CONTROL")
+        assert c.call("CONNECT operator file-secret", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
     finally:
         c.close()
 
@@ -116,7 +116,7 @@ def test_three_bad_secrets_close_the_session_and_the_address_is_then_delayed_and
         assert any("wrong secret" in l for l in warns) and any("delay" in l for l in warns), log[-3000:]
         assert "guess" not in log, "no secret in the log"
         # A right secret still gets in (after its turn) and forgives the address.
-        assert c.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        assert c.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
     finally:
         c.close()
 
@@ -214,7 +214,7 @@ def test_an_observers_flood_delays_neither_the_operators_direct_stop_nor_its_set
                                             f"{[round(x * 1000) for x in stop_latency]} ms"
         time.sleep(0.5)
     observer = RcpClient("127.0.0.1", port)
-    assert observer.call("CONNECT observer", 10).endswith("PROFILE observer QUERY")
+    assert observer.call("CONNECT observer", 10).split(" TOKEN ")[0].endswith("PROFILE observer QUERY")
     flood = b"QUERY PARAM camera_range\n" * 5000
     sender = threading.Thread(target=lambda: observer.sock.sendall(flood), daemon=True)
     sender.start()
@@ -268,12 +268,25 @@ def test_connect_lines_are_redacted_on_the_transcript_whatever_their_shape(procs
         ("DIRECT CONNECT operator s3cr3t-e", "DIRECT CONNECT operator ***"),
     ]
     c = RcpClient("127.0.0.1", port)
+    tokens = []
     try:
         for line, _ in typed:
-            c.call(line, 10)
+            answer = c.call(line, 10)
+            if " TOKEN " in answer:
+                tokens.append(answer.split(" TOKEN ")[1].split()[0])
         c.call("QUERY POSITION", 10)
     finally:
         c.close()
+    # The session's token resumes it on a new connection; neither token is written down.
+    assert len(tokens) == 1, tokens
+    r = RcpClient("127.0.0.1", port)
+    try:
+        resumed = r.call(f"CONNECT operator {SECRET} RESUME {tokens[0]}", 10)
+        assert " RESUMED " in resumed, resumed
+        tokens.append(resumed.split(" TOKEN ")[1].split()[0])
+        r.call("DISCONNECT", 10)
+    finally:
+        r.close()
     time.sleep(1.0)  # the transcript's last lines on their way to the recorder: a window, not a condition
     assert stop(recorder) == 0
     texts = []
@@ -282,7 +295,8 @@ def test_connect_lines_are_redacted_on_the_transcript_whatever_their_shape(procs
         if channel.topic == "/rcp/transcript":
             texts.append(factory.decoder_for(channel.message_encoding, schema)(message.data).text)
     assert "QUERY POSITION" in texts, texts[-20:]
-    assert not [t for t in texts if "s3cr3t" in t or "t0k3n" in t or SECRET in t], texts
+    assert not [t for t in texts if "s3cr3t" in t or "t0k3n" in t or SECRET in t or any(k in t for k in tokens)], texts
+    assert sum("PROFILE operator CONTROL TOKEN *** " in f"{t} " for t in texts) == 2, [t for t in texts if "TOKEN" in t]
     for _, recorded in typed:
         assert recorded in texts, (recorded, texts)
     assert any(t.startswith("<connection from 127.0.0.1:") for t in texts), texts[:10]

@@ -77,7 +77,7 @@ def test_the_tls_port_speaks_the_same_protocol_and_ids_and_a_plaintext_client_ge
     try:
         assert tls.greeting.startswith("OK RCP 1.") and plain.greeting.split(",")[0][:10] == tls.greeting[:10]
         assert tls.sock.version() in ("TLSv1.3", "TLSv1.2")
-        assert tls.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        assert tls.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert " BAD_SECRET " in plain.call("CONNECT operator wrong", 10)
         # One gateway, one sequence of command ids across both ports.
         first = tls.send("QUERY POSITION")
@@ -140,7 +140,7 @@ def test_client_certificates_refused_without_mapped_without_secret_and_named_in_
     alice = tls_client(tls_port, pki, "alice")
     try:
         assert alice.greeting.endswith("your certificate is profile operator: CONNECT operator"), alice.greeting
-        assert alice.call("CONNECT operator", 10).endswith("PROFILE operator CONTROL")
+        assert alice.call("CONNECT operator", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert alice.call("CONTROL BEGIN", 10).endswith("COMPLETED")
     finally:
         alice.close()
@@ -160,8 +160,8 @@ def test_a_new_crl_closes_the_revoked_session_and_refuses_its_next_handshake(pro
     alice = tls_client(tls_port, pki, "alice")
     bob = tls_client(tls_port, pki, "bob")
     try:
-        assert alice.call("CONNECT operator", 10).endswith("PROFILE operator CONTROL")
-        assert bob.call("CONNECT operator", 10).endswith("PROFILE operator CONTROL")
+        assert alice.call("CONNECT operator", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
+        assert bob.call("CONNECT operator", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert bob.call("CONTROL BEGIN", 10).endswith("COMPLETED")
         alice.call("SUBSCRIBE CONTROL", 10)
         certs(pki, "revoke", "bob")
@@ -193,7 +193,7 @@ def test_tls_beyond_loopback_with_the_shipped_secret_needs_client_certificates(p
     proc, _, tls_port = gateway_with_tls(procs, domain_id, tmp_path, pki, client_ca=True, listen="0.0.0.0")
     c = tls_client(tls_port, pki, "alice")
     try:
-        assert c.call("CONNECT operator", 10).endswith("PROFILE operator CONTROL")
+        assert c.call("CONNECT operator", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
     finally:
         c.close()
 
@@ -221,7 +221,7 @@ def test_the_relay_delays_a_tls_session_unread_and_the_certificate_check_stays_e
         # The gateway saw alice's certificate through the relay: the handshake is end to end.
         assert c.greeting.endswith("your certificate is profile operator: CONNECT operator"), c.greeting
         sent = time.monotonic()
-        assert c.call("CONNECT operator", 10).endswith("PROFILE operator CONTROL")
+        assert c.call("CONNECT operator", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert time.monotonic() - sent >= 2 * delay_s
     finally:
         c.close()
@@ -254,7 +254,7 @@ def test_the_hmi_speaks_tls_to_the_gateway_with_its_own_certificate(procs, domai
         page.send_text('{"type": "connect", "addr": "%s", "profile": "operator", "control": true}' % addr)
         done = page.until("the CONNECT's answer", lambda m: m["type"] == "rcp" and m["dir"] == "in"
                           and "COMMAND" in m["text"])
-        assert " COMPLETED SESSION " in done["text"] and done["text"].endswith("PROFILE operator CONTROL"), done
+        assert " COMPLETED SESSION " in done["text"] and done["text"].split(" TOKEN ")[0].endswith("PROFILE operator CONTROL"), done
     finally:
         page.close()
     assert f"subject={subject(pki / 'hmi.pem')}" in procs.log_of(proc)

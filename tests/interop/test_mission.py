@@ -214,7 +214,7 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
         tickets = [op.send(f"CONNECT operator {SECRET}"), op.send("CONTROL BEGIN"),
                    op.send("SUBSCRIBE OBJECT, PROGRESS")]
         answers = [op.wait_reply(t, lambda l: True, 3 * rtt(), "an answer") for t in tickets]
-        assert answers[0].endswith("PROFILE operator CONTROL"), answers
+        assert answers[0].split(" TOKEN ")[0].endswith("PROFILE operator CONTROL"), answers
         assert answers[1].endswith("COMPLETED"), answers
         assert "OBJECT" in answers[2] and "PROGRESS" in answers[2], answers
 
@@ -307,9 +307,9 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
         t3 = [observer.send("CONNECT observer"), observer.send("QUERY POSITION"), observer.send("CONTROL BEGIN")]
         a2 = [second.wait_reply(t, lambda l: True, 3 * rtt(), "an answer") for t in t2]
         a3 = [observer.wait_reply(t, lambda l: True, 3 * rtt(), "an answer") for t in t3]
-        assert a2[0].endswith("PROFILE operator CONTROL"), a2
+        assert a2[0].split(" TOKEN ")[0].endswith("PROFILE operator CONTROL"), a2
         assert a2[1].split()[3] == "LOCKED" and a2[2].split()[3] == "LOCKED", a2
-        assert a3[0].endswith("PROFILE observer QUERY"), a3
+        assert a3[0].split(" TOKEN ")[0].endswith("PROFILE observer QUERY"), a3
         assert " COMPLETED POSITION " in a3[1], a3
         assert a3[2].split()[3] == "FORBIDDEN", a3
         for c in (second, observer):

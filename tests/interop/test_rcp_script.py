@@ -41,7 +41,7 @@ def test_the_lunar_script_does_the_task_and_a_failing_line_stops_a_script(missio
     # A second operator session with the default subscriptions: it hears the antenna come into view too.
     listener = RcpClient("127.0.0.1", m["gateway_port"])
     try:
-        assert listener.call(f"CONNECT operator {SECRET}", 10).endswith("PROFILE operator CONTROL")
+        assert listener.call(f"CONNECT operator {SECRET}", 10).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
 
         run = run_script(m["relay_port"], secret, "--script", str(LUNAR), "--strategy", "best")
         out, err = run.stdout, run.stderr

@@ -157,7 +157,7 @@ def test_robot_and_ground_on_two_hosts_joined_by_a_veth_pair(two_hosts, procs, d
     op = RcpClient("", 0, sock=connect_in(two_hosts["ground"], "127.0.0.1", relay_port, 30))
     try:
         rtt = 2 * DELAY_S
-        assert op.call(f"CONNECT operator {SECRET}", 3 * rtt + 5).endswith("PROFILE operator CONTROL")
+        assert op.call(f"CONNECT operator {SECRET}", 3 * rtt + 5).split(" TOKEN ")[0].endswith("PROFILE operator CONTROL")
         assert op.call("CONTROL BEGIN", 3 * rtt).endswith("COMPLETED")
         # The robot side answers from its DDS graph: the position from the simulator's /odom.
         answer = wait_for(lambda: (lambda a: a if " COMPLETED POSITION " in a else None)(

@@ -317,7 +317,7 @@ mod tests {
         assert_eq!(shown("MOVE WALKING FORWARD 3 ", &s), vec!["STEPS"]);
         assert_eq!(shown("MOVE TURNING LEFT 30 D", &s), vec!["DEGREES"]);
         assert_eq!(shown("QUERY ", &s), vec!["PARAM", "SENSOR", "POSITION", "QUEUE"]);
-        assert_eq!(shown("CONTROL ", &s), vec!["BEGIN", "END"]);
+        assert_eq!(shown("CONTROL ", &s), vec!["BEGIN", "TAKE", "END"]);
         assert_eq!(shown("USE ", &s), vec!["STRATEGY"]);
         assert_eq!(shown("USE STRATEGY ", &s), vec!["FOR"]);
         // A nested command after COMBINE (motions only) and DIRECT.

@@ -1,9 +1,15 @@
 //! Interactive mode: a line editor with history and Tab completion; gateway lines are printed above the input
 //! line as they come, so a notification arriving while the operator types does not break what is being typed.
 //! `help` is answered by the console itself, from the protocol's grammar table.
+//!
+//! When the connection drops after a CONNECT was answered, the console reconnects (waits of 0.5 s doubling to
+//! 5 s, for as long as the gateway keeps dropped sessions, `RESUME_FOR`) and resumes the session
+//! ([`crate::resume`]): lines typed meanwhile are refused, not queued, since the operator decides what to send
+//! once the session is back.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use rustyline::completion::{Completer, Pair};
 use rustyline::error::ReadlineError;
@@ -14,8 +20,9 @@ use rustyline::validate::Validator;
 use rustyline::{CompletionType, Editor, ExternalPrinter, Helper};
 
 use crate::complete::{self, Seen};
-use crate::conn::{Connection, ServerEvent};
+use crate::conn::{Connection, ServerEvent, TlsOptions};
 use crate::help::{self, ConsoleLine};
+use crate::resume::Resume;
 use crate::secret::redact;
 use crate::style;
 use crate::CliError;
@@ -26,6 +33,25 @@ const GREETING_WAIT: std::time::Duration = std::time::Duration::from_millis(1500
 const HELP: &str = "Type RCP commands (CONNECT operator <secret>, CONTROL BEGIN, MOVE WALKING FORWARD 2 STEPS, ...); \
 help: the commands; Tab: complete. Up/down: history (a CONNECT is kept there with its secret as ***). \
 /quit or Ctrl-D: leave. Ctrl-C: clear the line.";
+
+/// How long a dropped session is worth resuming: the gateway's default `resume_grace_s`.
+const RESUME_FOR: Duration = Duration::from_secs(300);
+const RETRY_FIRST: Duration = Duration::from_millis(500);
+const RETRY_MAX: Duration = Duration::from_secs(5);
+
+/// A gateway line as the console prints it: the resume token stands for the session, so it is not shown (the
+/// console keeps it for the resume).
+fn shown(line: &str) -> std::borrow::Cow<'_, str> {
+    rcp_protocol::redact::redact_token(line)
+}
+
+/// Where the console connects, for reconnecting.
+#[derive(Debug, Clone)]
+pub struct Target {
+    pub addr: String,
+    pub timeout: Duration,
+    pub tls: Option<TlsOptions>,
+}
 
 /// The line editor's completion hook, over what the session heard (the printer thread feeds it).
 #[derive(Debug)]
@@ -50,8 +76,17 @@ impl Highlighter for ConsoleHelper {}
 impl Validator for ConsoleHelper {}
 impl Helper for ConsoleHelper {}
 
-/// Runs the console until the operator leaves or the connection ends.
-pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lines: &[String], colour: bool, history: Option<std::path::PathBuf>) -> Result<(), CliError> {
+/// Runs the console until the operator leaves, or the connection ends with no session to resume (or its resume
+/// fails for [`RESUME_FOR`]). `events` is the connection's; `tx` feeds it, for the connections that replace it.
+pub fn run(
+    conn: Connection,
+    target: Target,
+    tx: mpsc::Sender<ServerEvent>,
+    events: mpsc::Receiver<ServerEvent>,
+    first_lines: &[String],
+    colour: bool,
+    history: Option<std::path::PathBuf>,
+) -> Result<(), CliError> {
     let config = rustyline::Config::builder()
         .auto_add_history(false)
         .completion_type(CompletionType::List)
@@ -61,9 +96,14 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     let mut rl: Editor<ConsoleHelper, FileHistory> = Editor::with_config(config).map_err(|e| CliError::Terminal { reason: e.to_string() })?;
     let seen = Arc::new(Mutex::new(Seen::new()));
     rl.set_helper(Some(ConsoleHelper { seen: seen.clone() }));
+    let resume = Arc::new(Mutex::new(Resume::new()));
+    let heard = resume.clone();
     let hear = move |line: &str| {
         if let Ok(mut s) = seen.lock() {
             s.observe(line);
+        }
+        if let Ok(mut r) = heard.lock() {
+            r.received(line);
         }
     };
     if let Some(h) = &history {
@@ -76,7 +116,7 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     match events.recv_timeout(GREETING_WAIT) {
         Ok(ServerEvent::Line(line)) => {
             hear(&line);
-            println!("{}", style::render(&style::sanitise(&line), colour));
+            println!("{}", style::render(&style::sanitise(&shown(&line)), colour));
         }
         Ok(ServerEvent::Overlong) => println!("(a gateway line too long to show was dropped)"),
         Ok(ServerEvent::Closed(reason)) => {
@@ -89,6 +129,11 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     let mut printer = rl.create_external_printer().map_err(|e| CliError::Terminal { reason: e.to_string() })?;
     let closed = Arc::new(AtomicBool::new(false));
     let closed_flag = closed.clone();
+    let leaving = Arc::new(AtomicBool::new(false));
+    let left = leaving.clone();
+    // `None` while a dropped connection is being replaced.
+    let conn = Arc::new(Mutex::new(Some(conn)));
+    let reconnect = Reconnect { target, tx, conn: conn.clone(), resume: resume.clone() };
     std::thread::Builder::new()
         .name("rcp-printer".into())
         .spawn(move || {
@@ -96,7 +141,7 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
                 let text = match ev {
                     ServerEvent::Line(line) => {
                         hear(&line);
-                        let mut text = style::render(&style::sanitise(&line), colour);
+                        let mut text = style::render(&style::sanitise(&shown(&line)), colour);
                         if let Ok(rcp_protocol::ServerLine::SelectStrategy(s)) = rcp_protocol::decode_server_line(&line) {
                             if let Some(best) = s.strategies.first() {
                                 text.push_str(&format!("\n  answer with: USE STRATEGY FOR {} {best}", s.command.0));
@@ -106,9 +151,18 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
                     }
                     ServerEvent::Overlong => "(a gateway line too long to show was dropped)".to_owned(),
                     ServerEvent::Closed(reason) => {
-                        closed_flag.store(true, Ordering::SeqCst);
+                        if left.load(Ordering::SeqCst) {
+                            return;
+                        }
                         let why = reason.unwrap_or_else(|| "closed by the gateway".into());
-                        let _ = printer.print(style::render(&format!("KO connection ended: {why}; press Enter to leave"), colour));
+                        let mut say = |text: String| {
+                            let _ = printer.print(style::render(&text, colour));
+                        };
+                        if reconnect.resume(&why, &left, &mut say) {
+                            continue;
+                        }
+                        closed_flag.store(true, Ordering::SeqCst);
+                        say(format!("KO connection ended: {why}; press Enter to leave"));
                         return;
                     }
                 };
@@ -119,8 +173,20 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
         })
         .map_err(|e| CliError::Terminal { reason: e.to_string() })?;
     println!("{HELP}");
+    let send = |line: &str| -> Result<(), CliError> {
+        if let Ok(mut r) = resume.lock() {
+            r.sent(line);
+        }
+        match conn.lock().ok().as_mut().and_then(|c| c.as_mut()) {
+            Some(c) => c.send_line(line).map_err(CliError::from),
+            None => {
+                println!("{}", style::render(&format!("KO not connected (resuming the session): {} not sent", redact(line)), colour));
+                Ok(())
+            }
+        }
+    };
     for l in first_lines {
-        conn.send_line(l)?;
+        send(l)?;
     }
     loop {
         if closed.load(Ordering::SeqCst) {
@@ -146,7 +212,10 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
                 }
                 // The line goes out as typed; the history keeps it without its secret.
                 let _ = rl.add_history_entry(redact(line).as_ref());
-                conn.send_line(line)?;
+                if let Err(e) = send(line) {
+                    // The connection just dropped: the printer reconnects, or says it ended.
+                    println!("{}", style::render(&format!("KO {e}: {} not sent", redact(line)), colour));
+                }
             }
             Err(ReadlineError::Interrupted) => continue,
             Err(ReadlineError::Eof) => break,
@@ -156,8 +225,50 @@ pub fn run(conn: &mut Connection, events: mpsc::Receiver<ServerEvent>, first_lin
     if let Some(h) = &history {
         let _ = rl.save_history(h);
     }
-    conn.close();
+    leaving.store(true, Ordering::SeqCst);
+    if let Some(c) = conn.lock().ok().as_ref().and_then(|c| c.as_ref()) {
+        c.close();
+    }
     Ok(())
+}
+
+/// Replaces a dropped connection and resumes the session on it.
+struct Reconnect {
+    target: Target,
+    tx: mpsc::Sender<ServerEvent>,
+    conn: Arc<Mutex<Option<Connection>>>,
+    resume: Arc<Mutex<Resume>>,
+}
+
+impl Reconnect {
+    /// After the connection ended (`why`): reconnects and sends the resume, unless there is no session to resume,
+    /// the operator leaves, or [`RESUME_FOR`] passes. True once the resume is sent (its answer comes as a line).
+    fn resume(&self, why: &str, leaving: &AtomicBool, say: &mut impl FnMut(String)) -> bool {
+        let Some(line) = self.resume.lock().ok().and_then(|r| r.line()) else { return false };
+        if let Ok(mut c) = self.conn.lock() {
+            *c = None;
+        }
+        say(format!("KO connection ended: {why}; resuming the session (lines typed meanwhile are not sent)"));
+        let until = Instant::now() + RESUME_FOR;
+        let mut wait = RETRY_FIRST;
+        while Instant::now() < until && !leaving.load(Ordering::SeqCst) {
+            std::thread::sleep(wait);
+            match Connection::open_with(&self.target.addr, self.target.timeout, self.target.tls.as_ref(), self.tx.clone()) {
+                Ok(mut c) => {
+                    if c.send_line(&line).is_ok() {
+                        say(format!("connected to {} again; {}", c.peer, redact(&line)));
+                        if let Ok(mut slot) = self.conn.lock() {
+                            *slot = Some(c);
+                        }
+                        return true;
+                    }
+                }
+                Err(e) => say(format!("reconnecting: {e}; next try in {:.1} s", (wait * 2).min(RETRY_MAX).as_secs_f64())),
+            }
+            wait = (wait * 2).min(RETRY_MAX);
+        }
+        false
+    }
 }
 
 /// Redacts the entries a history file brought in: one written before `rcp` redacted its entries may hold

@@ -15,6 +15,7 @@ pub mod complete;
 pub mod conn;
 pub mod help;
 pub mod interactive;
+pub mod resume;
 pub mod script;
 pub mod script_shell;
 pub mod secret;
@@ -146,9 +147,10 @@ pub fn run(config: Config) -> Result<Outcome, CliError> {
     };
     if interactive {
         let (tx, rx) = mpsc::channel::<conn::ServerEvent>();
-        let mut c = conn::Connection::open_with(&config.addr, config.connect_timeout, config.tls.as_ref(), tx)?;
+        let c = conn::Connection::open_with(&config.addr, config.connect_timeout, config.tls.as_ref(), tx.clone())?;
         eprintln!("connected to {}", c.peer);
-        interactive::run(&mut c, rx, &config.first_lines(), colour, config.history.clone())?;
+        let target = interactive::Target { addr: config.addr.clone(), timeout: config.connect_timeout, tls: config.tls.clone() };
+        interactive::run(c, target, tx, rx, &config.first_lines(), colour, config.history.clone())?;
         return Ok(Outcome::Done { any_ko: false });
     }
     let (tx, rx) = mpsc::channel::<batch::BatchEvent>();

@@ -85,6 +85,20 @@ pub fn shown(line: &str) -> std::borrow::Cow<'_, str> {
     }
 }
 
+/// The resume token of a CONNECT's answer (`OK COMMAND <id> COMPLETED SESSION <n> PROFILE <p> <role> TOKEN
+/// <token> [RESUMED <k> ...]`): what `CONNECT <profile> [<secret>] RESUME <token>` needs after a dropped
+/// connection. `None` for any other line.
+pub fn session_token(line: &str) -> Option<String> {
+    let (body, _) = split_reply_tag(line);
+    let Ok(ServerLine::Reply(reply)) = decode_server_line(body) else { return None };
+    let ReplyBody::Completed(Some(result)) = reply.body else { return None };
+    if !result.starts_with("SESSION ") {
+        return None;
+    }
+    let mut words = result.split(' ').skip_while(|w| *w != "TOKEN").skip(1);
+    words.next().filter(|t| !t.is_empty()).map(str::to_owned)
+}
+
 /// What the relay says after a line it did not send: the line's start follows.
 const NOT_SENT: &str = "; line not sent: ";
 
@@ -228,6 +242,17 @@ impl CommandTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_token_of_a_connect_answer_is_read_back() {
+        let token = "0123456789abcdef0123456789abcdef";
+        assert_eq!(session_token(&format!("OK COMMAND 2 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN {token}")).as_deref(), Some(token));
+        assert_eq!(session_token(&format!("OK COMMAND 9 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN {token} RESUMED 3 #_4 @12.500")).as_deref(), Some(token));
+        for other in ["OK COMMAND 2 COMPLETED SESSION 1 PROFILE operator CONTROL", "OK COMMAND 3 COMPLETED TOKEN x", "NOTIFY LINK DOWN"] {
+            assert_eq!(session_token(other), None, "{other}");
+        }
+    }
+
 
     #[test]
     fn replies_are_matched_to_lines_in_order_and_move_commands_on() {

@@ -54,6 +54,12 @@ pub struct GatewayConfig {
     /// A session that sends nothing for this long is closed (and loses control). Long, because lines may cross a
     /// link with minutes of delay.
     pub idle_timeout_s: f64,
+    /// A connected session whose connection drops (or idles out) is kept this long for `CONNECT ... RESUME
+    /// <token>`, with its control lock, subscriptions and the lines addressed to it; 0: sessions end with their
+    /// connection.
+    pub resume_grace_s: f64,
+    /// Lines kept for a dropped session; beyond it the oldest are dropped (and the resume says how many).
+    pub resume_buffer_lines: usize,
     /// Longest line content in bytes; at most the protocol's 1024.
     pub max_line_bytes: usize,
     /// Lines waiting to be written to one client; a client that lets it fill is dropped.
@@ -161,6 +167,10 @@ pub struct ProfileConfig {
     /// Whether the profile may take control, move the robot, STOP, SET and POSITION.
     #[serde(default)]
     pub may_control: bool,
+    /// Whether the profile may `CONTROL TAKE`: take the lock from whoever holds it, a dropped session waiting
+    /// to resume included.
+    #[serde(default)]
+    pub may_take_control: bool,
 }
 
 /// One entry of the name map: which node and ROS parameter an RCP name stands for, and what values it takes.
@@ -309,8 +319,8 @@ impl Default for GatewayConfig {
         .collect();
         let profiles = [
             // The shipped secret only guards against mistakes on loopback; deployments set their own.
-            ("operator".to_owned(), ProfileConfig { secret: Some(DEFAULT_SECRET.into()), secret_file: None, may_control: true }),
-            ("observer".to_owned(), ProfileConfig { secret: None, secret_file: None, may_control: false }),
+            ("operator".to_owned(), ProfileConfig { secret: Some(DEFAULT_SECRET.into()), secret_file: None, may_control: true, may_take_control: true }),
+            ("observer".to_owned(), ProfileConfig { secret: None, secret_file: None, may_control: false, may_take_control: false }),
         ]
         .into_iter()
         .collect();
@@ -326,6 +336,8 @@ impl Default for GatewayConfig {
             line_burst: 400,
             keepalive_s: 30.0,
             idle_timeout_s: 3600.0,
+            resume_grace_s: 300.0,
+            resume_buffer_lines: 10_000,
             max_line_bytes: MAX_LINE_BYTES,
             output_queue_lines: 1024,
             write_timeout_s: 30.0,
@@ -427,6 +439,7 @@ impl GatewayConfig {
             ("bad_secret_max_delay_s", self.bad_secret_max_delay_s),
             ("keepalive_s", self.keepalive_s),
             ("idle_timeout_s", self.idle_timeout_s),
+            ("resume_grace_s", self.resume_grace_s),
             ("robot_timeout_s", self.robot_timeout_s),
             ("write_timeout_s", self.write_timeout_s),
             ("cancel_timeout_s", self.cancel_timeout_s),
@@ -456,13 +469,19 @@ impl GatewayConfig {
         if self.max_line_bytes == 0 || self.max_line_bytes > MAX_LINE_BYTES {
             return invalid("max_line_bytes", "must be 1..=1024, the protocol's limit");
         }
+        if self.resume_buffer_lines == 0 {
+            return invalid("resume_buffer_lines", "must be at least 1");
+        }
         if self.output_queue_lines == 0 {
             return invalid("output_queue_lines", "must be at least 1");
         }
         self.tls.validate(&self.profiles)?;
-        for name in self.profiles.keys() {
+        for (name, profile) in &self.profiles {
             if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c.is_ascii_uppercase()) {
                 return invalid("profiles", "names are lower case without spaces (CONNECT lower-cases them)");
+            }
+            if profile.may_take_control && !profile.may_control {
+                return invalid("profiles", "may_take_control needs may_control");
             }
         }
         for (name, spec) in &self.params {
@@ -499,6 +518,11 @@ impl GatewayConfig {
     /// `auth_timeout_s` as a duration.
     pub fn auth_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.auth_timeout_s.max(0.0))
+    }
+
+    /// `resume_grace_s` as a duration (valid after [`validate`](Self::validate)).
+    pub fn resume_grace(&self) -> Duration {
+        Duration::from_secs_f64(self.resume_grace_s.max(0.0))
     }
 
     /// `keepalive_s` as a duration.
@@ -563,6 +587,9 @@ mod tests {
         assert!(matches!(GatewayConfig::from_yaml("max_line_bytes: 4096\n"), Err(ConfigError::Invalid { .. })));
         assert!(matches!(GatewayConfig::from_yaml("idle_timeout_s: -1\n"), Err(ConfigError::Invalid { .. })));
         assert!(matches!(GatewayConfig::from_yaml("max_sessions: 0\n"), Err(ConfigError::Invalid { .. })));
+        assert!(matches!(GatewayConfig::from_yaml("resume_buffer_lines: 0\n"), Err(ConfigError::Invalid { .. })));
+        let yaml = "profiles:\n  watcher: { secret: null, may_take_control: true }\n";
+        assert!(matches!(GatewayConfig::from_yaml(yaml), Err(ConfigError::Invalid { .. })));
         let bad_range = "params:\n  x:\n    node: /n\n    parameter: p\n    type: float\n    min: 2\n    max: 1\n";
         assert!(matches!(GatewayConfig::from_yaml(bad_range), Err(ConfigError::Invalid { .. })));
         let partial = GatewayConfig::from_yaml("strategy:\n  on_timeout: fail\n").expect("partial config parses");

@@ -616,12 +616,12 @@ impl<R: RobotPort> Shell<R> {
                 };
                 self.sessions.insert(session, SessionIo { out, abort, handled: 0, early: Vec::new() });
                 if reply.send(session).is_err() {
-                    self.core.close_session(session, CloseReason::Dropped, &mut self.out);
+                    self.core.close_session(session, CloseReason::Dropped, now, &mut self.out);
                 }
             }
             Input::Line { session, seq, event } => self.on_line(session, seq, event, now),
-            Input::Closed { session } => self.core.close_session(session, CloseReason::Dropped, &mut self.out),
-            Input::Revoked { session } => self.core.close_session(session, CloseReason::Revoked, &mut self.out),
+            Input::Closed { session } => self.core.close_session(session, CloseReason::Dropped, now, &mut self.out),
+            Input::Revoked { session } => self.core.close_session(session, CloseReason::Revoked, now, &mut self.out),
         }
     }
 
@@ -662,7 +662,8 @@ impl<R: RobotPort> Shell<R> {
             for action in actions {
                 match action {
                     Action::Send { session, command, text } => {
-                        self.record(session, Direction::Out, command, &text);
+                        // A resume token is as good as the session: it is not written down.
+                        self.record(session, Direction::Out, command, &rcp_protocol::redact::redact_token(&text));
                         let Some(io) = self.sessions.get(&session) else { continue };
                         match io.out.try_send(text + "\n") {
                             Ok(()) => {}
@@ -692,7 +693,7 @@ impl<R: RobotPort> Shell<R> {
                     warn!(session = session.0, "client does not read; dropping it");
                     io.abort.cancel();
                 }
-                self.core.close_session(session, CloseReason::Overflow, &mut self.out);
+                self.core.close_session(session, CloseReason::Overflow, Instant::now().into_std(), &mut self.out);
             }
         }
     }

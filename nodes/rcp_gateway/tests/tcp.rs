@@ -46,8 +46,9 @@ async fn lock_contention_between_concurrent_operators() {
 }
 
 #[tokio::test]
-async fn a_dropped_connection_releases_the_lock() {
-    let gw = start(test_config(), Arc::new(NoTranscript)).await;
+async fn a_dropped_connection_releases_the_lock_once_its_resume_grace_is_over() {
+    let config = rcp_gateway::GatewayConfig { resume_grace_s: 0.3, ..test_config() };
+    let gw = start(config, Arc::new(NoTranscript)).await;
     let mut holder = Client::connected(gw.addr, "operator").await;
     let mut other = Client::connected(gw.addr, "operator").await;
     assert!(holder.ask("CONTROL BEGIN").await.contains("COMPLETED"));
@@ -246,7 +247,28 @@ async fn idle_sessions_are_told_and_closed() {
     let mut c = Client::connected(gw.addr, "operator").await;
     c.ask("CONTROL BEGIN").await;
     let rest = c.closed("idle session").await;
-    assert_eq!(rest, vec!["NOTIFY SESSION CLOSING idle timeout"]);
+    assert_eq!(rest, vec!["NOTIFY SESSION CLOSING idle timeout; RESUME within 300 s keeps the session"]);
+}
+
+#[tokio::test]
+async fn a_session_resumed_on_a_new_connection_keeps_its_lock_and_gets_what_it_missed() {
+    let gw = start(test_config(), Arc::new(NoTranscript)).await;
+    let mut holder = Client::open(gw.addr).await;
+    let answer = holder.ask("CONNECT operator hoap3").await;
+    let token = answer.split(" TOKEN ").nth(1).expect("a token").to_owned();
+    holder.ask("CONTROL BEGIN").await;
+    let walk = id_of(&holder.ask("MOVE WALKING FORWARD 10 STEPS").await);
+    assert_eq!(gw.robot.next_goal().await.id, walk);
+    assert_eq!(holder.reply_for(walk, "STARTED of the walk").await, ReplyBody::Started);
+    drop(holder);
+    let mut other = Client::connected(gw.addr, "operator").await;
+    assert_eq!(ko(&body_of(&other.ask("CONTROL BEGIN").await)), KoCode::Locked);
+    let mut again = Client::open(gw.addr).await;
+    let resumed = again.ask(&format!("CONNECT operator hoap3 RESUME {token}")).await;
+    assert!(resumed.contains(" PROFILE operator CONTROL TOKEN ") && resumed.contains(" RESUMED "), "{resumed}");
+    // The lock is the session's still, on its new connection.
+    assert!(again.ask("CONTROL BEGIN").await.ends_with("COMPLETED already in control"));
+    assert_eq!(ko(&body_of(&other.ask("CONTROL BEGIN").await)), KoCode::Locked);
 }
 
 #[tokio::test]
@@ -396,8 +418,11 @@ mod rosbridge_failures {
             }
             assert!(Instant::now() < deadline, "reconnect kept being refused");
         };
+        // The slot is free at once; the session (and its lock) waits for its resume, so a new session of
+        // another operator finds the lock held, and CONTROL TAKE is how it gets it.
         assert!(again.ask("CONNECT operator hoap3").await.contains("COMPLETED"));
-        assert!(again.ask("CONTROL BEGIN").await.ends_with("COMPLETED"), "the lock was not freed");
+        assert_eq!(ko(&body_of(&again.ask("CONTROL BEGIN").await)), KoCode::Locked);
+        assert!(again.ask("CONTROL TAKE").await.contains("COMPLETED TAKEN FROM "), "the lock was not taken");
     }
 
     /// rosbridge #29/#222/#860: no working authentication or roles.

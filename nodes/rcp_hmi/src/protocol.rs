@@ -49,8 +49,9 @@ pub enum ServerMsg {
         secret_held: bool,
         ground_domain: Option<u16>,
     },
-    /// The RCP connection's state.
-    Link { phase: LinkPhase, addr: String, detail: String, attempt: u32 },
+    /// The RCP connection's state. `commands` numbers the command lists: command indices are per list, and a new
+    /// list starts with each new gateway session (a resumed session keeps its list).
+    Link { phase: LinkPhase, addr: String, detail: String, attempt: u32, commands: u32 },
     /// A line on the RCP connection: `dir` is `out` (to the robot) or `in` (from it). `index` is the sent line's
     /// position for `out` lines.
     Rcp { dir: &'static str, text: String, index: Option<usize>, t_ms: u64 },
@@ -106,8 +107,8 @@ mod tests {
 
     #[test]
     fn server_messages_are_tagged_json_and_frames_carry_their_stamps() {
-        let m = ServerMsg::Link { phase: LinkPhase::Reconnecting, addr: "a".into(), detail: "refused".into(), attempt: 2 };
-        assert_eq!(serde_json::to_string(&m).expect("json"), r#"{"type":"link","phase":"reconnecting","addr":"a","detail":"refused","attempt":2}"#);
+        let m = ServerMsg::Link { phase: LinkPhase::Reconnecting, addr: "a".into(), detail: "refused".into(), attempt: 2, commands: 3 };
+        assert_eq!(serde_json::to_string(&m).expect("json"), r#"{"type":"link","phase":"reconnecting","addr":"a","detail":"refused","attempt":2,"commands":3}"#);
         let f = encode_frame(-2, 7, &[0xff, 0xd8]);
         assert_eq!(f.len(), 19);
         assert_eq!(f[0], FRAME_JPEG);

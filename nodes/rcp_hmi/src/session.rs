@@ -2,6 +2,11 @@
 //! due go in; what to do with the socket and what to tell the page come out. The driver in `server.rs` owns the
 //! socket and the timer; this state machine owns the decisions, so reconnecting after a gateway restart or a
 //! link outage, and the state of every command, are tested without any socket.
+//!
+//! Reconnecting resumes: the token of the CONNECT answer is kept, and the next connection sends
+//! `CONNECT <profile> [<secret>] RESUME <token>`, so the gateway session (its control lock, its commands, the
+//! lines it missed) goes on and open commands stay open. Only when the gateway no longer knows the session
+//! (`UNKNOWN_SESSION`: restarted, or the grace period is over) are they marked lost and a new session opened.
 
 use std::time::Duration;
 
@@ -59,6 +64,12 @@ pub struct Session {
     /// Failed attempts in a row.
     failures: u32,
     detail: String,
+    /// The token of the gateway session, from its CONNECT answer: a new connection resumes it.
+    token: Option<String>,
+    /// The tracker index of the `CONNECT ... RESUME` in flight.
+    resuming: Option<usize>,
+    /// Counts the trackers: command indices are per tracker, so the page keys its rows by both.
+    generation: u32,
 }
 
 impl Session {
@@ -71,6 +82,9 @@ impl Session {
             tracker: CommandTracker::new(),
             failures: 0,
             detail: String::new(),
+            token: None,
+            resuming: None,
+            generation: 0,
         }
     }
 
@@ -107,6 +121,7 @@ impl Session {
                 }
                 let secret = secret.filter(|s| !s.trim().is_empty()).or_else(|| self.held_secret.clone());
                 self.target = Some(Target { addr: addr.clone(), profile, secret, control });
+                self.token = None;
                 self.failures = 0;
                 self.phase = LinkPhase::Connecting;
                 self.detail.clear();
@@ -117,6 +132,7 @@ impl Session {
             Input::Page(ClientMsg::Disconnect) => {
                 let was = self.phase;
                 self.target = None;
+                self.token = None;
                 out.push(Action::CancelRetry);
                 if was == LinkPhase::Connected {
                     self.send("DISCONNECT", now_ms, &mut out);
@@ -148,29 +164,35 @@ impl Session {
                 self.phase = LinkPhase::Connected;
                 self.failures = 0;
                 self.detail.clear();
-                // A new connection is a new gateway session: ids start afresh.
-                self.tracker = CommandTracker::new();
-                out.push(self.link_msg());
-                if let Some(t) = self.target.clone() {
-                    let connect = match &t.secret {
-                        Some(s) => format!("CONNECT {} {s}", t.profile),
-                        None => format!("CONNECT {}", t.profile),
-                    };
-                    self.send(&connect, now_ms, &mut out);
-                    if t.control {
-                        self.send("CONTROL BEGIN", now_ms, &mut out);
+                match self.token.clone() {
+                    // The same gateway session goes on: its commands and their ids too.
+                    Some(token) => {
+                        out.push(self.link_msg());
+                        let resume = format!("{} RESUME {token}", self.connect_line());
+                        self.resuming = Some(self.send(&resume, now_ms, &mut out));
                     }
+                    None => self.open_session(now_ms, &mut out),
                 }
             }
             Input::TcpLine(line) => {
                 if self.phase != LinkPhase::Connected {
                     return out;
                 }
-                let shown = rcp_cli::track::shown(&line).into_owned();
+                if let Some(token) = rcp_cli::track::session_token(&line) {
+                    self.token = Some(token);
+                }
+                // The token stands for the session: the page (and its log) does not need it.
+                let shown = rcp_protocol::redact::redact_token(&rcp_cli::track::shown(&line)).into_owned();
                 out.push(Action::ToPage(ServerMsg::Rcp { dir: "in", text: shown, index: None, t_ms: now_ms }));
+                if self.resume_refused(&line, now_ms, &mut out) {
+                    return out;
+                }
                 if let Some(u) = self.tracker.received(&line) {
                     if let Some(c) = self.tracker.commands().get(u.index) {
                         out.push(cmd_msg(u.index, Some(u.id).filter(|&id| id != 0), &mask_secret(&c.text), &u.state));
+                    }
+                    if self.resuming == Some(u.index) && u.state.is_final() {
+                        self.resuming = None;
                     }
                 }
             }
@@ -178,8 +200,14 @@ impl Session {
                 if self.phase == LinkPhase::Disconnected {
                     return out;
                 }
-                self.lose_open_commands(&mut out, &reason);
-                self.detail = reason;
+                self.resuming = None;
+                if self.token.is_some() && self.target.is_some() {
+                    // Kept open: the resumed session answers them.
+                    self.detail = format!("{reason}; the session resumes on reconnecting");
+                } else {
+                    self.lose_open_commands(&mut out, &reason);
+                    self.detail = reason;
+                }
                 if self.target.is_some() {
                     self.failures = self.failures.saturating_add(1);
                     self.phase = LinkPhase::Reconnecting;
@@ -200,13 +228,67 @@ impl Session {
         out
     }
 
-    fn send(&mut self, text: &str, now_ms: u64, out: &mut Vec<Action>) {
+    /// The answer to the `CONNECT ... RESUME` in flight, when it is a KO: the session is gone (the gateway
+    /// restarted, or the grace period is over), and with it its commands; on `UNKNOWN_SESSION` a new session is
+    /// opened. Read by its tag before the tracker sees it: a restarted gateway numbers its commands from 1
+    /// again, and the tracker would take the KO for the answer of an earlier line with that id.
+    fn resume_refused(&mut self, line: &str, now_ms: u64, out: &mut Vec<Action>) -> bool {
+        let Some(index) = self.resuming else { return false };
+        let Some(c) = self.tracker.commands().get(index) else { return false };
+        let (body, tag) = rcp_protocol::split_reply_tag(line);
+        if tag.is_none() || tag != c.tag.as_deref() || !body.starts_with("KO COMMAND ") {
+            return false;
+        }
+        let mut words = body.splitn(5, ' ').skip(2);
+        let id = words.next().and_then(|w| w.parse().ok());
+        let code = words.next().unwrap_or_default().to_owned();
+        let text = words.next().unwrap_or_default().to_owned();
+        let (shown, failed) = (mask_secret(&c.text), CommandState::Failed { code: code.clone(), text });
+        self.resuming = None;
+        self.token = None;
+        if code != "UNKNOWN_SESSION" {
+            out.push(cmd_msg(index, id, &shown, &failed));
+            return true;
+        }
+        // The page still shows the old list until the link message of the new session: the resume line is
+        // marked after the lost ones, which it is not.
+        self.lose_open_commands(out, "the gateway no longer knows the session");
+        out.push(cmd_msg(index, id, &shown, &failed));
+        self.detail = "the session was not resumed: a new one is opened".into();
+        self.open_session(now_ms, out);
+        true
+    }
+
+    /// `CONNECT <profile> [<secret>]` for the target.
+    fn connect_line(&self) -> String {
+        match &self.target {
+            Some(Target { profile, secret: Some(s), .. }) => format!("CONNECT {profile} {s}"),
+            Some(Target { profile, secret: None, .. }) => format!("CONNECT {profile}"),
+            None => String::new(),
+        }
+    }
+
+    /// A new gateway session on this connection: CONNECT, and CONTROL BEGIN when asked. Commands start afresh
+    /// (the page learns it from the link message first).
+    fn open_session(&mut self, now_ms: u64, out: &mut Vec<Action>) {
+        self.fresh_tracker();
+        out.push(self.link_msg());
+        let Some(control) = self.target.as_ref().map(|t| t.control) else { return };
+        let connect = self.connect_line();
+        self.send(&connect, now_ms, out);
+        if control {
+            self.send("CONTROL BEGIN", now_ms, out);
+        }
+    }
+
+    fn send(&mut self, text: &str, now_ms: u64, out: &mut Vec<Action>) -> usize {
         let (index, wire) = self.tracker.tagged(text);
         out.push(Action::Send(wire));
         // The secret is the operator's; the log shows it masked, as the gateway's transcript does.
         let shown = mask_secret(text);
         out.push(Action::ToPage(ServerMsg::Rcp { dir: "out", text: shown.clone(), index: Some(index), t_ms: now_ms }));
         out.push(cmd_msg(index, None, &shown, &CommandState::Sent));
+        index
     }
 
     /// The connection ended: commands without a final reply will never get one on it.
@@ -221,12 +303,18 @@ impl Session {
                 choices: vec![],
             }));
         }
+        self.fresh_tracker();
+    }
+
+    fn fresh_tracker(&mut self) {
         self.tracker = CommandTracker::new();
+        self.generation += 1;
     }
 
     fn link_msg(&self) -> Action {
         let addr = self.target.as_ref().map(|t| t.addr.clone()).unwrap_or_default();
-        Action::ToPage(ServerMsg::Link { phase: self.phase, addr, detail: self.detail.clone(), attempt: self.failures })
+        let (phase, detail, attempt, commands) = (self.phase, self.detail.clone(), self.failures, self.generation);
+        Action::ToPage(ServerMsg::Link { phase, addr, detail, attempt, commands })
     }
 }
 
@@ -251,7 +339,7 @@ fn mask_secret(text: &str) -> String {
 
 fn cmd_msg(index: usize, id: Option<u64>, text: &str, state: &CommandState) -> Action {
     let (detail, choices) = match state {
-        CommandState::Completed(Some(r)) => (r.clone(), vec![]),
+        CommandState::Completed(Some(r)) => (rcp_protocol::redact::redact_token(r).into_owned(), vec![]),
         CommandState::Failed { code, text } => (format!("{code} {text}"), vec![]),
         CommandState::Interrupted { by } => (format!("by command {by}"), vec![]),
         CommandState::ChoosingStrategy(list) => (String::new(), list.clone()),
@@ -338,7 +426,7 @@ mod tests {
         assert!(a.contains(&Action::RetryAfter(Duration::from_millis(500))));
         assert_eq!(s.phase(), LinkPhase::Reconnecting);
         // The gateway is still down: the waits grow.
-        assert_eq!(s.handle(Input::RetryDue, 3), vec![Action::Open("127.0.0.1:4748".into()), Action::ToPage(ServerMsg::Link { phase: LinkPhase::Connecting, addr: "127.0.0.1:4748".into(), detail: "closed by the gateway".into(), attempt: 1 })]);
+        assert_eq!(s.handle(Input::RetryDue, 3), vec![Action::Open("127.0.0.1:4748".into()), Action::ToPage(ServerMsg::Link { phase: LinkPhase::Connecting, addr: "127.0.0.1:4748".into(), detail: "closed by the gateway".into(), attempt: 1, commands: 2 })]);
         let a = s.handle(Input::TcpDown("refused".into()), 4);
         assert!(a.contains(&Action::RetryAfter(Duration::from_secs(1))));
         s.handle(Input::RetryDue, 5);
@@ -347,6 +435,67 @@ mod tests {
         assert_eq!(sent(&a), vec!["CONNECT operator hoap3", "CONTROL BEGIN"]);
         assert_eq!(s.phase(), LinkPhase::Connected);
         assert_eq!(retry_delay(10), RETRY_MAX);
+    }
+
+    const TOKEN: &str = "0123456789abcdef0123456789abcdef";
+
+    /// Connected, answered with a token, and walking.
+    fn walking() -> Session {
+        let mut s = session();
+        s.handle(connect(), 0);
+        s.handle(Input::TcpUp, 0);
+        s.handle(Input::TcpLine(format!("OK COMMAND 1 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN {TOKEN} #_0")), 1);
+        s.handle(Input::TcpLine("OK COMMAND 2 COMPLETED #_1".into()), 1);
+        s.handle(Input::Page(ClientMsg::Line { text: "MOVE WALKING FORWARD 9 STEPS".into() }), 2);
+        assert_eq!(states(&s.handle(Input::TcpLine("OK COMMAND 3 STARTED #_2".into()), 3)), vec![(2, "STARTED".into())]);
+        s
+    }
+
+    #[test]
+    fn a_lost_connection_resumes_the_session_and_its_open_commands_finish() {
+        let mut s = walking();
+        let a = s.handle(Input::TcpDown("connection reset".into()), 4);
+        assert!(states(&a).is_empty(), "nothing is lost while the session may resume: {a:?}");
+        assert!(a.contains(&Action::RetryAfter(Duration::from_millis(500))));
+        s.handle(Input::RetryDue, 5);
+        let a = s.handle(Input::TcpUp, 6);
+        assert_eq!(sent(&a), vec![format!("CONNECT operator hoap3 RESUME {TOKEN}")], "no CONTROL BEGIN: the lock is kept");
+        // The page keeps the same command list: the walk's row is the one that finishes.
+        let lists: Vec<u32> = page(&a).into_iter().filter_map(|m| if let ServerMsg::Link { commands, .. } = m { Some(commands) } else { None }).collect();
+        assert_eq!(lists, vec![1]);
+        // Neither the secret nor the token reaches the page.
+        let json = serde_json::to_string(&page(&a)).expect("json");
+        assert!(!json.contains("hoap3") && !json.contains(TOKEN), "{json}");
+        let fresh = "fedcba9876543210fedcba9876543210";
+        let a = s.handle(Input::TcpLine(format!("OK COMMAND 4 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN {fresh} RESUMED 1 #_3")), 7);
+        assert_eq!(states(&a), vec![(3, "COMPLETED".into())]);
+        assert!(!serde_json::to_string(&page(&a)).expect("json").contains(fresh));
+        // The walk's answer, kept by the gateway while the link was down, finishes the walk.
+        assert_eq!(states(&s.handle(Input::TcpLine("OK COMMAND 3 COMPLETED #_2".into()), 8)), vec![(2, "COMPLETED".into())]);
+        // The next outage resumes with the new token.
+        s.handle(Input::TcpDown("reset".into()), 9);
+        s.handle(Input::RetryDue, 10);
+        assert_eq!(sent(&s.handle(Input::TcpUp, 11)), vec![format!("CONNECT operator hoap3 RESUME {fresh}")]);
+    }
+
+    #[test]
+    fn a_session_the_gateway_forgot_is_opened_anew_and_its_commands_are_lost() {
+        let mut s = walking();
+        s.handle(Input::TcpDown("connection reset".into()), 4);
+        s.handle(Input::RetryDue, 5);
+        s.handle(Input::TcpUp, 6);
+        let a = s.handle(Input::TcpLine("KO COMMAND 1 UNKNOWN_SESSION no session of profile operator to resume with that token #_3".into()), 7);
+        assert!(states(&a).contains(&(2, "LOST".into())), "{a:?}");
+        // The resume line is the one answered KO; the earlier CONNECT with the id a restarted gateway reuses stays
+        // as it was.
+        let last_state_of = |i: usize| states(&a).into_iter().filter(|(j, _)| *j == i).last().map(|(_, st)| st);
+        assert_eq!(last_state_of(3).as_deref(), Some("KO"), "{a:?}");
+        assert!(!states(&a).contains(&(0, "KO".into())), "{a:?}");
+        assert_eq!(sent(&a), vec!["CONNECT operator hoap3", "CONTROL BEGIN"]);
+        // An operator's own disconnect forgets the token.
+        s.handle(Input::Page(ClientMsg::Disconnect), 8);
+        s.handle(connect(), 9);
+        assert_eq!(sent(&s.handle(Input::TcpUp, 10)), vec!["CONNECT operator hoap3", "CONTROL BEGIN"]);
     }
 
     #[test]

@@ -71,11 +71,14 @@ pub enum KoCode {
     Aborted,
     /// The session already has its maximum of commands waiting on the robot (`max_inflight`).
     Busy,
+    /// `CONNECT ... RESUME <token>` names no session that can be resumed: never issued, resumed already, past its
+    /// grace period, or of another profile.
+    UnknownSession,
 }
 
 impl KoCode {
     /// Every code, in documentation order.
-    pub const ALL: [KoCode; 31] = [
+    pub const ALL: [KoCode; 32] = [
         KoCode::EmptyLine,
         KoCode::BadEncoding,
         KoCode::LineTooLong,
@@ -107,6 +110,7 @@ impl KoCode {
         KoCode::ShuttingDown,
         KoCode::Aborted,
         KoCode::Busy,
+        KoCode::UnknownSession,
     ];
 
     /// The word printed on the wire.
@@ -143,6 +147,7 @@ impl KoCode {
             KoCode::ShuttingDown => "SHUTTING_DOWN",
             KoCode::Aborted => "ABORTED",
             KoCode::Busy => "BUSY",
+            KoCode::UnknownSession => "UNKNOWN_SESSION",
         }
     }
 }

@@ -328,11 +328,15 @@ pub enum Command {
         profile: String,
         /// The profile's secret, when the profile needs one.
         secret: Option<String>,
+        /// `RESUME <token>`: re-attach to the dropped session the token was given to.
+        resume: Option<String>,
     },
     /// `DISCONNECT`: answered, then the session is closed.
     Disconnect,
     /// `CONTROL BEGIN`: take the exclusive control lock.
     ControlBegin,
+    /// `CONTROL TAKE`: take the lock from whoever holds it (profiles with `may_take_control`).
+    ControlTake,
     /// `CONTROL END`: release it.
     ControlEnd,
     /// `MOVE ...`, `GOTO ...`, `GRAB ...`, `DROP ...`: queued motion.
@@ -428,6 +432,7 @@ impl Command {
             Command::Connect { .. } => "CONNECT",
             Command::Disconnect => "DISCONNECT",
             Command::ControlBegin => "CONTROL BEGIN",
+            Command::ControlTake => "CONTROL TAKE",
             Command::ControlEnd => "CONTROL END",
             Command::Motion(motion) | Command::Guarded { motion, .. } => motion.name(),
             Command::Stop | Command::StopOne { .. } => "STOP",

@@ -169,6 +169,14 @@ pub enum Notification {
         /// Its profile.
         profile: String,
     },
+    /// `NOTIFY CONTROL TAKEN BY <session> <profile>`, to the session that held control when another took it with
+    /// `CONTROL TAKE`.
+    ControlTakenBy {
+        /// The session that holds control now.
+        session: u64,
+        /// Its profile.
+        profile: String,
+    },
     /// `NOTIFY CONTROL RELEASED <session> <reason>`, reason one of `CONTROL_END`, `DISCONNECT`, `IDLE_TIMEOUT`,
     /// `DROPPED`.
     ControlReleased {
@@ -212,7 +220,9 @@ impl Notification {
     pub fn kind(&self) -> Option<NotificationKind> {
         match self {
             Notification::ObjectDetected { .. } | Notification::ObjectLost { .. } => Some(NotificationKind::Object),
-            Notification::ControlTaken { .. } | Notification::ControlReleased { .. } => Some(NotificationKind::Control),
+            Notification::ControlTaken { .. } | Notification::ControlTakenBy { .. } | Notification::ControlReleased { .. } => {
+                Some(NotificationKind::Control)
+            }
             Notification::Link { .. } => Some(NotificationKind::Link),
             Notification::Progress { .. } => Some(NotificationKind::Progress),
             Notification::Fault { .. } => Some(NotificationKind::Fault),
@@ -230,6 +240,9 @@ impl fmt::Display for Notification {
             Notification::ObjectLost { object } => write!(f, "NOTIFY OBJECT LOST {object}"),
             Notification::ControlTaken { session, profile } => {
                 write!(f, "NOTIFY CONTROL TAKEN {session} {}", Word(profile))
+            }
+            Notification::ControlTakenBy { session, profile } => {
+                write!(f, "NOTIFY CONTROL TAKEN BY {session} {}", Word(profile))
             }
             Notification::ControlReleased { session, reason } => {
                 write!(f, "NOTIFY CONTROL RELEASED {session} {}", Word(reason))

@@ -13,6 +13,8 @@ pub enum Value {
     Profile,
     /// The profile's secret.
     Secret,
+    /// `RESUME <token>`: the token of a dropped session to re-attach to.
+    Resume,
     /// A whole number of steps, at least 1.
     Steps,
     /// An angle in degrees.
@@ -55,6 +57,7 @@ impl Value {
         match self {
             Value::Profile => "<profile>",
             Value::Secret => "<secret>",
+            Value::Resume => "RESUME <token>",
             Value::Steps => "<n>",
             Value::Degrees => "<degrees>",
             Value::Motion => "<motion>",
@@ -168,9 +171,9 @@ const fn kw(words: &'static [&'static str]) -> Slot {
 pub const FORMS: &[Form] = &[
     Form {
         name: "CONNECT",
-        slots: &[kw(&["CONNECT"]), Slot::Value(Value::Profile), Slot::Optional(Value::Secret)],
+        slots: &[kw(&["CONNECT"]), Slot::Value(Value::Profile), Slot::Optional(Value::Secret), Slot::Optional(Value::Resume)],
         answers: Answers::Immediate,
-        summary: "open the session with a profile (and its secret, if it has one)",
+        summary: "open the session with a profile (and its secret, if it has one); RESUME re-attaches a dropped session",
         example: "CONNECT operator hoap3",
     },
     Form {
@@ -186,6 +189,13 @@ pub const FORMS: &[Form] = &[
         answers: Answers::Immediate,
         summary: "take the exclusive control lock (needed for motions, SET, POSITION, USE STRATEGY)",
         example: "CONTROL BEGIN",
+    },
+    Form {
+        name: "CONTROL TAKE",
+        slots: &[kw(&["CONTROL"]), kw(&["TAKE"])],
+        answers: Answers::Immediate,
+        summary: "take the control lock from whoever holds it (profiles with may_take_control)",
+        example: "CONTROL TAKE",
     },
     Form {
         name: "CONTROL END",
@@ -371,7 +381,7 @@ mod tests {
     fn forms_print_as_the_protocol_reference_writes_them() {
         let shown: Vec<String> = FORMS.iter().map(|f| f.to_string()).collect();
         for expected in [
-            "CONNECT <profile> [<secret>]",
+            "CONNECT <profile> [<secret>] [RESUME <token>]",
             "MOVE WALKING FORWARD|BACKWARD <n> STEPS [UNTIL DETECTED|LOST OBJECT(<id>)]",
             "QUERY SENSOR [<label>, ...]",
             "GOTO OBJECT(<id>) [UNTIL DETECTED|LOST OBJECT(<id>)]",

@@ -243,19 +243,38 @@ fn parse_command(first: &str, mut words: Words<'_>, top_level: bool) -> Result<C
     match upper.as_str() {
         "CONNECT" => {
             let profile = words.expect_any("CONNECT", "<profile>")?.to_ascii_lowercase();
-            let secret = words.next().map(str::to_owned);
+            let mut secret = words.next().map(str::to_owned);
+            // `RESUME <token>` after the profile or after its secret (so no secret is the word RESUME).
+            let mut resume = None;
+            if secret.as_deref().is_some_and(|w| is(w, "RESUME")) {
+                match words.next() {
+                    Some(token) => {
+                        secret = None;
+                        resume = Some(token.to_owned());
+                    }
+                    None => return Err(ParseError::Missing { command: "CONNECT", expected: "<token> after RESUME" }),
+                }
+            } else if let Some(word) = words.next() {
+                if !is(word, "RESUME") {
+                    return Err(ParseError::Trailing { command: "CONNECT", found: word.into() });
+                }
+                let token = words.expect_any("CONNECT", "<token> after RESUME")?;
+                resume = Some(token.to_owned());
+            }
             words.end("CONNECT")?;
-            Ok(Command::Connect { profile, secret })
+            Ok(Command::Connect { profile, secret, resume })
         }
         "DISCONNECT" => words.end("DISCONNECT").map(|()| Command::Disconnect),
         "CONTROL" => {
-            let word = words.expect_any("CONTROL", "BEGIN or END")?;
+            let word = words.expect_any("CONTROL", "BEGIN, TAKE or END")?;
             let command = if is(word, "BEGIN") {
                 Command::ControlBegin
+            } else if is(word, "TAKE") {
+                Command::ControlTake
             } else if is(word, "END") {
                 Command::ControlEnd
             } else {
-                return Err(ParseError::Unexpected { command: "CONTROL", expected: "BEGIN or END", found: word.into() });
+                return Err(ParseError::Unexpected { command: "CONTROL", expected: "BEGIN, TAKE or END", found: word.into() });
             };
             words.end("CONTROL")?;
             Ok(command)

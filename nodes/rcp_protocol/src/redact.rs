@@ -35,6 +35,18 @@ pub fn redact(line: &str) -> Cow<'_, str> {
     Cow::Owned(out.join(" "))
 }
 
+/// `line` with the resume token of a CONNECT's answer (`OK COMMAND <id> COMPLETED SESSION <n> PROFILE <p> <role>
+/// TOKEN <token> ...`, or its result alone, from `SESSION`) replaced by [`REDACTED`]: what the gateway writes
+/// down of its own lines, and what a client shows. Other lines unchanged.
+pub fn redact_token(line: &str) -> Cow<'_, str> {
+    const MARK: &str = " TOKEN ";
+    let answer = line.starts_with("SESSION ") || (line.starts_with("OK COMMAND ") && line.contains(" COMPLETED SESSION "));
+    let Some(at) = line.find(MARK).filter(|_| answer) else { return Cow::Borrowed(line) };
+    let start = at + MARK.len();
+    let end = line[start..].find(' ').map_or(line.len(), |n| start + n);
+    Cow::Owned(format!("{}{REDACTED}{}", &line[..start], &line[end..]))
+}
+
 /// `CONNECT` in any case, or a word at most two edits from it (`CONECT`, `CONNETC`, `CNNECT`): a mistyped
 /// keyword still carries the secret after it. No other RCP keyword is that close (`CONTROL` is four away).
 fn is_connect_keyword(word: &str) -> bool {
@@ -69,6 +81,21 @@ fn edit_distance(a: &[u8], b: &[u8]) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_connect_answer_loses_its_token() {
+        let token = "0123456789abcdef0123456789abcdef";
+        for (sent, stored) in [
+            (format!("OK COMMAND 2 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN {token}"), "OK COMMAND 2 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN ***".to_owned()),
+            (format!("OK COMMAND 9 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN {token} RESUMED 4 #c"), "OK COMMAND 9 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN *** RESUMED 4 #c".to_owned()),
+        ] {
+            assert_eq!(redact_token(&sent), stored);
+        }
+        assert_eq!(redact_token(&format!("SESSION 1 PROFILE observer QUERY TOKEN {token}")), "SESSION 1 PROFILE observer QUERY TOKEN ***");
+        for other in ["OK COMMAND 3 COMPLETED", "OK COMMAND 3 COMPLETED PARAM TOKEN 4", "NOTIFY LINK DOWN TOKEN ring", "KO COMMAND 4 SYNTAX TOKEN"] {
+            assert!(matches!(redact_token(other), Cow::Borrowed(_)), "{other}");
+        }
+    }
 
     #[test]
     fn a_connect_line_loses_its_secret_whatever_its_shape() {

@@ -56,6 +56,7 @@ fn notifications_print_and_are_never_replies() {
         (Notification::ObjectDetected { object: antenna.clone(), x_m: 3.2, y_m: 0.4 }, "NOTIFY OBJECT DETECTED OBJECT(antenna) 3.200 0.400"),
         (Notification::ObjectLost { object: antenna }, "NOTIFY OBJECT LOST OBJECT(antenna)"),
         (Notification::ControlTaken { session: 3, profile: "operator".into() }, "NOTIFY CONTROL TAKEN 3 operator"),
+        (Notification::ControlTakenBy { session: 4, profile: "operator".into() }, "NOTIFY CONTROL TAKEN BY 4 operator"),
         (Notification::ControlReleased { session: 3, reason: "IDLE_TIMEOUT".into() }, "NOTIFY CONTROL RELEASED 3 IDLE_TIMEOUT"),
         (Notification::Link { status: LinkStatus::Down, text: "outage".into() }, "NOTIFY LINK DOWN outage"),
         (Notification::Progress { command: CommandId(5), fraction: 0.4, text: "step 2 of 5".into() }, "NOTIFY PROGRESS 5 0.40 step 2 of 5"),

@@ -11,6 +11,7 @@ fn samples(v: Value) -> &'static [&'static str] {
     match v {
         Value::Profile => &["operator", "observer"],
         Value::Secret => &["hoap3"],
+        Value::Resume => &["RESUME 5f3a9c0d", "resume 00ff"],
         Value::Steps => &["1", "40"],
         Value::Degrees => &["90", "12.5"],
         Value::Motion => &["MOVE WALKING FORWARD 2 STEPS", "GRAB OBJECT(antenna)"],
@@ -124,6 +125,7 @@ fn variant(c: &Command) -> usize {
         Command::Disconnect => 1,
         Command::ControlBegin => 2,
         Command::ControlEnd => 3,
+        Command::ControlTake => 26,
         Command::Motion(Motion::Walk { .. }) => 4,
         Command::Motion(Motion::Turn { .. }) => 5,
         Command::Motion(Motion::Head { .. }) => 6,
@@ -148,7 +150,7 @@ fn variant(c: &Command) -> usize {
         Command::Unsubscribe { .. } => 21,
     }
 }
-const VARIANTS: usize = 26;
+const VARIANTS: usize = 27;
 
 #[test]
 fn every_command_the_parser_knows_has_a_form() {
@@ -162,9 +164,10 @@ fn every_command_the_parser_knows_has_a_form() {
     }
     let object = ObjectId::new("antenna").expect("id");
     let every = [
-        Command::Connect { profile: "operator".into(), secret: None },
+        Command::Connect { profile: "operator".into(), secret: None, resume: None },
         Command::Disconnect,
         Command::ControlBegin,
+        Command::ControlTake,
         Command::ControlEnd,
         Command::Motion(Motion::Walk { direction: rcp_protocol::WalkDirection::Forward, steps: 1 }),
         Command::Motion(Motion::Turn { direction: rcp_protocol::TurnDirection::Left, degrees: 1.0 }),

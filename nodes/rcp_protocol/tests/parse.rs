@@ -25,8 +25,16 @@ fn object(name: &str) -> ObjectId {
 
 #[test]
 fn connection_commands() {
-    assert_eq!(ok("CONNECT operator s3cret"), Command::Connect { profile: "operator".into(), secret: Some("s3cret".into()) });
-    assert_eq!(ok("connect Observer"), Command::Connect { profile: "observer".into(), secret: None });
+    assert_eq!(ok("CONNECT operator s3cret"), Command::Connect { profile: "operator".into(), secret: Some("s3cret".into()), resume: None });
+    assert_eq!(
+        ok("CONNECT operator s3cret RESUME 5f3a"),
+        Command::Connect { profile: "operator".into(), secret: Some("s3cret".into()), resume: Some("5f3a".into()) }
+    );
+    assert_eq!(ok("connect observer resume 5f3a"), Command::Connect { profile: "observer".into(), secret: None, resume: Some("5f3a".into()) });
+    assert_eq!(err("CONNECT operator RESUME"), ParseError::Missing { command: "CONNECT", expected: "<token> after RESUME" });
+    assert_eq!(err("CONNECT operator s3cret RESUME"), ParseError::Missing { command: "CONNECT", expected: "<token> after RESUME" });
+    assert_eq!(ok("CONTROL TAKE"), Command::ControlTake);
+    assert_eq!(ok("connect Observer"), Command::Connect { profile: "observer".into(), secret: None, resume: None });
     assert_eq!(ok("DISCONNECT"), Command::Disconnect);
     assert_eq!(err("CONNECT"), ParseError::Missing { command: "CONNECT", expected: "<profile>" });
     assert!(matches!(err("CONNECT a b c"), ParseError::Trailing { found, .. } if found == "c"));

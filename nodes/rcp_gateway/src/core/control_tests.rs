@@ -113,7 +113,8 @@ fn every_reply_to_a_tagged_line_carries_its_tag() {
     // The CONNECT reply of a tagged CONNECT, and its transcript line without the secret.
     let t = h.open();
     let out = h.line(t, "CONNECT operator hoap3 #c");
-    assert!(texts(&out, t)[0].ends_with("PROFILE operator CONTROL #c"), "{out:?}");
+    let reply = &texts(&out, t)[0];
+    assert!(reply.contains("PROFILE operator CONTROL TOKEN ") && reply.ends_with(" #c"), "{out:?}");
     assert!(out.iter().any(|a| matches!(a, Action::Received { text, .. } if text == "CONNECT operator *** #c")), "{out:?}");
 }
 

@@ -206,7 +206,7 @@ fn a_certificate_mapped_to_a_profile_stands_for_its_secret_and_nothing_more() {
     );
     let greeting = texts(&out, s);
     assert!(greeting[0].ends_with("; your certificate is profile operator: CONNECT operator"), "{greeting:?}");
-    assert_eq!(texts(&h.line(s, "CONNECT operator"), s), ["OK COMMAND 1 COMPLETED SESSION 1 PROFILE operator CONTROL"]);
+    assert!(texts(&h.line(s, "CONNECT operator"), s)[0].starts_with("OK COMMAND 1 COMPLETED SESSION 1 PROFILE operator CONTROL TOKEN "));
     // A certificate mapped to the observer profile gives no way into the operator's without its secret.
     let (o, _) = certified(&mut h, "CN=bob", Some("observer"));
     let got = replies(&h.line(o, "CONNECT operator"), o);
@@ -228,7 +228,7 @@ fn a_session_whose_certificate_is_revoked_is_told_and_loses_control() {
     let watcher = h.connected("observer");
     h.line(watcher, "SUBSCRIBE CONTROL");
     let mut out = Vec::new();
-    h.core.close_session(s, super::CloseReason::Revoked, &mut out);
+    h.core.close_session(s, super::CloseReason::Revoked, h.now, &mut out);
     assert_eq!(texts(&out, s), ["NOTIFY SESSION CLOSING certificate revoked"]);
     assert!(closed(&out, s));
     assert!(texts(&out, watcher).iter().any(|t| t.contains("CONTROL RELEASED") && t.contains("REVOKED")), "{out:?}");

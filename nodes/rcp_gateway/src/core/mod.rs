@@ -4,7 +4,8 @@
 //!
 //! [`GatewayCore`] reads each line and hands the command to the part that owns it:
 //! - [`contract`]: the values exchanged with the shell ([`Action`], [`RobotRequest`], [`RobotReply`]);
-//! - `sessions`: CONNECT and profiles, the control lock, subscriptions, idle expiry, and the delivery of every line;
+//! - `sessions`: CONNECT and profiles, the control lock, subscriptions, idle expiry, resumption, and the delivery
+//!   of every line;
 //! - `scheduler`: the queue, DIRECT, COMBINE and STOP, and GRAB's strategy dialogue (`scheduler::strategy`);
 //! - `params`: QUERY PARAM and SET through the name map;
 //! - `queries`: QUERY SENSOR, QUERY POSITION and POSITION.
@@ -69,6 +70,7 @@ struct DelayedConnect {
     id: CommandId,
     profile: String,
     secret: Option<String>,
+    resume: Option<String>,
 }
 
 /// The gateway's state. Every method appends what must happen to `out`, in order.
@@ -183,11 +185,10 @@ impl GatewayCore {
         self.sessions.set_robot_time(view.robot_time_ns());
     }
 
-    /// One framed line (or overlong report) from a session.
-    pub fn on_line(&mut self, session: SessionId, event: FrameEvent, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
-        if !self.sessions.contains(session) {
-            return;
-        }
+    /// One framed line (or overlong report) from a connection: its session's, or nobody's once the session moved
+    /// to another connection (`sessions`, on resuming).
+    pub fn on_line(&mut self, connection: SessionId, event: FrameEvent, now: Instant, view: &dyn RobotView, out: &mut Vec<Action>) {
+        let Some(session) = self.sessions.session_of(connection) else { return };
         self.sessions.set_robot_time(view.robot_time_ns());
         self.scheduler.set_time(None, Some(now));
         let id = CommandId(self.next_command);
@@ -195,7 +196,7 @@ impl GatewayCore {
         let bytes = match event {
             FrameEvent::Overlong { len } => {
                 self.sessions.received(session, id, None, now);
-                out.push(Action::Received { session, command: id, text: format!("<line of {len}+ bytes discarded>") });
+                out.push(Action::Received { session: connection, command: id, text: format!("<line of {len}+ bytes discarded>") });
                 let text = format!("line over {} bytes, discarded up to its newline", self.config.max_line_bytes);
                 self.sessions.reply(out, session, Reply::ko(id, KoCode::LineTooLong, text));
                 return;
@@ -213,7 +214,7 @@ impl GatewayCore {
             std::borrow::Cow::Borrowed(line) => (line.to_owned(), false),
             std::borrow::Cow::Owned(redacted) => (redacted, true),
         };
-        out.push(Action::Received { session, command: id, text });
+        out.push(Action::Received { session: connection, command: id, text });
         if self.shutting_down {
             self.sessions.reply(out, session, Reply::ko(id, KoCode::ShuttingDown, "the gateway is shutting down"));
             return;
@@ -233,9 +234,14 @@ impl GatewayCore {
         }
     }
 
-    /// The connection of a session ended, or the server dropped it.
-    pub fn close_session(&mut self, session: SessionId, reason: CloseReason, out: &mut Vec<Action>) {
-        self.sessions.close(session, reason, out);
+    /// A connection ended, or the server dropped it: a connected session is kept for `resume_grace_s` (see
+    /// `sessions`), unless its certificate was revoked. A connection whose session moved on changes nothing.
+    pub fn close_session(&mut self, connection: SessionId, reason: CloseReason, now: Instant, out: &mut Vec<Action>) {
+        let Some(session) = self.sessions.session_of(connection) else { return };
+        match reason {
+            CloseReason::Dropped | CloseReason::Overflow => self.sessions.connection_lost(session, reason, now, out),
+            _ => self.sessions.close(session, reason, out),
+        }
     }
 
     /// An answer from the robot (`view`: where the robot is now, for what a guarded motion's end reports).
@@ -278,12 +284,14 @@ impl GatewayCore {
         self.scheduler.set_time(None, Some(now));
         self.sessions.close_idle(now, out);
         self.sessions.close_unauthenticated(now, out);
+        self.sessions.expire_detached(now, out);
         if self.delayed.iter().any(|d| d.due <= now) {
             let (due, later): (Vec<_>, Vec<_>) = std::mem::take(&mut self.delayed).into_iter().partition(|d| d.due <= now);
             self.delayed = later;
             for d in due {
                 if self.sessions.contains(d.session) {
-                    if let Err(Refusal { code, text }) = self.check_secret(d.session, d.id, &d.profile, d.secret.as_deref(), now, out) {
+                    let (profile, secret, resume) = (&d.profile, d.secret.as_deref(), d.resume.as_deref());
+                    if let Err(Refusal { code, text }) = self.check_secret(d.session, d.id, profile, secret, resume, now, out) {
                         self.sessions.reply(out, d.session, Reply::ko(d.id, code, text));
                     }
                 }
@@ -297,7 +305,10 @@ impl GatewayCore {
     pub fn next_deadline(&self) -> Option<Instant> {
         let delayed = self.delayed.iter().map(|d| d.due).min();
         let timed = self.scheduler.next_timed_check();
-        [self.scheduler.next_choice_deadline(), self.sessions.idle_check(), self.sessions.auth_check(), delayed, timed]
+        let sessions = [self.sessions.idle_check(), self.sessions.auth_check(), self.sessions.resume_check()];
+        [self.scheduler.next_choice_deadline(), delayed, timed]
+            .into_iter()
+            .chain(sessions)
             .into_iter()
             .flatten()
             .min()
@@ -311,6 +322,7 @@ impl GatewayCore {
         id: CommandId,
         profile: String,
         secret: Option<String>,
+        resume: Option<String>,
         now: Instant,
         out: &mut Vec<Action>,
     ) -> Result<(), Refusal> {
@@ -322,11 +334,11 @@ impl GatewayCore {
             if let Some(due) = self.penalties.admit(peer.ip(), now) {
                 let delay_s = due.saturating_duration_since(now).as_secs_f64();
                 warn!(%peer, session = session.0, delay_s, "CONNECT from an address with bad secrets; answered after a delay");
-                self.delayed.push(DelayedConnect { due, session, id, profile, secret });
+                self.delayed.push(DelayedConnect { due, session, id, profile, secret, resume });
                 return Ok(());
             }
         }
-        self.check_secret(session, id, &profile, secret.as_deref(), now, out)
+        self.check_secret(session, id, &profile, secret.as_deref(), resume.as_deref(), now, out)
     }
 
     fn check_secret(
@@ -335,11 +347,12 @@ impl GatewayCore {
         id: CommandId,
         profile: &str,
         secret: Option<&str>,
+        resume: Option<&str>,
         now: Instant,
         out: &mut Vec<Action>,
     ) -> Result<(), Refusal> {
         let Some(peer) = self.sessions.peer(session) else { return Ok(()) };
-        match self.sessions.connect(session, id, profile, secret, out)? {
+        match self.sessions.connect(session, id, profile, secret, resume, now, out)? {
             Connected::Verified => self.penalties.succeeded(peer.ip()),
             Connected::Open => {}
             Connected::BadSecret => {
@@ -371,7 +384,7 @@ impl GatewayCore {
     ) -> Result<(), Refusal> {
         let sessions = &mut self.sessions;
         match command {
-            Command::Connect { profile, secret } => self.connect(session, id, profile, secret, now, out),
+            Command::Connect { profile, secret, resume } => self.connect(session, id, profile, secret, resume, now, out),
             Command::Disconnect => {
                 sessions.reply(out, session, Reply::completed(id, None));
                 sessions.close(session, CloseReason::Disconnect, out);
@@ -379,6 +392,7 @@ impl GatewayCore {
             }
             _ if !sessions.is_connected(session) => Err(Refusal::new(KoCode::NotConnected, "CONNECT <profile> [<secret>] first")),
             Command::ControlBegin => sessions.control_begin(session, id, out),
+            Command::ControlTake => sessions.control_take(session, id, out),
             Command::ControlEnd => sessions.control_end(session, id, out),
             Command::Motion(motion) => self.queue_motion(session, id, motion, None, None, view, out),
             Command::Guarded { motion, guard } => self.queue_motion(session, id, motion, Some(guard), None, view, out),
@@ -546,5 +560,7 @@ fn ko_body(error: &RobotError) -> ReplyBody {
 mod control_tests;
 #[cfg(test)]
 mod limit_tests;
+#[cfg(test)]
+mod resume_tests;
 #[cfg(test)]
 mod tests;

@@ -1,5 +1,13 @@
 //! Sessions and who may do what: greeting, CONNECT with profile and secret, the control lock, subscriptions, idle
-//! expiry, and the delivery of every line to a session in the order its replies are due.
+//! expiry, resumption, and the delivery of every line to a session in the order its replies are due.
+//!
+//! Sessions and connections: a session is first served on the connection it was opened on (same id). When the
+//! connection of a connected session ends without DISCONNECT, the session is *detached*: it keeps its lock,
+//! subscriptions and commands for `resume_grace_s`, and the lines addressed to it are kept (at most
+//! `resume_buffer_lines`, the oldest dropped first). `CONNECT <profile> [<secret>] RESUME <token>` on a new
+//! connection re-attaches it: the new connection's lines are the session's from then on, and the kept lines
+//! follow the reply. A session is resumed from a connection that is still open too (a half-open socket the
+//! gateway has not noticed yet): that connection is closed. A connection whose session moved on is ignored.
 //!
 //! Limits on sessions that have not authenticated (rules):
 //! 1. At most [`GatewayConfig::max_unauthenticated`] (half the slots) at once: a new connection beyond them closes
@@ -19,6 +27,7 @@ use rcp_protocol::encode::{self, Greeting, Notification, Reply, ReplyBody};
 use rcp_protocol::{ClientTag, CommandId, KoCode, NotificationKind, NotificationSet};
 
 use super::{Action, Certificate, CloseReason, Refusal, SessionId};
+use rand::RngCore as _;
 use crate::config::GatewayConfig;
 use crate::reply_order::ReplyOrder;
 
@@ -31,6 +40,19 @@ pub(super) enum Connected {
     Open,
     /// `BAD_SECRET` was answered (and the session perhaps closed).
     BadSecret,
+}
+
+/// A connected session whose connection is gone, kept for `CONNECT ... RESUME <token>`.
+#[derive(Debug)]
+struct Detached {
+    /// When its grace period ends.
+    until: Instant,
+    /// The lines addressed to it since, oldest first, with the command each is about (for the transcript).
+    missed: VecDeque<(Option<CommandId>, String)>,
+    /// Lines dropped from the front of `missed` to keep it within `resume_buffer_lines`.
+    dropped: u64,
+    /// How its connection ended: the `CONTROL RELEASED` reason if the grace period runs out.
+    reason: CloseReason,
 }
 
 #[derive(Debug)]
@@ -47,6 +69,30 @@ struct Session {
     order: ReplyOrder,
     /// The client tags of the session's commands not yet finally answered: every line about one ends with it.
     tags: HashMap<CommandId, ClientTag>,
+    /// The connection (the server's id for it) the session's lines go to: its own at first, the one it resumed
+    /// on later; `None` while detached.
+    connection: Option<SessionId>,
+    /// Set while the session waits to be resumed.
+    detached: Option<Detached>,
+    /// What `RESUME` must give, once connected (a new one at each resume).
+    token: Option<String>,
+}
+
+impl Session {
+    /// Sends a line that is due, or keeps it while the session is detached.
+    fn emit(&mut self, session: SessionId, command: Option<CommandId>, text: String, keep: usize, out: &mut Vec<Action>) {
+        match (self.connection, &mut self.detached) {
+            (Some(connection), _) => out.push(Action::Send { session: connection, command, text }),
+            (None, Some(detached)) => {
+                if detached.missed.len() >= keep {
+                    detached.missed.pop_front();
+                    detached.dropped += 1;
+                }
+                detached.missed.push_back((command, text));
+            }
+            (None, None) => tracing::debug!(session = session.0, "line for a session without connection dropped"),
+        }
+    }
 }
 
 /// Every open session, the control lock, and the only way lines reach a session.
@@ -64,6 +110,10 @@ pub(super) struct Sessions {
     unauthenticated: VecDeque<(Instant, SessionId)>,
     /// The robot's clock now (ns since the epoch), for the sessions that asked for `SUBSCRIBE TIME`.
     robot_time_ns: Option<i64>,
+    /// Connections serving a session they resumed (connection -> session).
+    resumed_on: HashMap<SessionId, SessionId>,
+    /// No detached session's grace period ends before this (a lower bound, like `idle_check`).
+    resume_check: Option<Instant>,
 }
 
 impl Sessions {
@@ -76,7 +126,28 @@ impl Sessions {
             idle_check: None,
             unauthenticated: VecDeque::new(),
             robot_time_ns: None,
+            resumed_on: HashMap::new(),
+            resume_check: None,
         }
+    }
+
+    /// The session a connection's lines belong to: its own, or the one it resumed. `None` for a connection whose
+    /// session moved to another connection (its late lines and its close are ignored) or that is closed.
+    pub(super) fn session_of(&self, connection: SessionId) -> Option<SessionId> {
+        if let Some(session) = self.resumed_on.get(&connection) {
+            return Some(*session);
+        }
+        self.open.get(&connection).filter(|s| s.connection == Some(connection)).map(|_| connection)
+    }
+
+    /// When the earliest grace period of a detached session may end.
+    pub(super) fn resume_check(&self) -> Option<Instant> {
+        self.resume_check
+    }
+
+    /// Sessions waiting to be resumed.
+    pub(super) fn detached_count(&self) -> usize {
+        self.open.values().filter(|s| s.detached.is_some()).count()
     }
 
     /// The robot's clock now: what lines made from here on are stamped with.
@@ -133,8 +204,9 @@ impl Sessions {
         }
     }
 
+    /// Sessions with a connection (detached ones are not counted).
     pub(super) fn len(&self) -> usize {
-        self.open.len()
+        self.open.values().filter(|s| s.connection.is_some()).count()
     }
 
     pub(super) fn controller(&self) -> Option<SessionId> {
@@ -172,6 +244,9 @@ impl Sessions {
             last_input: now,
             order: Default::default(),
             tags: HashMap::new(),
+            connection: Some(session),
+            detached: None,
+            token: None,
         };
         self.open.insert(session, state);
         self.unauthenticated.push_back((now + self.config.auth_timeout(), session));
@@ -216,13 +291,71 @@ impl Sessions {
         if let Some(reason) = told {
             self.send(out, session, None, Notification::SessionClosing { reason: reason.into() }.to_string());
         }
-        if self.open.remove(&session).is_none() {
-            return;
-        }
+        let Some(state) = self.open.remove(&session) else { return };
         if self.lock == Some(session) {
             self.release(session, reason.word(), out);
         }
-        out.push(Action::Close { session });
+        if let Some(connection) = state.connection {
+            self.resumed_on.remove(&connection);
+            out.push(Action::Close { session: connection });
+        }
+    }
+
+    /// The connection of `session` ended without DISCONNECT (dropped, idle, not reading). A connected session is
+    /// detached for `resume_grace_s`, keeping its lock; any other ends. Beyond `max_sessions` detached sessions,
+    /// the one whose grace ends first ends now.
+    pub(super) fn connection_lost(&mut self, session: SessionId, reason: CloseReason, now: Instant, out: &mut Vec<Action>) {
+        let grace = self.config.resume_grace();
+        let resumable = !grace.is_zero() && self.open.get(&session).is_some_and(|s| s.profile.is_some() && s.detached.is_none());
+        if !resumable {
+            return self.close(session, reason, out);
+        }
+        if reason == CloseReason::IdleTimeout {
+            let text = format!("idle timeout; RESUME within {} s keeps the session", self.config.resume_grace_s);
+            self.send(out, session, None, Notification::SessionClosing { reason: text }.to_string());
+        }
+        let Some(state) = self.open.get_mut(&session) else { return };
+        if let Some(connection) = state.connection.take() {
+            self.resumed_on.remove(&connection);
+            out.push(Action::Close { session: connection });
+        }
+        let until = now + grace;
+        state.detached = Some(Detached { until, missed: VecDeque::new(), dropped: 0, reason });
+        self.resume_check = Some(self.resume_check.map_or(until, |at| at.min(until)));
+        tracing::info!(session = session.0, reason = reason.word(), grace_s = self.config.resume_grace_s, "session detached; it may resume");
+        while self.detached_count() > self.config.max_sessions {
+            let first = self.open.iter().filter_map(|(id, s)| s.detached.as_ref().map(|d| (d.until, *id))).min();
+            let Some((_, oldest)) = first else { break };
+            self.end_detached(oldest, out);
+        }
+    }
+
+    /// Ends the detached sessions whose grace period is over: their lock is released (with the reason their
+    /// connection ended) and their kept lines dropped.
+    pub(super) fn expire_detached(&mut self, now: Instant, out: &mut Vec<Action>) {
+        if self.resume_check.is_none_or(|at| at > now) {
+            return;
+        }
+        let expired: Vec<SessionId> = self
+            .open
+            .iter()
+            .filter(|(_, s)| s.detached.as_ref().is_some_and(|d| d.until <= now))
+            .map(|(id, _)| *id)
+            .collect();
+        for session in expired {
+            self.end_detached(session, out);
+        }
+        self.resume_check = self.open.values().filter_map(|s| s.detached.as_ref().map(|d| d.until)).min();
+    }
+
+    fn end_detached(&mut self, session: SessionId, out: &mut Vec<Action>) {
+        let Some(state) = self.open.remove(&session) else { return };
+        let reason = state.detached.as_ref().map_or(CloseReason::Dropped, |d| d.reason);
+        let kept = state.detached.as_ref().map_or(0, |d| d.missed.len());
+        tracing::info!(session = session.0, lines = kept, "detached session not resumed in time; ended");
+        if self.lock == Some(session) {
+            self.release(session, reason.word(), out);
+        }
     }
 
     /// Closes every session, for shutdown.
@@ -239,12 +372,16 @@ impl Sessions {
             return;
         }
         let idle = self.config.idle_timeout();
-        let expired: Vec<SessionId> =
-            self.open.iter().filter(|(_, s)| now.duration_since(s.last_input) >= idle).map(|(id, _)| *id).collect();
+        let expired: Vec<SessionId> = self
+            .open
+            .iter()
+            .filter(|(_, s)| s.connection.is_some() && now.duration_since(s.last_input) >= idle)
+            .map(|(id, _)| *id)
+            .collect();
         for session in expired {
-            self.close(session, CloseReason::IdleTimeout, out);
+            self.connection_lost(session, CloseReason::IdleTimeout, now, out);
         }
-        self.idle_check = self.open.values().map(|s| s.last_input + idle).min();
+        self.idle_check = self.open.values().filter(|s| s.connection.is_some()).map(|s| s.last_input + idle).min();
     }
 
     fn needs_no_secret(&self, profile: &str) -> bool {
@@ -255,13 +392,16 @@ impl Sessions {
         self.open.get(&session).is_some_and(|s| s.profile.is_some())
     }
 
-    /// CONNECT: a known profile, with its secret when it has one, once per session.
+    /// CONNECT: a known profile, with its secret when it has one, once per session; with `resume`, the session is
+    /// the detached (or still attached) one that token was given to, and `session` is only the connection's shell.
     pub(super) fn connect(
         &mut self,
         session: SessionId,
         id: CommandId,
         profile: &str,
         secret: Option<&str>,
+        resume: Option<&str>,
+        now: Instant,
         out: &mut Vec<Action>,
     ) -> Result<Connected, Refusal> {
         let Some(state) = self.open.get(&session) else { return Ok(Connected::BadSecret) };
@@ -281,12 +421,14 @@ impl Sessions {
                 return Ok(Connected::BadSecret);
             }
         }
+        let connected = if config.secret.is_some() || certified { Connected::Verified } else { Connected::Open };
         if config.secret.is_none() && !certified {
+            // Sessions waiting to be resumed hold no connection: they are not counted (until resumed).
             let max = self.config.max_open_profile_sessions();
             let open = self
                 .open
                 .values()
-                .filter(|s| s.certified != s.profile && s.profile.as_ref().is_some_and(|p| self.needs_no_secret(p)))
+                .filter(|s| s.connection.is_some() && s.certified != s.profile && s.profile.as_ref().is_some_and(|p| self.needs_no_secret(p)))
                 .count();
             if open >= max {
                 return Err(Refusal::new(
@@ -295,24 +437,80 @@ impl Sessions {
                 ));
             }
         }
+        if let Some(token) = resume {
+            self.resume(session, id, profile, token, now, out)?;
+            return Ok(connected);
+        }
         let may_control = config.may_control;
-        let connected = if config.secret.is_some() || certified { Connected::Verified } else { Connected::Open };
+        let token = new_token();
         if let Some(state) = self.open.get_mut(&session) {
             state.profile = Some(profile.to_owned());
             state.may_control = may_control;
+            state.token = Some(token.clone());
         }
         let role = if may_control { "CONTROL" } else { "QUERY" };
-        self.reply(out, session, Reply::completed(id, Some(format!("SESSION {} PROFILE {profile} {role}", session.0))));
+        let result = format!("SESSION {} PROFILE {profile} {role} TOKEN {token}", session.0);
+        self.reply(out, session, Reply::completed(id, Some(result)));
         Ok(connected)
+    }
+
+    /// `CONNECT ... RESUME <token>` from the connection of `shell` (authenticated for `profile` already): the
+    /// session given that token moves to this connection, with a new token, and its kept lines follow the reply.
+    fn resume(&mut self, shell: SessionId, id: CommandId, profile: &str, token: &str, now: Instant, out: &mut Vec<Action>) -> Result<(), Refusal> {
+        let target = self
+            .open
+            .iter()
+            .filter(|(other, s)| **other != shell && s.profile.as_deref() == Some(profile))
+            .find(|(_, s)| s.token.as_deref().is_some_and(|t| same_secret(token, t)))
+            .map(|(other, _)| *other);
+        let Some(target) = target else {
+            let text = format!(
+                "no session of profile {profile} to resume with that token: never given, resumed already, or its grace of {} s is over; CONNECT without RESUME opens a new one",
+                self.config.resume_grace_s
+            );
+            return Err(Refusal::new(KoCode::UnknownSession, text));
+        };
+        let Some(shell_state) = self.open.get(&shell) else { return Ok(()) };
+        let (peer, certified, connection) = (shell_state.peer, shell_state.certified.clone(), shell_state.connection);
+        let Some(connection) = connection else { return Ok(()) };
+        let token = new_token();
+        let Some(state) = self.open.get_mut(&target) else { return Ok(()) };
+        // A session still attached (its old socket half-open, not noticed yet) leaves that connection.
+        let old = state.connection.replace(connection);
+        let detached = state.detached.take();
+        state.peer = peer;
+        state.certified = certified;
+        state.last_input = now;
+        state.token = Some(token.clone());
+        let role = if state.may_control { "CONTROL" } else { "QUERY" };
+        if let Some(old) = old {
+            self.resumed_on.remove(&old);
+            out.push(Action::Close { session: old });
+            tracing::info!(session = target.0, connection = old.0, "session resumed from another connection; the old one is closed");
+        }
+        self.resumed_on.insert(connection, target);
+        let (missed, dropped) = detached.map_or((VecDeque::new(), 0), |d| (d.missed, d.dropped));
+        let mut result = format!("SESSION {} PROFILE {profile} {role} TOKEN {token} RESUMED {}", target.0, missed.len());
+        if dropped > 0 {
+            result.push_str(&format!(" DROPPED {dropped}"));
+        }
+        // The reply goes out through the shell (it knows the CONNECT's tag and place), which then goes.
+        self.reply(out, shell, Reply::completed(id, Some(result)));
+        self.open.remove(&shell);
+        tracing::info!(session = target.0, connection = connection.0, lines = missed.len(), dropped, "session resumed");
+        for (command, text) in missed {
+            out.push(Action::Send { session: connection, command, text });
+        }
+        self.resume_check = self.open.values().filter_map(|s| s.detached.as_ref().map(|d| d.until)).min();
+        self.idle_check = Some(self.idle_check.map_or(now + self.config.idle_timeout(), |d| d.min(now + self.config.idle_timeout())));
+        Ok(())
     }
 
     /// CONTROL BEGIN: takes the lock when nobody holds it, and tells the others.
     pub(super) fn control_begin(&mut self, session: SessionId, id: CommandId, out: &mut Vec<Action>) -> Result<(), Refusal> {
         self.may_control(session)?;
         match self.lock {
-            Some(holder) if holder != session => {
-                return Err(Refusal::new(KoCode::Locked, format!("session {} holds control", holder.0)));
-            }
+            Some(holder) if holder != session => return Err(self.locked(holder)),
             Some(_) => self.reply(out, session, Reply::completed(id, Some("already in control".into()))),
             None => {
                 self.lock = Some(session);
@@ -322,6 +520,27 @@ impl Sessions {
                 self.notify(out, Some(session), None, &taken);
             }
         }
+        Ok(())
+    }
+
+    /// CONTROL TAKE: takes the lock whoever holds it (a session waiting to resume included), for profiles that
+    /// may; the session that held it is told, whatever it subscribed to (kept for it if it is detached).
+    pub(super) fn control_take(&mut self, session: SessionId, id: CommandId, out: &mut Vec<Action>) -> Result<(), Refusal> {
+        self.may_control(session)?;
+        let profile = self.open.get(&session).and_then(|s| s.profile.clone()).unwrap_or_default();
+        if !self.config.profiles.get(&profile).is_some_and(|p| p.may_take_control) {
+            return Err(Refusal::new(KoCode::Forbidden, format!("profile {profile} may not take control from another session; CONTROL BEGIN")));
+        }
+        let Some(holder) = self.lock.filter(|holder| *holder != session) else {
+            return self.control_begin(session, id, out);
+        };
+        self.lock = Some(session);
+        tracing::warn!(session = session.0, from = holder.0, "control taken from another session");
+        let taken_by = Notification::ControlTakenBy { session: session.0, profile: profile.clone() };
+        self.send(out, holder, None, taken_by.to_string());
+        self.reply(out, session, Reply::completed(id, Some(format!("TAKEN FROM {}", holder.0))));
+        let taken = Notification::ControlTaken { session: session.0, profile };
+        self.notify_all_but(out, &[session, holder], None, &taken);
         Ok(())
     }
 
@@ -358,9 +577,21 @@ impl Sessions {
         self.may_control(session)?;
         match self.lock {
             Some(holder) if holder == session => Ok(()),
-            Some(holder) => Err(Refusal::new(KoCode::Locked, format!("session {} holds control", holder.0))),
+            Some(holder) => Err(self.locked(holder)),
             None => Err(Refusal::new(KoCode::NotInControl, "CONTROL BEGIN first")),
         }
+    }
+
+    /// `LOCKED`: who holds control, and whether it waits to be resumed.
+    fn locked(&self, holder: SessionId) -> Refusal {
+        let text = match self.open.get(&holder).and_then(|s| s.detached.as_ref()) {
+            Some(_) => format!(
+                "session {} holds control; its connection dropped and it may resume within {} s (CONTROL TAKE takes it now)",
+                holder.0, self.config.resume_grace_s
+            ),
+            None => format!("session {} holds control", holder.0),
+        };
+        Refusal::new(KoCode::Locked, text)
     }
 
     /// SUBSCRIBE / UNSUBSCRIBE: changes the kinds of notification the session receives and says which it has.
@@ -385,14 +616,19 @@ impl Sessions {
         command: Option<CommandId>,
         notification: &Notification,
     ) {
+        self.notify_all_but(out, except.as_slice(), command, notification);
+    }
+
+    fn notify_all_but(&mut self, out: &mut Vec<Action>, except: &[SessionId], command: Option<CommandId>, notification: &Notification) {
         let kind = notification.kind();
         let text = notification.to_string();
+        let keep = self.config.resume_buffer_lines;
         for (session, state) in &mut self.open {
             let wanted = state.profile.is_some() && kind.is_none_or(|k| state.subscriptions.contains(k));
-            if wanted && Some(*session) != except {
+            if wanted && !except.contains(session) {
                 let text = stamped(state, self.robot_time_ns, tagged(state, command, text.clone()));
                 for (command, text) in state.order.deliver(command, text) {
-                    out.push(Action::Send { session: *session, command, text });
+                    state.emit(*session, command, text, keep, out);
                 }
             }
         }
@@ -410,11 +646,13 @@ impl Sessions {
     }
 
     pub(super) fn send(&mut self, out: &mut Vec<Action>, session: SessionId, command: Option<CommandId>, text: String) {
-        // Replies to a closed session go nowhere: its motions still run and end (supervisory control).
+        // Replies to a closed session go nowhere: its motions still run and end (supervisory control). A detached
+        // session keeps them for its resume.
+        let keep = self.config.resume_buffer_lines;
         if let Some(state) = self.open.get_mut(&session) {
             let text = stamped(state, self.robot_time_ns, tagged(state, command, text));
             for (command, text) in state.order.deliver(command, text) {
-                out.push(Action::Send { session, command, text });
+                state.emit(session, command, text, keep, out);
             }
         }
     }
@@ -436,6 +674,13 @@ fn tagged(state: &Session, command: Option<CommandId>, text: String) -> String {
         Some(tag) => format!("{text} {tag}"),
         None => text,
     }
+}
+
+/// A resume token: 128 random bits, in hex.
+fn new_token() -> String {
+    let mut bytes = [0u8; 16];
+    rand::rng().fill_bytes(&mut bytes);
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Compares without stopping at the first difference, so timing does not reveal how much of a guess was right.

@@ -181,7 +181,9 @@ fn connect_profiles_and_secrets() {
     assert_eq!(ko_code(&h.line(s, "CONNECT operator"), s), KoCode::BadSecret);
     assert_eq!(ko_code(&h.line(s, "CONNECT operator wrong"), s), KoCode::BadSecret);
     let out = h.line(s, "CONNECT operator hoap3");
-    assert_eq!(replies(&out, s)[0].1, ReplyBody::Completed(Some(format!("SESSION {} PROFILE operator CONTROL", s.0))));
+    let ReplyBody::Completed(Some(result)) = &replies(&out, s)[0].1 else { panic!("{out:?}") };
+    let token = result.strip_prefix(&format!("SESSION {} PROFILE operator CONTROL TOKEN ", s.0)).expect(result);
+    assert!(token.len() == 32 && token.bytes().all(|b| b.is_ascii_hexdigit()), "{token}");
     // The secret never reaches the transcript.
     assert!(out.iter().any(|a| matches!(a, Action::Received { text, .. } if text == "CONNECT operator ***")));
     assert!(!format!("{out:?}").contains("hoap3"));
@@ -205,7 +207,8 @@ fn observer_may_only_query() {
 
 #[test]
 fn control_lock_is_exclusive_and_released_on_end_and_close() {
-    let mut h = Harness::new(config());
+    // Without a resume grace, a dropped connection ends its session at once (resume_tests: with one).
+    let mut h = Harness::new(GatewayConfig { resume_grace_s: 0.0, ..config() });
     let a = h.controlling();
     let b = h.connected("operator");
     let out = h.line(b, "CONTROL BEGIN");
@@ -220,7 +223,7 @@ fn control_lock_is_exclusive_and_released_on_end_and_close() {
     assert_eq!(texts(&out, a), vec![format!("NOTIFY CONTROL TAKEN {} operator", b.0)]);
     assert_eq!(h.core.controller(), Some(b));
     let mut out = Vec::new();
-    h.core.close_session(b, CloseReason::Dropped, &mut out);
+    h.core.close_session(b, CloseReason::Dropped, h.now, &mut out);
     assert_eq!(h.core.controller(), None);
     assert_eq!(texts(&out, a), vec![format!("NOTIFY CONTROL RELEASED {} DROPPED", b.0)]);
     // Without the lock, motions say so.
@@ -585,7 +588,8 @@ fn progress_is_throttled_per_motion() {
 
 #[test]
 fn idle_sessions_are_closed_and_lose_control() {
-    let mut h = Harness::new(config());
+    // With no resume grace (resume_tests: the idle session waits for its resume).
+    let mut h = Harness::new(GatewayConfig { resume_grace_s: 0.0, ..config() });
     let a = h.controlling();
     let b = h.connected("observer");
     h.now += Duration::from_secs(30);

@@ -34,6 +34,7 @@ function openWs() {
   const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
   ws.binaryType = 'arraybuffer';
   ws.onopen = () => {
+    S.list = null;
     S.wsRetryMs = 500;
     badge('hmi-state', 'HMI: connected', 'ok');
     // A page that was connected asks again after the HMI came back.
@@ -82,7 +83,12 @@ function onHello(m) {
 }
 
 function onLink(m) {
-  if (m.phase === 'connected' && S.phase !== 'connected') S.conn++;
+  // Command rows are keyed by list and index: a resumed session keeps its list, a new session starts one (and
+  // so does a new HMI process, whose lists count from 1 again: `S.list` is forgotten when the socket reopens).
+  if (m.commands !== S.list) {
+    S.list = m.commands;
+    S.conn++;
+  }
   S.phase = m.phase;
   const cls = { connected: 'ok', connecting: 'warn', reconnecting: 'bad', disconnected: '' }[m.phase];
   const extra = m.phase === 'reconnecting' ? ` (attempt ${m.attempt}: ${m.detail})` : (m.detail ? ` (${m.detail})` : '');
