@@ -147,7 +147,9 @@ class Operator(RcpClient):
         with self.cond:
             both = [(t, "C", l) for t, l in self.sent] + [(t, "S", l) for t, l in self.lines]
         masked = lambda l: re.sub(r"^(CONNECT \S+) \S+$", r"\1 ***", l, flags=re.I)
-        return [f"{t - t0:6.1f} {d}: {masked(l) if d == 'C' else l}" for t, d, l in sorted(both)]
+        # A resume token stands for the session: shown as the gateway's transcript writes it.
+        untokened = lambda l: re.sub(r" TOKEN [0-9a-f]{32}\b", " TOKEN ***", l)
+        return [f"{t - t0:6.1f} {d}: {masked(l) if d == 'C' else untokened(l)}" for t, d, l in sorted(both)]
 
 
 def rtt() -> float:
@@ -395,7 +397,7 @@ def test_grab_and_drop_through_the_strategy_dialogue(mission):
     op = Operator(m["relay_port"], "operator")
     try:
         for line, end in ((f"CONNECT operator {SECRET}", "CONTROL"), ("CONTROL BEGIN", "COMPLETED")):
-            assert op.call(line, 3 * rtt()).endswith(end)
+            assert op.call(line, 3 * rtt()).split(" TOKEN ")[0].endswith(end)
         start = truth.object("antenna")
         grab_through_the_dialogue(op, "right_arm")
         held = truth.object("antenna")
@@ -526,6 +528,7 @@ def test_the_committed_walkthrough_has_the_shape_the_mission_writes():
             assert m, f"not a transcript line: {l!r}"
             if m.group(1) == "S":
                 assert follows_grammar(m.group(2)), f"off today's grammar: {l!r}"
+                assert not re.search(r"[0-9a-f]{32}", m.group(2)), f"a token not masked: {l!r}"
             elif m.group(2).upper().startswith("CONNECT "):
                 assert m.group(2).endswith(" ***") or len(m.group(2).split()) == 2, f"secret not masked: {l!r}"
     sessions = json.loads(sections[-1].split("```")[1])

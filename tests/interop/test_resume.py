@@ -2,7 +2,7 @@
 3 s each way: a socket closed mid-walk loses nothing. The walk goes on while nobody is connected, the session
 keeps control, and `CONNECT ... RESUME <token>` on a new connection gets the walk's COMPLETED (with its client
 tag) that the gateway kept; `CONTROL TAKE` from another operator moves the lock and the holder is told; and the
-terminal client `rcp` resumes by itself when the relay dies under it."""
+terminal client `rcp`, interactive or running a script, resumes by itself when the relay dies under it."""
 import os
 import re
 import signal
@@ -136,3 +136,36 @@ def test_the_terminal_client_resumes_by_itself_when_the_relay_dies(stack, tmp_pa
         tmux("send-keys", "-t", session, "Enter")
     finally:
         subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
+
+
+def test_a_script_resumes_when_the_relay_dies_and_runs_to_its_end(stack, tmp_path):
+    """`rcp --script` through the relay: the relay is killed while the script's walk runs; the script resumes its
+    session, gets the walk's COMPLETED, runs its last line and exits 0."""
+    secret = tmp_path / "operator.secret"
+    secret.write_text(SECRET + "\n")
+    script = tmp_path / "walk.rcp"
+    script.write_text("MOVE WALKING FORWARD 8 STEPS\nQUERY POSITION\n")
+    p = subprocess.Popen([str(binary("rcp")), f"127.0.0.1:{stack['relay_port']}", "--profile", "operator",
+                          "--secret-file", str(secret), "--control", "--script", str(script), "--colour", "never"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    try:
+        out = []
+        deadline = time.monotonic() + 60
+        while not any(re.match(r"^OK COMMAND \d+ STARTED$", l) for l in out):
+            assert time.monotonic() < deadline and p.poll() is None, out
+            out.append(p.stdout.readline().rstrip("\n"))
+        relay = pids_of(stack["procs"].log_of(stack["launcher"]), "delay_relay")[-1]
+        os.kill(relay, signal.SIGKILL)
+        rest, err = p.communicate(timeout=120)
+        out += rest.splitlines()
+        assert p.returncode == 0, (out, err)
+        text = "\n".join(out)
+        assert "resuming the session" in text and re.search(r"TOKEN \*\*\* RESUMED \d+ #resume", text), text
+        walk = next(m.group(1) for l in out if (m := re.match(r"^OK COMMAND (\d+) STARTED$", l)))
+        assert re.search(rf"^OK COMMAND {walk} COMPLETED( AT \S+ \S+ \S+)?$", text, flags=re.M), text
+        assert re.search(r"^OK COMMAND \d+ COMPLETED POSITION ", text, flags=re.M), text
+        assert SECRET not in text + err and not re.search(r"[0-9a-f]{32}", text), text
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()

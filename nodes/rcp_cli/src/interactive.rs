@@ -3,13 +3,12 @@
 //! `help` is answered by the console itself, from the protocol's grammar table.
 //!
 //! When the connection drops after a CONNECT was answered, the console reconnects (waits of 0.5 s doubling to
-//! 5 s, for as long as the gateway keeps dropped sessions, `RESUME_FOR`) and resumes the session
+//! 5 s, for as long as the gateway keeps dropped sessions, [`resume::RESUME_FOR`]) and resumes the session
 //! ([`crate::resume`]): lines typed meanwhile are refused, not queued, since the operator decides what to send
 //! once the session is back.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
-use std::time::{Duration, Instant};
 
 use rustyline::completion::{Completer, Pair};
 use rustyline::error::ReadlineError;
@@ -20,9 +19,9 @@ use rustyline::validate::Validator;
 use rustyline::{CompletionType, Editor, ExternalPrinter, Helper};
 
 use crate::complete::{self, Seen};
-use crate::conn::{Connection, ServerEvent, TlsOptions};
+use crate::conn::{Connection, ServerEvent};
 use crate::help::{self, ConsoleLine};
-use crate::resume::Resume;
+use crate::resume::{self, Resume, Target};
 use crate::secret::redact;
 use crate::style;
 use crate::CliError;
@@ -34,23 +33,10 @@ const HELP: &str = "Type RCP commands (CONNECT operator <secret>, CONTROL BEGIN,
 help: the commands; Tab: complete. Up/down: history (a CONNECT is kept there with its secret as ***). \
 /quit or Ctrl-D: leave. Ctrl-C: clear the line.";
 
-/// How long a dropped session is worth resuming: the gateway's default `resume_grace_s`.
-const RESUME_FOR: Duration = Duration::from_secs(300);
-const RETRY_FIRST: Duration = Duration::from_millis(500);
-const RETRY_MAX: Duration = Duration::from_secs(5);
-
 /// A gateway line as the console prints it: the resume token stands for the session, so it is not shown (the
 /// console keeps it for the resume).
 fn shown(line: &str) -> std::borrow::Cow<'_, str> {
     rcp_protocol::redact::redact_token(line)
-}
-
-/// Where the console connects, for reconnecting.
-#[derive(Debug, Clone)]
-pub struct Target {
-    pub addr: String,
-    pub timeout: Duration,
-    pub tls: Option<TlsOptions>,
 }
 
 /// The line editor's completion hook, over what the session heard (the printer thread feeds it).
@@ -77,7 +63,7 @@ impl Validator for ConsoleHelper {}
 impl Helper for ConsoleHelper {}
 
 /// Runs the console until the operator leaves, or the connection ends with no session to resume (or its resume
-/// fails for [`RESUME_FOR`]). `events` is the connection's; `tx` feeds it, for the connections that replace it.
+/// fails for [`resume::RESUME_FOR`]). `events` is the connection's; `tx` feeds it, for the connections that replace it.
 pub fn run(
     conn: Connection,
     target: Target,
@@ -242,32 +228,19 @@ struct Reconnect {
 
 impl Reconnect {
     /// After the connection ended (`why`): reconnects and sends the resume, unless there is no session to resume,
-    /// the operator leaves, or [`RESUME_FOR`] passes. True once the resume is sent (its answer comes as a line).
+    /// the operator leaves, or [`resume::RESUME_FOR`] passes. True once the resume is sent (its answer comes as a
+    /// line).
     fn resume(&self, why: &str, leaving: &AtomicBool, say: &mut impl FnMut(String)) -> bool {
         let Some(line) = self.resume.lock().ok().and_then(|r| r.line()) else { return false };
         if let Ok(mut c) = self.conn.lock() {
             *c = None;
         }
         say(format!("KO connection ended: {why}; resuming the session (lines typed meanwhile are not sent)"));
-        let until = Instant::now() + RESUME_FOR;
-        let mut wait = RETRY_FIRST;
-        while Instant::now() < until && !leaving.load(Ordering::SeqCst) {
-            std::thread::sleep(wait);
-            match Connection::open_with(&self.target.addr, self.target.timeout, self.target.tls.as_ref(), self.tx.clone()) {
-                Ok(mut c) => {
-                    if c.send_line(&line).is_ok() {
-                        say(format!("connected to {} again; {}", c.peer, redact(&line)));
-                        if let Ok(mut slot) = self.conn.lock() {
-                            *slot = Some(c);
-                        }
-                        return true;
-                    }
-                }
-                Err(e) => say(format!("reconnecting: {e}; next try in {:.1} s", (wait * 2).min(RETRY_MAX).as_secs_f64())),
-            }
-            wait = (wait * 2).min(RETRY_MAX);
+        let Some(c) = resume::reconnect(&self.target, &line, &self.tx, || leaving.load(Ordering::SeqCst), say) else { return false };
+        if let Ok(mut slot) = self.conn.lock() {
+            *slot = Some(c);
         }
-        false
+        true
     }
 }
 

@@ -149,7 +149,7 @@ pub fn run(config: Config) -> Result<Outcome, CliError> {
         let (tx, rx) = mpsc::channel::<conn::ServerEvent>();
         let c = conn::Connection::open_with(&config.addr, config.connect_timeout, config.tls.as_ref(), tx.clone())?;
         eprintln!("connected to {}", c.peer);
-        let target = interactive::Target { addr: config.addr.clone(), timeout: config.connect_timeout, tls: config.tls.clone() };
+        let target = resume::Target { addr: config.addr.clone(), timeout: config.connect_timeout, tls: config.tls.clone() };
         interactive::run(c, target, tx, rx, &config.first_lines(), colour, config.history.clone())?;
         return Ok(Outcome::Done { any_ko: false });
     }

@@ -3,9 +3,55 @@
 //! and sends [`Resume::line`] (`CONNECT <profile> [<secret>] RESUME <token>`): the session goes on with its
 //! control lock and commands, and the lines the gateway kept for it follow the answer.
 
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
 use rcp_protocol::{parse_tagged_line, Command, KoCode};
 
+use crate::conn::{Connection, ServerEvent, TlsOptions};
+use crate::secret::redact;
 use crate::track::session_token;
+
+/// How long a dropped session is worth resuming: the gateway's default `resume_grace_s`.
+pub const RESUME_FOR: Duration = Duration::from_secs(300);
+const RETRY_FIRST: Duration = Duration::from_millis(500);
+const RETRY_MAX: Duration = Duration::from_secs(5);
+
+/// Where the client connects, for reconnecting.
+#[derive(Debug, Clone)]
+pub struct Target {
+    pub addr: String,
+    pub timeout: Duration,
+    pub tls: Option<TlsOptions>,
+}
+
+/// Connects to `target` again (waits of 0.5 s doubling to 5 s, for at most [`RESUME_FOR`] or until `give_up`
+/// says so) and sends `line`, the resume; the new connection's lines go to `events`. `say` hears each attempt.
+pub fn reconnect<E: From<ServerEvent> + Send + 'static>(
+    target: &Target,
+    line: &str,
+    events: &mpsc::Sender<E>,
+    give_up: impl Fn() -> bool,
+    say: &mut impl FnMut(String),
+) -> Option<Connection> {
+    let until = Instant::now() + RESUME_FOR;
+    let mut wait = RETRY_FIRST;
+    while Instant::now() < until && !give_up() {
+        std::thread::sleep(wait);
+        match Connection::open_with(&target.addr, target.timeout, target.tls.as_ref(), events.clone()) {
+            Ok(mut c) => match c.send_line(line) {
+                Ok(()) => {
+                    say(format!("connected to {} again; {}", c.peer, redact(line)));
+                    return Some(c);
+                }
+                Err(e) => say(format!("reconnecting: {e}")),
+            },
+            Err(e) => say(format!("reconnecting: {e}; next try in {:.1} s", (wait * 2).min(RETRY_MAX).as_secs_f64())),
+        }
+        wait = (wait * 2).min(RETRY_MAX);
+    }
+    None
+}
 
 /// The session to resume, as far as the lines seen tell.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

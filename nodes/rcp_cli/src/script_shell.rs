@@ -9,6 +9,7 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use crate::conn::{Connection, ServerEvent};
+use crate::resume::{self, Resume};
 use crate::script::{self, Action, ScriptLine, ScriptOptions, ScriptOutcome, ScriptRunner};
 use crate::secret::redact;
 use crate::{style, CliError};
@@ -111,6 +112,9 @@ impl Terminal {
 
 /// Connects to `addr`, runs the script to its end and returns how it ended. The transcript goes to stdout, the
 /// summary and the reason of a stop to stderr.
+/// The tag of the resume line: not one of the tracker's (`_<n>`), so no script line has it.
+const RESUME_TAG: &str = "resume";
+
 pub fn run(
     addr: &str,
     connect_timeout: std::time::Duration,
@@ -122,6 +126,11 @@ pub fn run(
 ) -> Result<ScriptOutcome, CliError> {
     let (events_tx, events) = mpsc::channel::<ScriptEvent>();
     let mut conn = Connection::open_with(addr, connect_timeout, tls, events_tx.clone())?;
+    // A dropped connection is replaced and the session resumed; the resume line carries a tag of its own, which
+    // no script line has, so the runner's tracker leaves its answer alone.
+    let target = resume::Target { addr: addr.to_owned(), timeout: connect_timeout, tls: tls.cloned() };
+    let mut session = Resume::new();
+    let mut resuming = false;
     let mut out = std::io::stdout().lock();
     let t0 = Instant::now();
     let mut runner = ScriptRunner::new(lines, opts, t0.elapsed());
@@ -130,6 +139,7 @@ pub fn run(
         while let Some(action) = actions.pop_front() {
             match action {
                 Action::Send(line) => {
+                    session.sent(&line);
                     conn.send_line(&line)?;
                     writeln!(out, "{}", style::render(&format!("> {}", redact(&crate::track::shown(&line))), colour)).map_err(|source| CliError::Output { source })?;
                 }
@@ -160,7 +170,17 @@ pub fn run(
         };
         match event {
             ScriptEvent::Server(ServerEvent::Line(line)) => {
-                writeln!(out, "{}", style::render(&style::sanitise(&crate::track::shown(&line)), colour)).map_err(|source| CliError::Output { source })?;
+                let shown = rcp_protocol::redact::redact_token(&crate::track::shown(&line)).into_owned();
+                writeln!(out, "{}", style::render(&style::sanitise(&shown), colour)).map_err(|source| CliError::Output { source })?;
+                session.received(&line);
+                let (body, tag) = rcp_protocol::split_reply_tag(&line);
+                if resuming && tag == Some(RESUME_TAG) {
+                    resuming = false;
+                    if body.starts_with("KO ") {
+                        runner.on_closed(&format!("the session could not be resumed: {body}"));
+                    }
+                    continue;
+                }
                 actions.extend(runner.on_line(&line, t0.elapsed()));
             }
             ScriptEvent::Server(ServerEvent::Overlong) => {
@@ -168,7 +188,25 @@ pub fn run(
                     .map_err(|source| CliError::Output { source })?;
             }
             ScriptEvent::Server(ServerEvent::Closed(reason)) => {
-                runner.on_closed(&reason.unwrap_or_else(|| "closed by the gateway".into()));
+                let why = reason.unwrap_or_else(|| "closed by the gateway".into());
+                let resumed = match session.line().filter(|_| !runner.is_done()) {
+                    Some(line) => {
+                        writeln!(out, "{}", style::render(&format!("KO connection ended: {why}; resuming the session"), colour))
+                            .map_err(|source| CliError::Output { source })?;
+                        let mut say = |text: String| {
+                            let _ = writeln!(out, "{text}");
+                        };
+                        resume::reconnect(&target, &format!("{line} #{RESUME_TAG}"), &events_tx, || false, &mut say)
+                    }
+                    None => None,
+                };
+                match resumed {
+                    Some(c) => {
+                        conn = c;
+                        resuming = true;
+                    }
+                    None => runner.on_closed(&why),
+                }
             }
             ScriptEvent::Choice { command, answer } => {
                 actions.extend(runner.choose(command, answer.as_deref().unwrap_or(""), t0.elapsed()));
