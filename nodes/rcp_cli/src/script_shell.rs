@@ -110,11 +110,12 @@ impl Terminal {
     }
 }
 
-/// Connects to `addr`, runs the script to its end and returns how it ended. The transcript goes to stdout, the
-/// summary and the reason of a stop to stderr.
 /// The tag of the resume line: not one of the tracker's (`_<n>`), so no script line has it.
 const RESUME_TAG: &str = "resume";
 
+/// Connects to `addr`, runs the script to its end and returns how it ended. The transcript goes to stdout, the
+/// summary and the reason of a stop to stderr. A connection that drops is replaced and the session resumed
+/// ([`resume`]); the script stops as on any lost connection when that fails.
 pub fn run(
     addr: &str,
     connect_timeout: std::time::Duration,
