@@ -62,5 +62,7 @@ store:                       # per direction: RAM first, then disk, then drop (c
 qos_depth: 10
 discovery_interval_s: 0.5
 link_state_rate_hz: 1.0
+keepalive_s: 1.0             # the ground end sends a keepalive through the uplink this often
+link_timeout_s: 5.0          # nothing from the ground for this long: /link_state on the robot domain says down
 rng_seed: null               # null: fresh each run
 dds_enabled: true

@@ -27,6 +27,7 @@ strategy:
   timeout_s: 120.0
   on_timeout: take_best         # or: fail
 on_failure: halt                # a queued motion that fails aborts the queue behind it; or: continue
+on_link_loss: finish_current    # the ground went silent: the running motion ends, the queue waits for the link; or: hold, continue
 default_subscriptions: [object, control, link, fault]
 # RCP over TLS (README, "RCP over TLS"): the same protocol on a second port, served when cert and key are set (or
 # with --tls-cert/--tls-key). Files are relative to this folder. Beyond loopback with the shipped secret, the

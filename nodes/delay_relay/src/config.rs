@@ -38,6 +38,11 @@ pub struct Config {
     pub discovery_interval_s: f64,
     /// How often `/link_state` is published.
     pub link_state_rate_hz: f64,
+    /// How often the ground end sends a keepalive through the uplink (`keepalive`).
+    pub keepalive_s: f64,
+    /// The robot end takes the ground for silent (`/link_state` on the robot domain says down) once nothing has
+    /// arrived through the uplink for this long; it must exceed `keepalive_s`.
+    pub link_timeout_s: f64,
     /// Seed of the loss and jitter draws; `None`: a fresh one each run.
     pub rng_seed: Option<u64>,
     /// Run the DDS side (off: only the delayed RCP port, e.g. for tests without DDS).
@@ -130,6 +135,8 @@ impl Default for Config {
             dead_reader_timeout_s: 0.5,
             discovery_interval_s: 0.5,
             link_state_rate_hz: 1.0,
+            keepalive_s: 1.0,
+            link_timeout_s: 5.0,
             rng_seed: None,
             dds_enabled: true,
         }
@@ -165,6 +172,9 @@ pub enum ConfigError {
     /// A lost chunk of a TLS stream breaks the whole connection.
     #[error("rcp_tls.apply_loss: a TLS stream cannot lose bytes (a lost chunk ends the connection); set it false")]
     TlsLoss,
+    /// The robot end would take the ground for silent between two keepalives.
+    #[error("link_timeout_s ({timeout_s}) must exceed keepalive_s ({keepalive_s}), or the ground is lost between two keepalives")]
+    LinkTimeout { timeout_s: f64, keepalive_s: f64 },
     #[error("reading {path}: {source}")]
     Read { path: String, source: std::io::Error },
     #[error("parsing {path}: {source}")]
@@ -206,6 +216,8 @@ impl Config {
             ("discovery_interval_s", self.discovery_interval_s),
             ("dead_reader_timeout_s", self.dead_reader_timeout_s),
             ("link_state_rate_hz", self.link_state_rate_hz),
+            ("keepalive_s", self.keepalive_s),
+            ("link_timeout_s", self.link_timeout_s),
             ("rcp.connect_timeout_s", self.rcp.connect_timeout_s),
             ("qos_depth", self.qos_depth as f64),
             ("rcp.max_line_bytes", self.rcp.max_line_bytes as f64),
@@ -222,6 +234,9 @@ impl Config {
                 return Err(ConfigError::NotPositive { name, value });
             }
         }
+        if self.link_timeout_s <= self.keepalive_s {
+            return Err(ConfigError::LinkTimeout { timeout_s: self.link_timeout_s, keepalive_s: self.keepalive_s });
+        }
         if self.rcp_tls.apply_loss {
             return Err(ConfigError::TlsLoss);
         }
@@ -229,6 +244,14 @@ impl Config {
     }
 
     /// The robot domain: the config's, else `ROS_DOMAIN_ID`, else 0.
+    /// The keepalive's settings.
+    pub fn keepalive(&self) -> crate::keepalive::Keepalive {
+        crate::keepalive::Keepalive {
+            interval: std::time::Duration::from_secs_f64(self.keepalive_s),
+            timeout: std::time::Duration::from_secs_f64(self.link_timeout_s),
+        }
+    }
+
     pub fn robot_domain(&self) -> u16 {
         self.robot_domain_id
             .or_else(|| std::env::var("ROS_DOMAIN_ID").ok().and_then(|v| v.trim().parse().ok()))

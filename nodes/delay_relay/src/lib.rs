@@ -9,6 +9,7 @@
 pub mod config;
 pub mod dds;
 pub mod handover;
+pub mod keepalive;
 pub mod link;
 pub mod params;
 pub mod rcp_port;

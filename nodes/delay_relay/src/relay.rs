@@ -14,6 +14,7 @@ use tracing::{info, warn};
 
 use crate::config::Config;
 use crate::dds::{Bridge, BridgeSpec, DdsError};
+use crate::keepalive::{Keepalive, KEEPALIVE_TOPIC};
 use crate::link::LinkParams;
 use crate::params::{self, Direction};
 use crate::runner::LinkHandle;
@@ -40,6 +41,8 @@ pub enum RelayError {
     Name { reason: String },
     #[error("creating /{LINK_STATE_TOPIC}: {source}")]
     LinkState { source: ros2_client::CreateError },
+    #[error("the uplink thread stopped before the keepalive could be routed")]
+    Keepalive,
     #[error("{source}")]
     Dds {
         #[from]
@@ -133,11 +136,38 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
     let mut current = (config.uplink.link(), config.downlink.link());
     let mut scan = tokio::time::interval(Duration::from_secs_f64(config.discovery_interval_s));
     let mut state_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / config.link_state_rate_hz));
+    // The ground end's keepalives, and when the last one reached the robot end (ns since the epoch, 0: none yet).
+    let hearing = Hearing::start(config.keepalive(), &parts.uplink)?;
+    let mut keepalive_tick = tokio::time::interval(hearing.keepalive.interval);
+    let mut hearing_tick = tokio::time::interval(HEARING_CHECK);
+    let mut robot_hears = true;
     loop {
         tokio::select! {
             () = shutdown.cancelled() => break,
             _ = scan.tick() => bridges.iter_mut().for_each(Bridge::scan),
-            _ = state_tick.tick() => publish_link_state(&link_state, &robot_node, &parts, &current),
+            _ = state_tick.tick() => {
+                robot_hears = hearing.hears(&parts.uplink);
+                publish_link_state(&link_state, &robot_node, &parts, &current, robot_hears);
+            }
+            _ = keepalive_tick.tick() => {
+                if let Err(e) = parts.uplink.submit(KEEPALIVE_TOPIC, Vec::new()) {
+                    warn!(error = %e, "keepalive not sent");
+                }
+            }
+            _ = hearing_tick.tick() => {
+                // A change of what the robot end hears is told at once, not at the next periodic sample.
+                let hears = hearing.hears(&parts.uplink);
+                if hears != robot_hears {
+                    robot_hears = hears;
+                    let silence = hearing.silence(&parts.uplink);
+                    if hears {
+                        info!(silent_s = silence.as_secs_f64(), "the robot end hears the ground again");
+                    } else {
+                        warn!(silent_s = silence.as_secs_f64(), "the robot end has heard nothing from the ground: link down on the robot side");
+                    }
+                    publish_link_state(&link_state, &robot_node, &parts, &current, robot_hears);
+                }
+            }
             Some((name, value)) = change_rx.recv() => {
                 match params::apply(&name, &value, &current.0, &current.1) {
                     Ok((direction, p)) => {
@@ -153,7 +183,7 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
                             Direction::Downlink => current.1 = p,
                         }
                         info!(parameter = %name, value = ?value, "link parameter changed");
-                        publish_link_state(&link_state, &robot_node, &parts, &current);
+                        publish_link_state(&link_state, &robot_node, &parts, &current, robot_hears);
                     }
                     Err(e) => warn!(parameter = %name, error = %e, "parameter change not applied"),
                 }
@@ -210,6 +240,42 @@ fn spawn_spinner(node: &mut Node) -> Option<tokio::task::JoinHandle<()>> {
     }
 }
 
+/// How often the robot end looks whether it still hears the ground.
+const HEARING_CHECK: Duration = Duration::from_millis(100);
+
+/// The robot end's ear: keepalives delivered by the uplink set when the ground was last heard.
+struct Hearing {
+    keepalive: Keepalive,
+    last_heard_ns: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl Hearing {
+    fn start(keepalive: Keepalive, uplink: &LinkHandle) -> Result<Self, RelayError> {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        let last_heard_ns = std::sync::Arc::new(AtomicU64::new(0));
+        let sink = std::sync::Arc::clone(&last_heard_ns);
+        let heard = move |d: crate::link::Delivery| {
+            let ns = u64::try_from(d.release_at.as_nanos()).unwrap_or(u64::MAX).max(1);
+            sink.fetch_max(ns, Ordering::Relaxed);
+        };
+        uplink.route(KEEPALIVE_TOPIC, Box::new(heard)).map_err(|_| RelayError::Keepalive)?;
+        Ok(Hearing { keepalive, last_heard_ns })
+    }
+
+    fn last_heard(&self) -> Option<Duration> {
+        let ns = self.last_heard_ns.load(std::sync::atomic::Ordering::Relaxed);
+        (ns > 0).then(|| Duration::from_nanos(ns))
+    }
+
+    fn hears(&self, uplink: &LinkHandle) -> bool {
+        self.keepalive.hears(self.last_heard(), uplink.epoch().elapsed())
+    }
+
+    fn silence(&self, uplink: &LinkHandle) -> Duration {
+        self.keepalive.silence(self.last_heard(), uplink.epoch().elapsed())
+    }
+}
+
 fn link_state_publisher(node: &mut Node) -> Result<Publisher<LinkState>, RelayError> {
     let name = Name::new("/", LINK_STATE_TOPIC).map_err(|e| RelayError::Name { reason: format!("{e:?}") })?;
     let topic = rcp_msgs::ros::create_topic::<LinkState>(node, &name, &LINK_STATE_QOS)
@@ -222,13 +288,14 @@ fn publish_link_state(
     node: &Node,
     parts: &RelayParts,
     current: &(LinkParams, LinkParams),
+    robot_hears: bool,
 ) {
     let (up, down) = (parts.uplink.stats(), parts.downlink.stats());
     let now = parts.uplink.epoch().elapsed();
     let dropped = |s: &crate::runner::RunnerStats| {
         s.link.lost + s.link.overflow_dropped + s.link.never_up_dropped + s.link.spill_failures + s.queue_full
     };
-    let msg = LinkState {
+    let ground = LinkState {
         header: Header { stamp: Time::from(node.time_now_not_simulated()), frame_id: String::new() },
         up: !current.0.in_outage(now) && !current.1.in_outage(now),
         uplink_delay_s: current.0.delay_s,
@@ -236,8 +303,10 @@ fn publish_link_state(
         queued: up.link.held_messages + down.link.held_messages,
         dropped: dropped(&up) + dropped(&down),
     };
-    for p in publishers {
-        if let Err(e) = p.publish(msg.clone()) {
+    // The ground knows the contact plan; the robot knows only whether the ground's keepalives still arrive.
+    let robot = LinkState { up: robot_hears, ..ground.clone() };
+    for (p, msg) in publishers.iter().zip([robot, ground]) {
+        if let Err(e) = p.publish(msg) {
             warn!(error = ?e, "publishing /link_state failed");
         }
     }

@@ -79,6 +79,10 @@ pub struct GatewayConfig {
     /// What becomes of the queued motions when one fails: `halt` (default) answers each `KO ... ABORTED`, so
     /// a GRAB never runs after its GOTO failed; `continue` starts the next one as if nothing happened.
     pub on_failure: FailurePolicy,
+    /// What the robot does when the ground goes silent (the relay's robot end says the link is down):
+    /// `finish_current` (default) lets the running motion end and holds the queue until the link is back;
+    /// `hold` also stops the running motions at once at a stable posture; `continue` goes on as if nothing happened.
+    pub on_link_loss: LinkLossPolicy,
     /// Kinds a new session receives until it SUBSCRIBEs/UNSUBSCRIBEs.
     pub default_subscriptions: Vec<SubscriptionKind>,
     /// CONNECT profiles by (lower-case) name.
@@ -108,6 +112,30 @@ pub enum FailurePolicy {
     Halt,
     /// Go on with the next queued motion.
     Continue,
+}
+
+/// What a silent ground does to the robot's motions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkLossPolicy {
+    /// Go on: the queue runs, as with the link up.
+    Continue,
+    /// The running motion ends; the queued ones wait until the link is back.
+    #[default]
+    FinishCurrent,
+    /// The running motions stop at once at a stable posture (`KO ... LINK_LOST`); the queued ones wait.
+    Hold,
+}
+
+impl LinkLossPolicy {
+    /// The name in the config file.
+    pub fn name(self) -> &'static str {
+        match self {
+            LinkLossPolicy::Continue => "continue",
+            LinkLossPolicy::FinishCurrent => "finish_current",
+            LinkLossPolicy::Hold => "hold",
+        }
+    }
 }
 
 /// GRAB's strategy dialogue.
@@ -347,6 +375,7 @@ impl Default for GatewayConfig {
             progress_interval_s: 1.0,
             strategy: StrategyConfig::default(),
             on_failure: FailurePolicy::Halt,
+            on_link_loss: LinkLossPolicy::FinishCurrent,
             default_subscriptions: vec![SubscriptionKind::Object, SubscriptionKind::Control, SubscriptionKind::Link, SubscriptionKind::Fault],
             profiles,
             params,

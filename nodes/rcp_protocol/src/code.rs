@@ -74,11 +74,14 @@ pub enum KoCode {
     /// `CONNECT ... RESUME <token>` names no session that can be resumed: never issued, resumed already, past its
     /// grace period, or of another profile.
     UnknownSession,
+    /// The robot stopped a running motion at a stable posture because the ground went silent
+    /// (`on_link_loss: hold`).
+    LinkLost,
 }
 
 impl KoCode {
     /// Every code, in documentation order.
-    pub const ALL: [KoCode; 32] = [
+    pub const ALL: [KoCode; 33] = [
         KoCode::EmptyLine,
         KoCode::BadEncoding,
         KoCode::LineTooLong,
@@ -111,6 +114,7 @@ impl KoCode {
         KoCode::Aborted,
         KoCode::Busy,
         KoCode::UnknownSession,
+        KoCode::LinkLost,
     ];
 
     /// The word printed on the wire.
@@ -148,6 +152,7 @@ impl KoCode {
             KoCode::Aborted => "ABORTED",
             KoCode::Busy => "BUSY",
             KoCode::UnknownSession => "UNKNOWN_SESSION",
+            KoCode::LinkLost => "LINK_LOST",
         }
     }
 }

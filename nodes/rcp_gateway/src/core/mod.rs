@@ -21,7 +21,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use rcp_protocol::encode::{Notification, Reply, ReplyBody};
+use rcp_protocol::encode::{LinkStatus, Notification, Reply, ReplyBody};
 use rcp_protocol::{parse_tagged_line, Command, CommandId, FrameEvent, KoCode};
 use tracing::warn;
 
@@ -260,8 +260,9 @@ impl GatewayCore {
         }
     }
 
-    /// An unsolicited robot event: becomes a notification for the sessions that chose its kind, and an object
-    /// coming into view or leaving it may end guarded motions (`view`: where the robot is now).
+    /// An unsolicited robot event: becomes a notification for the sessions that chose its kind; an object
+    /// coming into view or leaving it may end guarded motions (`view`: where the robot is now), and the link going
+    /// down or coming back applies `on_link_loss`.
     pub fn on_event(&mut self, event: RobotEvent, view: &dyn RobotView, out: &mut Vec<Action>) {
         self.observe(view);
         match &event {
@@ -272,7 +273,15 @@ impl GatewayCore {
         let notification = match event {
             RobotEvent::ObjectDetected { object, x_m, y_m } => Notification::ObjectDetected { object, x_m, y_m },
             RobotEvent::ObjectLost { object } => Notification::ObjectLost { object },
-            RobotEvent::Link { status, text } => Notification::Link { status, text },
+            RobotEvent::Link { status, text } => {
+                // `on_link_loss` (scheduler rule 9); the notification says what the robot does about it.
+                let up = status != LinkStatus::Down;
+                let text = match self.scheduler.link_changed(up, &mut self.sessions, out) {
+                    Some(policy) => format!("{text}; {policy}"),
+                    None => text,
+                };
+                Notification::Link { status, text }
+            }
             RobotEvent::Fault { source, text } => Notification::Fault { source, text },
         };
         self.sessions.notify(out, None, None, &notification);
@@ -560,6 +569,8 @@ fn ko_body(error: &RobotError) -> ReplyBody {
 mod control_tests;
 #[cfg(test)]
 mod limit_tests;
+#[cfg(test)]
+mod link_loss_tests;
 #[cfg(test)]
 mod resume_tests;
 #[cfg(test)]

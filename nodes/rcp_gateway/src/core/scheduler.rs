@@ -17,6 +17,10 @@
 //!    its time; the motions queued behind it wait with it.
 //! 8. STOP <id> ends that one command: a waiting one at once, a running one at its nearest stable posture (the
 //!    STOP is answered once it has ended). Nothing else is touched, and the queue goes on behind it.
+//! 9. While the ground is silent (the robot side's link state is down), `on_link_loss` decides: `continue` changes
+//!    nothing; `finish_current` starts no queued motion until the link is back (what runs ends as usual); `hold`
+//!    also stops the running motions at their nearest stable posture, answered `KO ... LINK_LOST`, which never
+//!    halts the queue. DIRECT and COMBINE, which only a robot-side operator can send then, start as always.
 //!
 //! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`]; guards are [`guards`].
 
@@ -32,7 +36,7 @@ use rcp_protocol::{BodyPart, CommandId, Guard, KoCode, Motion, ObjectId};
 
 use super::sessions::Sessions;
 use super::{ko_body, Action, Refusal, RobotRequest, SessionId};
-use crate::config::{FailurePolicy, GatewayConfig};
+use crate::config::{FailurePolicy, GatewayConfig, LinkLossPolicy};
 use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, RobotError, RobotView};
 use guards::{guard_holds, At};
 
@@ -42,6 +46,29 @@ enum Origin {
     Queue,
     Direct,
     Combine,
+}
+
+/// What ended a running motion before it could end by itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Interruption {
+    /// STOP, STOP <id> or a DIRECT motion: answered `INTERRUPTEDBY <id>`.
+    By(CommandId),
+    /// The ground went silent under `on_link_loss: hold`.
+    LinkLoss,
+}
+
+impl Interruption {
+    fn body(self) -> ReplyBody {
+        match self {
+            Interruption::By(id) => ReplyBody::InterruptedBy(id),
+            Interruption::LinkLoss => ReplyBody::Ko {
+                code: KoCode::LinkLost,
+                text: "stopped at a stable posture: the ground went silent (on_link_loss: hold); send it again once the \
+                       link is back"
+                    .to_owned(),
+            },
+        }
+    }
 }
 
 /// A motion not started yet.
@@ -75,7 +102,7 @@ struct Running {
     motion: Motion,
     origin: Origin,
     phase: Phase,
-    interrupted_by: Option<CommandId>,
+    interrupted_by: Option<Interruption>,
     cancel_sent: bool,
     last_progress: Option<Instant>,
     guard: Option<Guard>,
@@ -110,6 +137,8 @@ pub(super) struct Scheduler {
     /// When the core last handed in "now": a time-tagged motion at the queue's head is looked at again
     /// [`TIMED_POLL`] after it (robot time may run faster than the wall, so no exact deadline is known).
     last_now: Option<Instant>,
+    /// The ground is silent and `on_link_loss` holds the queue (rule 9).
+    link_hold: bool,
 }
 
 /// How often a time-tagged motion waiting at the queue's head is looked at.
@@ -127,6 +156,7 @@ impl Scheduler {
             at: None,
             robot_time_ns: None,
             last_now: None,
+            link_hold: false,
         }
     }
 
@@ -138,6 +168,42 @@ impl Scheduler {
         if now.is_some() {
             self.last_now = now;
         }
+    }
+
+    /// The robot side's view of the link changed (rule 9): returns what the robot does about it, for the
+    /// notification's text, when the policy does anything.
+    pub(super) fn link_changed(&mut self, up: bool, sessions: &mut Sessions, out: &mut Vec<Action>) -> Option<String> {
+        let policy = self.config.on_link_loss;
+        if policy == LinkLossPolicy::Continue {
+            return None;
+        }
+        if up {
+            if !std::mem::take(&mut self.link_hold) {
+                return None;
+            }
+            let waiting = self.queue.len();
+            self.pump(sessions, out);
+            return Some(format!("the queue goes on ({waiting} waiting)"));
+        }
+        if std::mem::replace(&mut self.link_hold, true) {
+            return None;
+        }
+        let action = match policy {
+            LinkLossPolicy::Hold => {
+                let ids: Vec<CommandId> = self.running.iter().map(|r| r.id).collect();
+                self.interrupt(&ids, Interruption::LinkLoss, sessions, out);
+                format!("stopping {} running motion(s) at a stable posture", ids.len())
+            }
+            _ => {
+                let running = self.running.iter().filter(|r| r.origin != Origin::Combine).count();
+                format!("{running} running motion(s) may end")
+            }
+        };
+        Some(format!(
+            "{action}, {} queued wait for the link (on_link_loss: {})",
+            self.queue.len(),
+            policy.name()
+        ))
     }
 
     /// When to look again at a time-tagged motion waiting at the queue's head.
@@ -226,7 +292,7 @@ impl Scheduler {
             sessions.reply(out, pending.session, Reply { id: pending.id, body: ReplyBody::InterruptedBy(stop) });
         }
         let ids: Vec<CommandId> = self.running.iter().map(|r| r.id).collect();
-        let waiting = self.interrupt(&ids, stop, sessions, out);
+        let waiting = self.interrupt(&ids, Interruption::By(stop), sessions, out);
         out.push(Action::Robot(RobotRequest::StopRobot { id: stop }));
         self.stops.push(PendingStop { id: stop, session, waiting, robot: None });
         self.pump(sessions, out);
@@ -256,7 +322,7 @@ impl Scheduler {
         if !self.running.iter().any(|r| r.id == target) {
             return false;
         }
-        let waiting = self.interrupt(&[target], stop, sessions, out);
+        let waiting = self.interrupt(&[target], Interruption::By(stop), sessions, out);
         // No robot-wide stop: the other motions (a COMBINEd head motion, say) go on.
         self.stops.push(PendingStop { id: stop, session, waiting, robot: Some(Ok(())) });
         self.answer_stops(sessions, out);
@@ -316,7 +382,7 @@ impl Scheduler {
         let body = match (outcome, r.interrupted_by) {
             _ if for_guard => self.guard_completion(&r),
             (Ok(result), _) => ReplyBody::Completed(result),
-            (Err(_), Some(by)) => ReplyBody::InterruptedBy(by),
+            (Err(_), Some(by)) => by.body(),
             (Err(e), None) => ko_body(&e),
         };
         sessions.reply(out, r.session, Reply { id, body });
@@ -372,6 +438,9 @@ impl Scheduler {
                 return;
             }
             let Some(head) = self.queue.front() else { return };
+            if self.link_hold {
+                return;
+            }
             if self.running.iter().any(|r| shared_part(&head.motion, &r.motion).is_some()) {
                 return;
             }
@@ -443,11 +512,17 @@ impl Scheduler {
         }
         let ids: Vec<CommandId> =
             self.running.iter().filter(|r| shared_part(motion, &r.motion).is_some()).map(|r| r.id).collect();
-        self.interrupt(&ids, by, sessions, out);
+        self.interrupt(&ids, Interruption::By(by), sessions, out);
     }
 
     /// Marks running motions as interrupted and cancels them; returns those whose end is still to come.
-    fn interrupt(&mut self, ids: &[CommandId], by: CommandId, sessions: &mut Sessions, out: &mut Vec<Action>) -> Vec<CommandId> {
+    fn interrupt(
+        &mut self,
+        ids: &[CommandId],
+        by: Interruption,
+        sessions: &mut Sessions,
+        out: &mut Vec<Action>,
+    ) -> Vec<CommandId> {
         let mut waiting = Vec::new();
         let mut ended_now = Vec::new();
         for r in self.running.iter_mut().filter(|r| ids.contains(&r.id)) {
@@ -468,7 +543,7 @@ impl Scheduler {
             if let Some(index) = self.running.iter().position(|r| r.id == id) {
                 let r = self.running.remove(index);
                 let by = r.interrupted_by.unwrap_or(by);
-                sessions.reply(out, r.session, Reply { id, body: ReplyBody::InterruptedBy(by) });
+                sessions.reply(out, r.session, Reply { id, body: by.body() });
                 self.ended(id, sessions, out);
             }
         }

@@ -28,7 +28,7 @@ impl Scheduler {
         };
         let r = &mut self.running[index];
         let failure = match (r.interrupted_by, result) {
-            (Some(by), _) => Some(ReplyBody::InterruptedBy(by)),
+            (Some(by), _) => Some(by.body()),
             (None, Err(e)) => Some(ko_body(&e)),
             (None, Ok(list)) if list.is_empty() => Some(ReplyBody::Ko {
                 code: KoCode::NoStrategy,
@@ -51,7 +51,7 @@ impl Scheduler {
         };
         if let Some(body) = failure {
             let r = self.running.remove(index);
-            let failed = !matches!(body, ReplyBody::InterruptedBy(_));
+            let failed = r.interrupted_by.is_none();
             sessions.reply(out, r.session, Reply { id, body });
             if failed {
                 self.failed(&r, sessions, out);
