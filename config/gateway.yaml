@@ -23,6 +23,8 @@ queue_capacity: 32
 robot_timeout_s: 15.0           # a planner or node that does not answer in this time: KO ... UNAVAILABLE
 cancel_timeout_s: 10.0
 progress_interval_s: 1.0
+position_query_below: 0.5       # the robot asks the controlling session for a fix below this confidence (0: never)
+position_query_interval_s: 60.0 # at most once per this many seconds
 strategy:
   timeout_s: 120.0
   on_timeout: take_best         # or: fail

@@ -41,11 +41,11 @@ class Gateway:
         return c
 
 
-def start_gateway(procs, domain_id, tmp_path, *, sim=True):
+def start_gateway(procs, domain_id, tmp_path, *, sim=True, config_text=""):
     if sim:
         procs.start("joint_state_sim", domain=domain_id)
     config = tmp_path / "gateway.yaml"
-    config.write_text(f"robot_timeout_s: {ROBOT_TIMEOUT_S}\ncancel_timeout_s: 5.0\n")
+    config.write_text(f"robot_timeout_s: {ROBOT_TIMEOUT_S}\ncancel_timeout_s: 5.0\n{config_text}")
     port = free_tcp_port()
     proc = procs.start("rcp_gateway", "--listen", f"127.0.0.1:{port}", "--gateway-config", str(config),
                        domain=domain_id, env={"RCP_GATEWAY_SECRET_OPERATOR": SECRET})
@@ -160,6 +160,38 @@ def test_a_position_fix_becomes_initialpose_and_the_odometry_jumps(gateway, rclp
     o = gateway.client()
     o.call("CONNECT observer", 10)
     assert " FORBIDDEN " in o.call("POSITION 0 0 1", 10)
+
+
+def test_the_robot_asks_the_controlling_session_for_a_fix_and_takes_the_answer(procs, domain_id, tmp_path, rclpy_node):
+    """Issue 16, item 6: below `position_query_below` the robot asks by itself; here the threshold is above the
+    simulator's starting confidence, so it asks as soon as a session holds control, and a sure fix ends it."""
+    g = start_gateway(procs, domain_id, tmp_path,
+                      config_text="position_query_below: 0.999\nposition_query_interval_s: 2.0\n")
+    latest = Latest(rclpy_node)
+    spin_until(rclpy_node, lambda: latest.odom is not None, 20, "/odom")
+    try:
+        observer = g.client()
+        observer.call("CONNECT observer", 10)
+        c = g.operator()
+        asked = c.wait_line(lambda l: l.startswith("QUERY POSITION"), 10, "the robot's question")
+        x, y, conf = (float(v) for v in asked.split()[2:])
+        assert conf < 0.999, asked
+        e = latest.odom.pose
+        assert abs(x - e.pose.position.x) < 2e-3 and abs(y - e.pose.position.y) < 2e-3, (asked, e.pose.position)
+        # Asked again after the interval while unsure: the robot does not give up on an operator who is silent.
+        n = len(c.all_lines())
+        c.wait_line(lambda l: l.startswith("QUERY POSITION"), 10, "the question asked again", since=n)
+        # A sure fix answers it: fused with the estimate (confidence 1 wins outright), and the robot asks no more.
+        answer = c.call("POSITION 0.2 0.05 1.0", 10)
+        assert position_of(answer) == (0.2, 0.05, 1.0), answer
+        spin_until(rclpy_node, lambda: abs(latest.odom.pose.pose.position.x - 0.2) < 2e-3, 20, "/odom at the fix")
+        settled = len(c.all_lines())
+        time.sleep(3 * 2.0)  # three intervals of the robot's questions
+        assert not any(l.startswith("QUERY POSITION") for l in c.all_lines()[settled:]), c.all_lines()[settled:]
+        assert not any(l.startswith("QUERY POSITION") for l in observer.all_lines()), "only the controller is asked"
+    finally:
+        for client in g.clients:
+            client.close()
 
 
 def test_query_sensor_lists_labels_and_reads_a_joint_the_simulator_moved(gateway, rclpy_node):

@@ -49,6 +49,7 @@ GRAMMAR = [re.compile(p) for p in (
     rf"^NOTIFY OBJECT (DETECTED {OBJ} {NUM} {NUM}|LOST {OBJ})$",
     r"^NOTIFY CONTROL (TAKEN \d+ \S+|RELEASED \d+ (CONTROL_END|DISCONNECT|DROPPED|IDLE_TIMEOUT|OVERFLOW|SHUTDOWN))$",
     r"^NOTIFY LINK (UP|DEGRADED|DOWN)( .*)?$",
+    r"^QUERY POSITION -?\d+\.\d{3} -?\d+\.\d{3} [01]\.\d{3}$",
     r"^NOTIFY PROGRESS \d+ [01]\.\d\d .*$",
     r"^NOTIFY FAULT \S+ .+$",
     r"^NOTIFY SESSION CLOSING .+$",

@@ -1,11 +1,12 @@
-//! How a gateway line looks on the terminal: green OK, red KO, a bold question for the strategy choice,
-//! notifications in their own colour. Plain text when colour is off (not a terminal, `NO_COLOR`, `--no-colour`).
+//! How a gateway line looks on the terminal: green OK, red KO, a bold question for the strategy choice and for
+//! the robot's own `QUERY POSITION`, notifications in their own colour. Plain text when colour is off (not a terminal, `NO_COLOR`, `--no-colour`).
 
 /// The kind of a gateway line, by its first two words (the protocol makes them enough).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LineKind {
     Ok,
     Ko,
+    /// A question the robot asks: `SELECT STRATEGY FOR ...`, `QUERY POSITION <x> <y> <confidence>`.
     Select,
     Notify,
     Other,
@@ -16,7 +17,7 @@ pub fn classify(line: &str) -> LineKind {
     match (words.next(), words.next()) {
         (Some("OK"), Some("COMMAND" | "RCP")) => LineKind::Ok,
         (Some("KO"), _) => LineKind::Ko,
-        (Some("SELECT"), Some("STRATEGY")) => LineKind::Select,
+        (Some("SELECT"), Some("STRATEGY")) | (Some("QUERY"), Some("POSITION")) => LineKind::Select,
         (Some("NOTIFY"), _) => LineKind::Notify,
         _ => LineKind::Other,
     }
@@ -60,6 +61,7 @@ mod tests {
         assert_eq!(classify("KO COMMAND 4 SYNTAX missing"), LineKind::Ko);
         assert_eq!(classify("KO LINK DOWN"), LineKind::Ko);
         assert_eq!(classify("SELECT STRATEGY FOR 5 [a, b]"), LineKind::Select);
+        assert_eq!(classify("QUERY POSITION 3.921 0.112 0.480"), LineKind::Select, "the robot asks");
         assert_eq!(classify("NOTIFY LINK DOWN outage"), LineKind::Notify);
         assert_eq!(classify("hello"), LineKind::Other);
         assert_eq!(render("OK COMMAND 3 QUEUED", true), "\x1b[32mOK COMMAND 3 QUEUED\x1b[0m");

@@ -74,6 +74,11 @@ pub struct GatewayConfig {
     pub cancel_timeout_s: f64,
     /// Shortest interval between two PROGRESS notifications of one motion.
     pub progress_interval_s: f64,
+    /// The robot asks the controlling session for a fix (a robot-initiated `QUERY POSITION`) while its estimate's
+    /// confidence is below this; 0: never.
+    pub position_query_below: f64,
+    /// At most one such question per this many seconds.
+    pub position_query_interval_s: f64,
     /// GRAB's strategy dialogue.
     pub strategy: StrategyConfig,
     /// What becomes of the queued motions when one fails: `halt` (default) answers each `KO ... ABORTED`, so
@@ -373,6 +378,8 @@ impl Default for GatewayConfig {
             robot_timeout_s: 15.0,
             cancel_timeout_s: 10.0,
             progress_interval_s: 1.0,
+            position_query_below: 0.5,
+            position_query_interval_s: 60.0,
             strategy: StrategyConfig::default(),
             on_failure: FailurePolicy::Halt,
             on_link_loss: LinkLossPolicy::FinishCurrent,
@@ -473,9 +480,13 @@ impl GatewayConfig {
             ("write_timeout_s", self.write_timeout_s),
             ("cancel_timeout_s", self.cancel_timeout_s),
             ("progress_interval_s", self.progress_interval_s),
+            ("position_query_interval_s", self.position_query_interval_s),
             ("strategy.timeout_s", self.strategy.timeout_s),
         ] {
             duration(field, value)?;
+        }
+        if !(0.0..=1.0).contains(&self.position_query_below) {
+            return invalid("position_query_below", "must be a confidence in [0, 1]");
         }
         if self.max_sessions == 0 {
             return invalid("max_sessions", "must be at least 1");

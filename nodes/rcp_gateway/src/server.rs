@@ -573,7 +573,9 @@ async fn state_task<R: RobotPort>(
             },
             () = alarm.rung() => {
                 shell.core.set_robot_time(shell.robot.robot_time_ns());
-                shell.core.tick(Instant::now().into_std(), &mut shell.out);
+                let now = Instant::now().into_std();
+                shell.core.check_position(&*shell.robot, now, &mut shell.out);
+                shell.core.tick(now, &mut shell.out);
             }
         }
         shell.execute();

@@ -262,6 +262,12 @@ pub fn position_result(x_m: f64, y_m: f64, confidence: f64) -> String {
     format!("POSITION {x_m:.3} {y_m:.3} {:.3}", confidence.clamp(0.0, 1.0))
 }
 
+/// The robot's own question for a fix, to the controlling session: `QUERY POSITION <x> <y> <confidence>`, its
+/// estimate now. It has no id: the answer is the operator's `POSITION` command, which the robot numbers as any.
+pub fn position_query(x_m: f64, y_m: f64, confidence: f64) -> String {
+    format!("QUERY {}", position_result(x_m, y_m, confidence))
+}
+
 /// QUERY PARAM's result: `PARAM <name> <value>`.
 pub fn param_result(name: &str, value: &str) -> String {
     format!("PARAM {} {}", Word(name), Text(value))

@@ -86,6 +86,10 @@ pub struct GatewayCore {
     penalties: PeerPenalties,
     delayed: Vec<DelayedConnect>,
     shutting_down: bool,
+    /// When to look again whether the robot should ask for a fix (`queries`), while a session holds control.
+    position_check_due: Option<Instant>,
+    /// When the robot last asked for one.
+    position_asked: Option<Instant>,
 }
 
 impl GatewayCore {
@@ -106,6 +110,8 @@ impl GatewayCore {
             penalties,
             delayed: Vec::new(),
             shutting_down: false,
+            position_check_due: None,
+            position_asked: None,
         }
     }
 
@@ -232,6 +238,10 @@ impl GatewayCore {
                 }
             }
         }
+        // A session that took control: the robot looks at its estimate's confidence from now on.
+        if self.position_check_due.is_none() && self.sessions.controller().is_some() {
+            self.position_check_due = Some(now);
+        }
     }
 
     /// A connection ended, or the server dropped it: a connected session is kept for `resume_grace_s` (see
@@ -315,10 +325,9 @@ impl GatewayCore {
         let delayed = self.delayed.iter().map(|d| d.due).min();
         let timed = self.scheduler.next_timed_check();
         let sessions = [self.sessions.idle_check(), self.sessions.auth_check(), self.sessions.resume_check()];
-        [self.scheduler.next_choice_deadline(), delayed, timed]
+        [self.scheduler.next_choice_deadline(), delayed, timed, self.position_check_due]
             .into_iter()
             .chain(sessions)
-            .into_iter()
             .flatten()
             .min()
     }
@@ -571,6 +580,8 @@ mod control_tests;
 mod limit_tests;
 #[cfg(test)]
 mod link_loss_tests;
+#[cfg(test)]
+mod position_query_tests;
 #[cfg(test)]
 mod resume_tests;
 #[cfg(test)]

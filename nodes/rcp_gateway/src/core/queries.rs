@@ -1,5 +1,9 @@
 //! Sensors and position: `QUERY SENSOR` and `QUERY POSITION` answer at once from the robot's caches, `POSITION`
-//! (the operator's fix, fused with the robot's estimate) is a round trip.
+//! (the operator's fix, fused with the robot's estimate) is a round trip, and the robot asks the controlling
+//! session for a fix by itself (a robot-initiated `QUERY POSITION <x> <y> <confidence>`) while its estimate's
+//! confidence is below `position_query_below`, at most once per `position_query_interval_s`.
+
+use std::time::{Duration, Instant};
 
 use rcp_protocol::encode::{self, Reply};
 use rcp_protocol::{CommandId, KoCode};
@@ -8,7 +12,38 @@ use super::{ko_body, Action, GatewayCore, PendingOp, Refusal, RobotRequest, Sess
 use crate::robot::{PoseEstimate, RobotError, RobotView};
 use rcp_common::estimate::fuse;
 
+/// How often the robot looks at its estimate's confidence while a session holds control.
+const POSITION_CHECK: Duration = Duration::from_secs(1);
+
 impl GatewayCore {
+    /// The robot's side of the positioning dialogue: while a session holds control and the estimate's confidence
+    /// is below `position_query_below`, it asks that session for a fix, at most once per
+    /// `position_query_interval_s`. The question has no id (docs/rcp-protocol.md, "Positioning"): its answer is the
+    /// operator's `POSITION`, numbered as every command is by its receiver. Called when [`next_deadline`] is due.
+    ///
+    /// [`next_deadline`]: GatewayCore::next_deadline
+    pub fn check_position(&mut self, view: &dyn RobotView, now: Instant, out: &mut Vec<Action>) {
+        let Some(due) = self.position_check_due else { return };
+        if now < due {
+            return;
+        }
+        let Some(controller) = self.sessions.controller() else {
+            self.position_check_due = None;
+            return;
+        };
+        self.position_check_due = Some(now + POSITION_CHECK);
+        let Some(pose) = view.pose_estimate() else { return };
+        if pose.confidence >= self.config.position_query_below {
+            return;
+        }
+        let interval = Duration::from_secs_f64(self.config.position_query_interval_s.max(0.0));
+        if self.position_asked.is_some_and(|asked| now < asked + interval) {
+            return;
+        }
+        self.position_asked = Some(now);
+        self.sessions.send(out, controller, None, encode::position_query(pose.x_m, pose.y_m, pose.confidence));
+    }
+
     /// QUERY SENSOR: the labels, or the latest reading of each label asked for (case aside).
     pub(super) fn query_sensors(
         &mut self,

@@ -12,7 +12,7 @@ use crate::config::{FailurePolicy, GatewayConfig, StrategyPolicy};
 use crate::robot::{MotionFeedback, MotionGoal, ParamValue, PoseEstimate, RobotError, RobotView};
 
 pub(super) struct View {
-    pose: Option<PoseEstimate>,
+    pub(super) pose: Option<PoseEstimate>,
     pub(super) time_ns: Option<i64>,
 }
 
