@@ -24,7 +24,7 @@ impl Keepalive {
     /// arrived (`None`: none yet, and the silence counts from the relay's start, time zero, so a link that has
     /// simply not had the time to deliver one is not lost).
     pub fn hears(&self, last_heard: Option<Duration>, now: Duration) -> bool {
-        now.saturating_sub(last_heard.unwrap_or(Duration::ZERO)) < self.timeout
+        self.silence(last_heard, now) < self.timeout
     }
 
     /// How long the ground has been silent at `now`, for the text of `/link_state`'s consumers and the logs.

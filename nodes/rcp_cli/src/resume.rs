@@ -6,7 +6,7 @@
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use rcp_protocol::{parse_tagged_line, Command, KoCode};
+use rcp_protocol::{decode_server_line, parse_tagged_line, Command, KoCode, Reply, ReplyBody, ServerLine};
 
 use crate::conn::{Connection, ServerEvent, TlsOptions};
 use crate::secret::redact;
@@ -85,7 +85,10 @@ impl Resume {
     pub fn received(&mut self, line: &str) {
         if let Some(token) = session_token(line) {
             self.token = Some(token);
-        } else if line.starts_with("KO COMMAND ") && line.split(' ').nth(3) == Some(KoCode::UnknownSession.as_str()) {
+        } else if matches!(
+            decode_server_line(line),
+            Ok(ServerLine::Reply(Reply { body: ReplyBody::Ko { code: KoCode::UnknownSession, .. }, .. }))
+        ) {
             self.token = None;
         }
     }

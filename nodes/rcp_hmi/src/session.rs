@@ -11,6 +11,7 @@
 use std::time::Duration;
 
 use rcp_cli::track::{CommandState, CommandTracker};
+use rcp_protocol::{decode_server_line, KoCode, Reply, ReplyBody, ServerLine};
 
 use crate::protocol::{ClientMsg, LinkPhase, ServerMsg};
 
@@ -235,18 +236,18 @@ impl Session {
     fn resume_refused(&mut self, line: &str, now_ms: u64, out: &mut Vec<Action>) -> bool {
         let Some(index) = self.resuming else { return false };
         let Some(c) = self.tracker.commands().get(index) else { return false };
-        let (body, tag) = rcp_protocol::split_reply_tag(line);
-        if tag.is_none() || tag != c.tag.as_deref() || !body.starts_with("KO COMMAND ") {
+        let (_, tag) = rcp_protocol::split_reply_tag(line);
+        if tag.is_none() || tag != c.tag.as_deref() {
             return false;
         }
-        let mut words = body.splitn(5, ' ').skip(2);
-        let id = words.next().and_then(|w| w.parse().ok());
-        let code = words.next().unwrap_or_default().to_owned();
-        let text = words.next().unwrap_or_default().to_owned();
-        let (shown, failed) = (mask_secret(&c.text), CommandState::Failed { code: code.clone(), text });
+        let Ok(ServerLine::Reply(Reply { id, body: ReplyBody::Ko { code, text } })) = decode_server_line(line) else {
+            return false;
+        };
+        let (shown, failed) = (mask_secret(&c.text), CommandState::Failed { code: code.to_string(), text });
+        let id = Some(id.0);
         self.resuming = None;
         self.token = None;
-        if code != "UNKNOWN_SESSION" {
+        if code != KoCode::UnknownSession {
             out.push(cmd_msg(index, id, &shown, &failed));
             return true;
         }

@@ -253,7 +253,7 @@ impl Sessions {
         // The transcript (and so the bag) says where each session came from.
         out.push(Action::Opened { session, peer, subject: certificate.map(|c| c.subject) });
         let deadline = now + self.config.idle_timeout();
-        self.idle_check = Some(self.idle_check.map_or(deadline, |d| d.min(deadline)));
+        self.idle_check = earliest(self.idle_check, deadline);
         let profiles: Vec<&str> = self.config.profiles.keys().map(String::as_str).collect();
         let mut text = format!("rcp_gateway ready, session {}; CONNECT <profile> [<secret>], profiles {}", session.0, profiles.join(", "));
         if let Some(profile) = &certified {
@@ -321,7 +321,7 @@ impl Sessions {
         }
         let until = now + grace;
         state.detached = Some(Detached { until, missed: VecDeque::new(), dropped: 0, reason });
-        self.resume_check = Some(self.resume_check.map_or(until, |at| at.min(until)));
+        self.resume_check = earliest(self.resume_check, until);
         tracing::info!(session = session.0, reason = reason.word(), grace_s = self.config.resume_grace_s, "session detached; it may resume");
         while self.detached_count() > self.config.max_sessions {
             let first = self.open.iter().filter_map(|(id, s)| s.detached.as_ref().map(|d| (d.until, *id))).min();
@@ -345,7 +345,12 @@ impl Sessions {
         for session in expired {
             self.end_detached(session, out);
         }
-        self.resume_check = self.open.values().filter_map(|s| s.detached.as_ref().map(|d| d.until)).min();
+        self.resume_check = self.first_grace_end();
+    }
+
+    /// When the first grace period of a detached session ends.
+    fn first_grace_end(&self) -> Option<Instant> {
+        self.open.values().filter_map(|s| s.detached.as_ref().map(|d| d.until)).min()
     }
 
     fn end_detached(&mut self, session: SessionId, out: &mut Vec<Action>) {
@@ -501,8 +506,8 @@ impl Sessions {
         for (command, text) in missed {
             out.push(Action::Send { session: connection, command, text });
         }
-        self.resume_check = self.open.values().filter_map(|s| s.detached.as_ref().map(|d| d.until)).min();
-        self.idle_check = Some(self.idle_check.map_or(now + self.config.idle_timeout(), |d| d.min(now + self.config.idle_timeout())));
+        self.resume_check = self.first_grace_end();
+        self.idle_check = earliest(self.idle_check, now + self.config.idle_timeout());
         Ok(())
     }
 
@@ -657,6 +662,11 @@ impl Sessions {
         }
     }
 
+}
+
+/// A lower-bound check time brought forward to `at` when that is earlier.
+fn earliest(check: Option<Instant>, at: Instant) -> Option<Instant> {
+    Some(check.map_or(at, |c| c.min(at)))
 }
 
 /// `text` with ` @<robot seconds>.<ms>` at its end, when the session asked for `SUBSCRIBE TIME` and the robot's
