@@ -97,7 +97,8 @@ pub fn run(
         forget_secrets(&mut rl);
     }
     // The greeting comes at once on connect: print it (and whatever came with it) before the line editor starts,
-    // since a line handed to the external printer before the first prompt was seen to vanish now and then.
+    // since a line handed to the external printer before the first prompt was seen to vanish now and then (the
+    // prompt's first draw clears its row: see `print_line`).
     // Through a delayed link it may come later, and then goes through the printer like every other line.
     match events.recv_timeout(GREETING_WAIT) {
         Ok(ServerEvent::Line(line)) => {
@@ -142,7 +143,7 @@ pub fn run(
                         }
                         let why = reason.unwrap_or_else(|| "closed by the gateway".into());
                         let mut say = |text: String| {
-                            let _ = printer.print(style::render(&text, colour));
+                            let _ = print_line(&mut printer, style::render(&text, colour));
                         };
                         if reconnect.resume(&why, &left, &mut say) {
                             continue;
@@ -152,7 +153,7 @@ pub fn run(
                         return;
                     }
                 };
-                if printer.print(text).is_err() {
+                if print_line(&mut printer, text).is_err() {
                     return;
                 }
             }
@@ -216,6 +217,16 @@ pub fn run(
         c.close();
     }
     Ok(())
+}
+
+/// Prints one line above the prompt. The line ends with its newline here: while the editor is between two
+/// prompts the printer writes straight to the terminal, and the next prompt starts by clearing its row, which
+/// erased a line left without one (the editor adds the newline only to what it prints itself, during a prompt).
+fn print_line(printer: &mut impl ExternalPrinter, mut text: String) -> rustyline::Result<()> {
+    if !text.ends_with('\n') {
+        text.push('\n');
+    }
+    printer.print(text)
 }
 
 /// Replaces a dropped connection and resumes the session on it.
