@@ -1,5 +1,6 @@
 # The space link between the robot's DDS domain and the ground's, and the delayed RCP port.
 # Times in seconds; outage windows in seconds since the relay started; bandwidth in bytes per second (0: unlimited).
+# When the simulation runs scaled (rcp_launch --time-scale), these are simulated seconds: see link_time.
 # Every link setting can also be changed while running through the ROS 2 parameters of /delay_relay
 # (uplink_delay_s, downlink_jitter_s, ...); a change applies to messages sent after it.
 robot_domain_id: null        # null: ROS_DOMAIN_ID, else 0
@@ -66,3 +67,4 @@ keepalive_s: 1.0             # the ground end sends a keepalive through the upli
 link_timeout_s: 5.0          # nothing from the ground for this long: /link_state on the robot domain says down
 rng_seed: null               # null: fresh each run
 dds_enabled: true
+link_time: sim               # under --use-sim-time: sim (follow /clock) or wall (wall-clock seconds at any time scale)

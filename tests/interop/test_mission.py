@@ -75,6 +75,9 @@ def write_mission(tmp: Path, robot: int, ground: int, antenna_in_reach: bool = F
     relay["store"]["spill"]["dir"] = str(tmp / "spill")
     # The outage drill: the uplink goes down for OUTAGE_S, OUTAGE_AT_S after the relay starts.
     relay["uplink"]["outages"] = [{"start_s": OUTAGE_AT_S, "duration_s": OUTAGE_S, "period_s": None}]
+    # The drills time the link in wall-clock seconds (process ages, waits) while the simulation runs at 4x; a link in
+    # simulated seconds has its own test (test_sim_time_link.py).
+    relay["link_time"] = "wall"
     (cfg / "delay_relay.yaml").write_text(yaml.safe_dump(relay, sort_keys=False))
     scenario = yaml.safe_load((CONFIG / "lunar.yaml").read_text())
     if antenna_in_reach:

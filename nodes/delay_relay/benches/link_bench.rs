@@ -29,7 +29,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 fn spawn_link(params: LinkParams, store: StoreConfig, capacity: usize) -> (LinkHandle, std::thread::JoinHandle<()>) {
     let link = Link::new(params, store, 42).expect("valid link");
-    runner::spawn("bench", link, Instant::now(), capacity).expect("link thread")
+    runner::spawn("bench", link, delay_relay::clock::LinkClock::wall(Instant::now()), capacity).expect("link thread")
 }
 
 

@@ -47,6 +47,23 @@ pub struct Config {
     pub rng_seed: Option<u64>,
     /// Run the DDS side (off: only the delayed RCP port, e.g. for tests without DDS).
     pub dds_enabled: bool,
+    /// The system runs in simulated time: `--use-sim-time` sets it, as the launcher passes it with `--time-scale`.
+    pub use_sim_time: bool,
+    /// What the link's seconds are in simulated time (delays, jitter, bandwidth, outage windows, keepalives):
+    /// `sim` (the default) follows `/clock` on the robot domain ([`crate::clock`]), `wall` keeps wall-clock
+    /// seconds whatever the simulation's pace. Without `use_sim_time` they are wall-clock seconds either way.
+    pub link_time: LinkTime,
+}
+
+/// The clock the link counts in when the system runs in simulated time ([`Config::link_time`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkTime {
+    /// Simulated seconds, from `/clock`.
+    #[default]
+    Sim,
+    /// Wall-clock seconds.
+    Wall,
 }
 
 /// One direction: its link settings and the topics it carries.
@@ -139,6 +156,8 @@ impl Default for Config {
             link_timeout_s: 5.0,
             rng_seed: None,
             dds_enabled: true,
+            use_sim_time: false,
+            link_time: LinkTime::Sim,
         }
     }
 }
@@ -185,6 +204,9 @@ pub enum ConfigError {
     Pattern { direction: &'static str, pattern: String, source: regex::Error },
     #[error("{name} must be > 0, got {value}")]
     NotPositive { name: &'static str, value: f64 },
+    /// Simulated time comes from `/clock`, which only the DDS side reads.
+    #[error("link_time sim under use_sim_time needs dds_enabled: the relay follows /clock on the robot's DDS domain (or set link_time: wall)")]
+    SimTimeWithoutDds,
 }
 
 impl Config {
@@ -240,10 +262,17 @@ impl Config {
         if self.rcp_tls.apply_loss {
             return Err(ConfigError::TlsLoss);
         }
+        if self.sim_link_time() && !self.dds_enabled {
+            return Err(ConfigError::SimTimeWithoutDds);
+        }
         Ok(())
     }
 
-    /// The robot domain: the config's, else `ROS_DOMAIN_ID`, else 0.
+    /// Whether the link counts in simulated seconds.
+    pub fn sim_link_time(&self) -> bool {
+        self.use_sim_time && self.link_time == LinkTime::Sim
+    }
+
     /// The keepalive's settings.
     pub fn keepalive(&self) -> crate::keepalive::Keepalive {
         crate::keepalive::Keepalive {
@@ -252,6 +281,7 @@ impl Config {
         }
     }
 
+    /// The robot domain: the config's, else `ROS_DOMAIN_ID`, else 0.
     pub fn robot_domain(&self) -> u16 {
         self.robot_domain_id
             .or_else(|| std::env::var("ROS_DOMAIN_ID").ok().and_then(|v| v.trim().parse().ok()))
@@ -318,6 +348,20 @@ mod tests {
         assert!(matches!(Config::parse("uplink: { loss: 2 }\n", "t"), Err(ConfigError::Link { .. })));
         assert!(matches!(Config::parse("uplink: { topics: ['(('] }\n", "t"), Err(ConfigError::Pattern { .. })));
         assert!(matches!(Config::parse("dead_reader_timeout_s: 0\n", "t"), Err(ConfigError::NotPositive { .. })));
+    }
+
+    #[test]
+    fn link_time_is_simulated_only_under_use_sim_time_and_needs_the_dds_side() {
+        let c = Config::parse("link_time: wall\n", "t").expect("valid");
+        assert_eq!(c.link_time, LinkTime::Wall);
+        assert!(!Config { use_sim_time: true, ..c }.sim_link_time());
+        let c = Config::default();
+        assert!(!c.sim_link_time(), "wall-clock seconds when the system runs in real time");
+        assert!(Config { use_sim_time: true, ..Config::default() }.sim_link_time());
+        let err = Config { use_sim_time: true, dds_enabled: false, ..Config::default() }.validate().expect_err("no /clock");
+        assert!(err.to_string().contains("link_time: wall"), "{err}");
+        assert!(Config { dds_enabled: false, ..Config::default() }.validate().is_ok());
+        assert!(Config::parse("link_time: lunar\n", "t").is_err());
     }
 
     #[test]

@@ -27,6 +27,11 @@ impl Keepalive {
         self.silence(last_heard, now) < self.timeout
     }
 
+    /// Whether the next keepalive is due at `now`, the last one having gone at `last_sent` (`None`: none yet).
+    pub fn due(&self, last_sent: Option<Duration>, now: Duration) -> bool {
+        last_sent.is_none_or(|t| now >= t + self.interval)
+    }
+
     /// How long the ground has been silent at `now`, for the text of `/link_state`'s consumers and the logs.
     pub fn silence(&self, last_heard: Option<Duration>, now: Duration) -> Duration {
         now.saturating_sub(last_heard.unwrap_or(Duration::ZERO))
@@ -70,7 +75,7 @@ mod tests {
         let mut back_at = None;
         for step in 0..=600 {
             let now = Duration::from_millis(100 * step);
-            if last_sent.is_none_or(|t| now >= t + K.interval) {
+            if K.due(last_sent, now) {
                 link.submit(now, KEEPALIVE_TOPIC, &[]);
                 last_sent = Some(now);
             }

@@ -4,8 +4,10 @@
 //! DDS traffic and by tokio time for the RCP port ([`rcp_port`]), so the same rules (delay, jitter,
 //! loss, bandwidth, outages, order within a topic) apply to both. Both take their settings from
 //! one place per direction, changed while running through the ROS 2 parameters of `/delay_relay`
-//! ([`params`]).
+//! ([`params`]), and count time on one [`clock::LinkClock`]: the wall clock, or `/clock` in simulated
+//! time.
 
+pub mod clock;
 pub mod config;
 pub mod dds;
 pub mod handover;
@@ -54,14 +56,18 @@ pub enum RunError {
 /// Runs the relay (DDS side and delayed RCP port, as configured) until `shutdown` is cancelled.
 pub async fn run(config: Config, shutdown: CancellationToken) -> Result<(), RunError> {
     config.validate()?;
-    // One epoch for both drivers, so outage windows fall at the same instants everywhere.
-    let epoch = std::time::Instant::now();
-    let tokio_epoch = tokio::time::Instant::now();
+    // One clock for both drivers, so outage windows fall at the same instants everywhere.
+    let (clock, sim_clock) = if config.sim_link_time() {
+        let (clock, sim) = clock::LinkClock::sim(std::time::Instant::now());
+        (clock, Some(sim))
+    } else {
+        (clock::LinkClock::wall(tokio::time::Instant::now().into_std()), None)
+    };
     let seed = config.rng_seed.unwrap_or_else(rand::random);
     let (uplink_watch, uplink_rx) = watch::channel(config.uplink.link());
     let (downlink_watch, downlink_rx) = watch::channel(config.downlink.link());
 
-    let links = rcp_port::LinkSettings { uplink: uplink_rx, downlink: downlink_rx, epoch: tokio_epoch, seed };
+    let links = rcp_port::LinkSettings { uplink: uplink_rx, downlink: downlink_rx, clock: clock.clone(), seed };
     let mut rcp = Vec::new();
     for (port, framing) in [(&config.rcp, rcp_port::Framing::Lines), (&config.rcp_tls, rcp_port::Framing::Bytes)] {
         if port.enabled {
@@ -74,7 +80,7 @@ pub async fn run(config: Config, shutdown: CancellationToken) -> Result<(), RunE
         let start = |direction, d: &config::DirectionConfig, seed| {
             let link = Link::new(d.link(), config.store.clone(), seed)
                 .map_err(|source| RunError::Link { direction, source })?;
-            runner::spawn(direction, link, epoch, runner::DEFAULT_CHANNEL_CAPACITY)
+            runner::spawn(direction, link, clock.clone(), runner::DEFAULT_CHANNEL_CAPACITY)
                 .map_err(|source| RunError::Thread { direction, source })
         };
         let (uplink, up_thread) = start("uplink", &config.uplink, seed)?;
@@ -85,6 +91,7 @@ pub async fn run(config: Config, shutdown: CancellationToken) -> Result<(), RunE
             uplink_watch,
             downlink_watch,
             threads: vec![up_thread, down_thread],
+            sim_clock,
         };
         let result = relay::run(&config, parts, shutdown.clone()).await;
         // On an early error the threads still run: stopping them here is harmless otherwise.

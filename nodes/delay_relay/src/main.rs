@@ -122,6 +122,8 @@ fn resolve_config(args: &Args) -> anyhow::Result<delay_relay::Config> {
     if let Some(a) = args.tls_gateway {
         config.rcp_tls.gateway = a;
     }
+    // The launcher passes --use-sim-time to every node when the simulation runs scaled.
+    config.use_sim_time |= args.node.use_sim_time;
     config.validate()?;
     Ok(config)
 }

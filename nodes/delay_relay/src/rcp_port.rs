@@ -1,7 +1,7 @@
 //! The delayed RCP port: a TCP proxy to the gateway whose two directions go through the link model.
 //!
 //! Each connection owns one [`Link`] per direction, driven by tokio time (so tests run it under
-//! `tokio::time::pause`). Lines are the unit: a client line reaches the gateway after the uplink
+//! `tokio::time::pause`) on the relay's [`LinkClock`]. Lines are the unit: a client line reaches the gateway after the uplink
 //! delay, a gateway line reaches the client after the downlink delay, in order, held through
 //! outages. A closed side is part of the stream too: it is passed on after the lines before it.
 //! The relay speaks for itself only in lines beginning `KO LINK`, sent at once to the client.
@@ -21,6 +21,7 @@ use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn, Instrument};
 
+use crate::clock::LinkClock;
 use crate::config::RcpPortConfig;
 use crate::link::{DropReason, Link, LinkParams, Submitted, TopicId};
 use crate::store::StoreConfig;
@@ -44,12 +45,13 @@ pub enum Framing {
     Bytes,
 }
 
-/// The live settings of both directions and the instant their time counts from.
+/// The live settings of both directions and the clock their time counts in (a wall clock's epoch is a
+/// `tokio::time::Instant` made std, so paused tokio time drives it).
 #[derive(Debug, Clone)]
 pub struct LinkSettings {
     pub uplink: watch::Receiver<LinkParams>,
     pub downlink: watch::Receiver<LinkParams>,
-    pub epoch: Instant,
+    pub clock: LinkClock,
     pub seed: u64,
 }
 
@@ -190,7 +192,7 @@ async fn connection(
         client_w,
         gateway_w,
         buffer_bytes: config.buffer_bytes,
-        epoch: links.epoch,
+        clock: links.clock.clone(),
         framing,
         write_timeout: Duration::from_secs_f64(config.write_timeout_s),
         idle_timeout: Duration::from_secs_f64(config.idle_timeout_s),
@@ -209,7 +211,7 @@ struct Proxy<W1, W2> {
     client_w: W1,
     gateway_w: W2,
     buffer_bytes: u64,
-    epoch: Instant,
+    clock: LinkClock,
     framing: Framing,
     write_timeout: Duration,
     idle_timeout: Duration,
@@ -235,7 +237,7 @@ async fn write_within<W: AsyncWrite + Unpin>(w: &mut W, bytes: &[u8], limit: Dur
 
 impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
     fn now(&self) -> Duration {
-        Instant::now().saturating_duration_since(self.epoch)
+        self.clock.at(Instant::now().into_std())
     }
 
     async fn run(
@@ -255,7 +257,7 @@ impl<W1: AsyncWrite + Unpin, W2: AsyncWrite + Unpin> Proxy<W1, W2> {
             };
             let wake = async {
                 match deadline {
-                    Some(d) => tokio::time::sleep_until(self.epoch + d).await,
+                    Some(d) => tokio::time::sleep(self.clock.wait(d, Instant::now().into_std())).await,
                     None => std::future::pending().await,
                 }
             };

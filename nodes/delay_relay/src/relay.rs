@@ -12,6 +12,7 @@ use tokio::sync::{mpsc, watch};
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
 
+use crate::clock::SimClock;
 use crate::config::Config;
 use crate::dds::{Bridge, BridgeSpec, DdsError};
 use crate::keepalive::{Keepalive, KEEPALIVE_TOPIC};
@@ -43,6 +44,8 @@ pub enum RelayError {
     LinkState { source: ros2_client::CreateError },
     #[error("the uplink thread stopped before the keepalive could be routed")]
     Keepalive,
+    #[error("subscribing to /clock (use_sim_time): {source}")]
+    Clock { source: ros2_client::CreateError },
     #[error("{source}")]
     Dds {
         #[from]
@@ -59,6 +62,8 @@ pub(crate) struct RelayParts {
     pub downlink_watch: watch::Sender<LinkParams>,
     /// The link threads, joined once their writers may go.
     pub threads: Vec<std::thread::JoinHandle<()>>,
+    /// The links' clock, when it is the simulation's: fed from `/clock` on the robot domain.
+    pub sim_clock: Option<std::sync::Arc<SimClock>>,
 }
 
 type ParamChange = (String, ParameterValue);
@@ -104,6 +109,10 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
         .map_err(|source| RelayError::Node { domain: ground, source })?;
     let spinners = [spawn_spinner(&mut robot_node), spawn_spinner(&mut ground_node)];
     let link_state = [link_state_publisher(&mut robot_node)?, link_state_publisher(&mut ground_node)?];
+    let clock_feed = match &parts.sim_clock {
+        Some(sim) => Some(feed_clock(&mut robot_node, std::sync::Arc::clone(sim), shutdown.clone())?),
+        None => None,
+    };
     info!(robot_domain = robot, ground_domain = ground, "{} (DDS relay)", rcp_common::node::UP_MESSAGE);
 
     let patterns = |d: &crate::config::DirectionConfig, name| d.patterns(name).unwrap_or_default();
@@ -138,8 +147,12 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
     let mut state_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / config.link_state_rate_hz));
     // The ground end's keepalives, and when the last one reached the robot end (ns since the epoch, 0: none yet).
     let hearing = Hearing::start(config.keepalive(), &parts.uplink)?;
-    let mut keepalive_tick = tokio::time::interval(hearing.keepalive.interval);
-    let mut hearing_tick = tokio::time::interval(HEARING_CHECK);
+    // In simulated time the ticks cannot follow the link's seconds, whose length in wall time the relay does not
+    // know: they come often, and the keepalive goes when a keepalive_s of link time has passed.
+    let sim = parts.sim_clock.is_some();
+    let mut keepalive_tick = tokio::time::interval(if sim { SIM_TICK } else { hearing.keepalive.interval });
+    let mut hearing_tick = tokio::time::interval(if sim { SIM_TICK } else { HEARING_CHECK });
+    let mut last_keepalive = None;
     let mut robot_hears = true;
     loop {
         tokio::select! {
@@ -150,8 +163,12 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
                 publish_link_state(&link_state, &robot_node, &parts, &current, robot_hears);
             }
             _ = keepalive_tick.tick() => {
-                if let Err(e) = parts.uplink.submit(KEEPALIVE_TOPIC, Vec::new()) {
-                    warn!(error = %e, "keepalive not sent");
+                let now = parts.uplink.now();
+                if !sim || hearing.keepalive.due(last_keepalive, now) {
+                    last_keepalive = Some(now);
+                    if let Err(e) = parts.uplink.submit(KEEPALIVE_TOPIC, Vec::new()) {
+                        warn!(error = %e, "keepalive not sent");
+                    }
                 }
             }
             _ = hearing_tick.tick() => {
@@ -198,6 +215,9 @@ pub(crate) async fn run(config: &Config, parts: RelayParts, shutdown: Cancellati
         b.join_readers().await;
         info!(topics = ?b.relayed().collect::<Vec<_>>(), "bridge stopped");
     }
+    if let Some(feed) = clock_feed {
+        let _ = feed.await;
+    }
     parts.uplink.stop();
     parts.downlink.stop();
     for t in parts.threads {
@@ -242,6 +262,41 @@ fn spawn_spinner(node: &mut Node) -> Option<tokio::task::JoinHandle<()>> {
 
 /// How often the robot end looks whether it still hears the ground.
 const HEARING_CHECK: Duration = Duration::from_millis(100);
+/// The keepalive's and the hearing's tick in simulated time: 10 ms of wall time is a second of link time at 100x.
+const SIM_TICK: Duration = Duration::from_millis(10);
+
+/// Feeds the links' simulated clock from `/clock` on the robot domain until `shutdown`; the task owns the
+/// subscription, so it is awaited before the node goes.
+fn feed_clock(
+    node: &mut Node,
+    sim: std::sync::Arc<SimClock>,
+    shutdown: CancellationToken,
+) -> Result<tokio::task::JoinHandle<()>, RelayError> {
+    use futures::StreamExt;
+    let name = Name::new("/", "clock").map_err(|e| RelayError::Name { reason: format!("{e:?}") })?;
+    let topic = rcp_msgs::ros::create_topic::<rcp_msgs::rosgraph_msgs::Clock>(node, &name, &rcp_common::qos::sensor(1))
+        .map_err(|source| RelayError::Clock { source })?;
+    let sub = node
+        .create_subscription::<rcp_msgs::rosgraph_msgs::Clock>(&topic, None)
+        .map_err(|source| RelayError::Clock { source })?;
+    Ok(tokio::spawn(async move {
+        let mut samples = Box::pin(sub.async_stream());
+        loop {
+            tokio::select! {
+                () = shutdown.cancelled() => break,
+                sample = samples.next() => match sample {
+                    Some(Ok((msg, _))) => {
+                        let at = std::time::Instant::now();
+                        let t = u64::try_from(msg.clock.sec).unwrap_or(0) * 1_000_000_000 + u64::from(msg.clock.nanosec);
+                        sim.observe(Duration::from_nanos(t), at);
+                    }
+                    Some(Err(e)) => warn!(error = ?e, "bad /clock sample"),
+                    None => break,
+                },
+            }
+        }
+    }))
+}
 
 /// The robot end's ear: keepalives delivered by the uplink set when the ground was last heard.
 struct Hearing {
@@ -268,11 +323,11 @@ impl Hearing {
     }
 
     fn hears(&self, uplink: &LinkHandle) -> bool {
-        self.keepalive.hears(self.last_heard(), uplink.epoch().elapsed())
+        self.keepalive.hears(self.last_heard(), uplink.now())
     }
 
     fn silence(&self, uplink: &LinkHandle) -> Duration {
-        self.keepalive.silence(self.last_heard(), uplink.epoch().elapsed())
+        self.keepalive.silence(self.last_heard(), uplink.now())
     }
 }
 
@@ -291,7 +346,7 @@ fn publish_link_state(
     robot_hears: bool,
 ) {
     let (up, down) = (parts.uplink.stats(), parts.downlink.stats());
-    let now = parts.uplink.epoch().elapsed();
+    let now = parts.uplink.now();
     let dropped = |s: &crate::runner::RunnerStats| {
         s.link.lost + s.link.overflow_dropped + s.link.never_up_dropped + s.link.spill_failures + s.queue_full
     };

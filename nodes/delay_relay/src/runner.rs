@@ -3,7 +3,8 @@
 //! A tokio timer has a 1 ms tick and about 1 ms p99 jitter, which is the whole error budget of the
 //! relay; a thread blocked in `recv_timeout` until the next release wakes within tens of
 //! microseconds. Submissions carry the instant they were received, so time spent in the channel
-//! is part of the delay, not added to it.
+//! is part of the delay, not added to it. In simulated time ([`LinkClock::Sim`]) the thread reads the
+//! clock again every [`crate::clock::SIM_POLL`] while it holds anything.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -14,6 +15,7 @@ use std::time::{Duration, Instant};
 
 use rand::RngCore;
 
+use crate::clock::LinkClock;
 use crate::link::{Delivery, Link, LinkParams, LinkStats, ParamError, TopicId};
 
 /// Where delivered messages of one topic go (a DDS writer, a test's recorder).
@@ -45,7 +47,7 @@ pub enum SubmitError {
 #[derive(Debug, Clone)]
 pub struct LinkHandle {
     tx: SyncSender<Command>,
-    epoch: Instant,
+    clock: LinkClock,
     shared: Arc<Shared>,
 }
 
@@ -67,9 +69,14 @@ pub struct RunnerStats {
 }
 
 impl LinkHandle {
-    /// The instant the link's time counts from.
-    pub fn epoch(&self) -> Instant {
-        self.epoch
+    /// The clock the link's time counts in.
+    pub fn clock(&self) -> &LinkClock {
+        &self.clock
+    }
+
+    /// The link's time now.
+    pub fn now(&self) -> Duration {
+        self.clock.at(Instant::now())
     }
 
     /// Submits a message received now.
@@ -129,27 +136,25 @@ pub enum SetParamsError {
 pub fn spawn<R: RngCore + Send + 'static>(
     name: &str,
     link: Link<R>,
-    epoch: Instant,
+    clock: LinkClock,
     channel_capacity: usize,
 ) -> std::io::Result<(LinkHandle, JoinHandle<()>)> {
     let (tx, rx) = mpsc::sync_channel(channel_capacity);
     let shared = Arc::new(Shared::default());
-    let handle = LinkHandle { tx, epoch, shared: Arc::clone(&shared) };
+    let handle = LinkHandle { tx, clock: clock.clone(), shared: Arc::clone(&shared) };
     let join = std::thread::Builder::new()
         .name(format!("link-{name}"))
-        .spawn(move || run_thread(link, epoch, &rx, &shared))?;
+        .spawn(move || run_thread(link, &clock, &rx, &shared))?;
     Ok((handle, join))
 }
 
-fn run_thread<R: RngCore>(mut link: Link<R>, epoch: Instant, rx: &Receiver<Command>, shared: &Shared) {
+fn run_thread<R: RngCore>(mut link: Link<R>, clock: &LinkClock, rx: &Receiver<Command>, shared: &Shared) {
     let mut sinks: HashMap<TopicId, Sink> = HashMap::new();
     loop {
-        let wait = link
-            .next_deadline()
-            .map_or(IDLE_WAIT, |d| (epoch + d).saturating_duration_since(Instant::now()));
+        let wait = link.next_deadline().map_or(IDLE_WAIT, |d| clock.wait(d, Instant::now()));
         match rx.recv_timeout(wait) {
             Ok(Command::Submit { at, topic, bytes }) => {
-                link.submit(at.saturating_duration_since(epoch), topic, &bytes);
+                link.submit(clock.at(at), topic, &bytes);
             }
             Ok(Command::Route { topic, sink }) => {
                 sinks.insert(topic, sink);
@@ -160,7 +165,7 @@ fn run_thread<R: RngCore>(mut link: Link<R>, epoch: Instant, rx: &Receiver<Comma
             Ok(Command::Stop) | Err(RecvTimeoutError::Disconnected) => break,
             Err(RecvTimeoutError::Timeout) => {}
         }
-        for d in link.poll_due(epoch.elapsed()) {
+        for d in link.poll_due(clock.at(Instant::now())) {
             match sinks.get_mut(&d.topic) {
                 Some(sink) => sink(d),
                 None => {
@@ -187,7 +192,7 @@ mod tests {
             1,
         )
         .expect("link");
-        let (h, join) = spawn("test", link, Instant::now(), 16).expect("thread");
+        let (h, join) = spawn("test", link, LinkClock::wall(Instant::now()), 16).expect("thread");
         let (tx, rx) = mpsc::channel();
         h.route(TopicId(0), Box::new(move |d| drop(tx.send((Instant::now(), d))))).expect("route");
         let sent = Instant::now();
@@ -199,6 +204,38 @@ mod tests {
         assert!(latency < Duration::from_millis(80), "late: {latency:?}");
         assert!(h.set_params(LinkParams { loss: 3.0, ..Default::default() }).is_err());
         assert_eq!(h.stats().link.delivered, 1);
+        h.stop();
+        join.join().expect("thread ends");
+    }
+
+    #[test]
+    fn in_simulated_time_delivers_when_the_clock_has_advanced_by_the_delay() {
+        // An hour of delay: what the wall clock could add while the test thread is descheduled is nothing to it.
+        let link = Link::new(
+            LinkParams { delay_s: 3600.0, ..Default::default() },
+            StoreConfig::memory_only(1 << 20, 1000),
+            1,
+        )
+        .expect("link");
+        let start = Instant::now();
+        let (clock, sim) = LinkClock::sim(start);
+        let epoch_s = Duration::from_secs(1_800_000_000);
+        sim.observe(epoch_s, Instant::now());
+        let (h, join) = spawn("test", link, clock, 16).expect("thread");
+        let (tx, rx) = mpsc::channel();
+        h.route(TopicId(0), Box::new(move |d| drop(tx.send(d)))).expect("route");
+        h.submit(TopicId(0), b"ping".to_vec()).expect("submit");
+        // The thread reads the clock when it takes the message: wait until it has (it answers a change in order).
+        h.set_params(LinkParams { delay_s: 3600.0, ..Default::default() }).expect("same settings");
+        // Half the delay in simulated time: still held.
+        sim.observe(epoch_s + Duration::from_secs(1800), Instant::now());
+        assert!(rx.recv_timeout(Duration::from_millis(200)).is_err(), "delivered after half the delay");
+        // The rest of it: out within a few polls.
+        sim.observe(epoch_s + Duration::from_secs(3601), Instant::now());
+        let d = rx.recv_timeout(Duration::from_secs(5)).expect("delivered once the delay passed in simulated time");
+        assert_eq!(d.bytes, b"ping");
+        assert!(d.release_at >= Duration::from_secs(3600), "{:?}", d.release_at);
+        assert!(h.now() >= Duration::from_secs(3601));
         h.stop();
         join.join().expect("thread ends");
     }

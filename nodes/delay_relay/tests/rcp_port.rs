@@ -4,6 +4,7 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use delay_relay::clock::LinkClock;
 use delay_relay::config::RcpPortConfig;
 use delay_relay::rcp_port::{serve, Framing, LinkSettings};
 use delay_relay::{LinkParams, OutageWindow};
@@ -65,7 +66,7 @@ async fn start_port_framed(
     let (uplink, up_rx) = watch::channel(up);
     let (downlink, down_rx) = watch::channel(down);
     let shutdown = CancellationToken::new();
-    let links = LinkSettings { uplink: up_rx, downlink: down_rx, epoch: Instant::now(), seed: 1 };
+    let links = LinkSettings { uplink: up_rx, downlink: down_rx, clock: LinkClock::wall(Instant::now().into_std()), seed: 1 };
     tokio::spawn(serve(listener, config, framing, links, shutdown.clone()));
     Port { addr, uplink, _downlink: downlink, shutdown }
 }
