@@ -32,9 +32,12 @@ pub struct ScriptLine {
 }
 
 impl ScriptLine {
-    /// A line the runner sends first and waits for (CONNECT, CONTROL BEGIN).
+    /// A line the runner sends first (CONNECT, CONTROL BEGIN). It is not waited for: over a link with minutes of
+    /// delay, waiting for the CONNECT's answer before sending the script costs a whole round trip. A refused
+    /// CONNECT stops the script all the same (rule 3: its KO comes before the answers to the lines after it, which
+    /// the gateway refuses, unconnected).
     pub fn preamble(text: &str) -> Self {
-        ScriptLine { number: None, text: text.to_owned(), background: false }
+        ScriptLine { number: None, text: text.to_owned(), background: true }
     }
 }
 

@@ -241,12 +241,17 @@ fn a_silent_gateway_or_a_closed_connection_ends_the_run_incomplete() {
 }
 
 #[test]
-fn the_preamble_is_sent_and_waited_for_first_and_secrets_never_reach_the_summary() {
+fn the_preamble_goes_out_with_the_script_a_refused_connect_stops_it_and_secrets_never_reach_the_summary() {
     let mut lines = vec![ScriptLine::preamble("CONNECT operator hunter2"), ScriptLine::preamble("CONTROL BEGIN")];
-    lines.extend(read_script("QUERY POSITION\n").expect("script"));
+    lines.extend(read_script("QUERY POSITION\nMOVE HEAD DOWN 5 DEGREES\n").expect("script"));
     let mut r = ScriptRunner::new(lines, opts(), s(0.0));
-    assert_eq!(sends(&r.start(s(0.0))), ["CONNECT operator hunter2"]);
+    // Not waited for: across minutes of delay the CONNECT's answer would cost a round trip before the first command.
+    assert_eq!(sends(&r.start(s(0.0))), ["CONNECT operator hunter2", "CONTROL BEGIN", "QUERY POSITION"]);
     assert!(r.on_line("KO COMMAND 1 BAD_SECRET profile operator needs its secret", s(0.1)).is_empty());
+    // The gateway refuses what followed, unconnected; nothing more is sent.
+    assert!(r.on_line("KO COMMAND 2 NOT_CONNECTED CONNECT first", s(0.2)).is_empty());
+    assert!(r.on_line("KO COMMAND 3 NOT_CONNECTED CONNECT first", s(0.3)).is_empty());
+    assert!(r.is_done());
     assert_eq!(r.outcome(), ScriptOutcome::Failed);
     let text = r.summary(s(0.2)).to_string();
     assert!(!text.contains("hunter2") && text.contains("CONNECT operator ***"), "{text}");
