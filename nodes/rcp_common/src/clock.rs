@@ -21,8 +21,8 @@ pub const CLOCK_TYPE: &str = "rosgraph_msgs/msg/Clock";
 #[derive(Debug, Clone)]
 pub enum Clock {
     System,
-    /// Latest `/clock` value; 0 until the first message.
-    Sim(watch::Receiver<i64>),
+    /// Latest `/clock` value; 0 until the first message. With it, how fast it runs (see [`Clock::rate`]).
+    Sim(watch::Receiver<i64>, Arc<Rate>),
     /// Set by hand (tests, replay).
     Manual(Arc<AtomicI64>),
 }
@@ -35,12 +35,18 @@ impl Clock {
         }
         let sub = node.subscription_of::<rcp_msgs::rosgraph_msgs::Clock>(CLOCK_TOPIC, CLOCK_TYPE, &crate::qos::sensor(1))?;
         let (tx, rx) = watch::channel(0i64);
+        let rate = Arc::new(Rate::default());
+        let measured = Arc::clone(&rate);
         tokio::spawn(async move {
             let mut stream = Box::pin(sub.async_stream());
+            let mut window = RateWindow::default();
             while let Some(item) = stream.next().await {
                 match item {
                     Ok((msg, _)) => {
                         let ns = i64::from(msg.clock.sec) * 1_000_000_000 + i64::from(msg.clock.nanosec);
+                        if let Some(r) = window.sample(ns, std::time::Instant::now()) {
+                            measured.set(r);
+                        }
                         // Time never runs backwards for readers, even if a late sample arrives.
                         tx.send_if_modified(|cur| {
                             if ns > *cur {
@@ -58,7 +64,17 @@ impl Clock {
                 }
             }
         });
-        Ok(Clock::Sim(rx))
+        Ok(Clock::Sim(rx, rate))
+    }
+
+    /// How many seconds of this clock pass in a second of wall time: 1 for the system clock (and a manual one),
+    /// the simulation's pace for `/clock` (1 until it has been measured over a second). Leads that must cover a
+    /// wall-clock latency (a trajectory reaching the robot before it starts) are scaled by it.
+    pub fn rate(&self) -> f64 {
+        match self {
+            Clock::Sim(_, rate) => rate.get(),
+            Clock::System | Clock::Manual(_) => 1.0,
+        }
     }
 
     pub fn manual(start_ns: i64) -> Self {
@@ -68,7 +84,7 @@ impl Clock {
     pub fn now_ns(&self) -> i64 {
         match self {
             Clock::System => system_now_ns(),
-            Clock::Sim(rx) => *rx.borrow(),
+            Clock::Sim(rx, _) => *rx.borrow(),
             Clock::Manual(v) => v.load(Ordering::SeqCst),
         }
     }
@@ -92,7 +108,7 @@ impl Clock {
                 return true;
             }
             match self {
-                Clock::Sim(rx) => {
+                Clock::Sim(rx, _) => {
                     let mut rx = rx.clone();
                     tokio::select! {
                         r = rx.wait_for(|v| *v >= t_ns) => if r.is_err() { return false },
@@ -108,6 +124,51 @@ impl Clock {
                 }
             }
         }
+    }
+}
+
+/// The measured pace of a simulated clock (f64 bits; 0: not measured yet, read as 1).
+#[derive(Debug, Default)]
+pub struct Rate(std::sync::atomic::AtomicU64);
+
+impl Rate {
+    fn get(&self) -> f64 {
+        let r = f64::from_bits(self.0.load(Ordering::Relaxed));
+        if r.is_finite() && r > 0.0 {
+            r
+        } else {
+            1.0
+        }
+    }
+
+    fn set(&self, r: f64) {
+        self.0.store(r.to_bits(), Ordering::Relaxed);
+    }
+}
+
+/// Measures a clock's pace over windows of [`RATE_WINDOW`] of wall time: simulated time elapsed over wall time.
+#[derive(Debug, Default)]
+struct RateWindow {
+    start: Option<(i64, std::time::Instant)>,
+}
+
+/// How long each measurement of a simulated clock's pace lasts.
+const RATE_WINDOW: Duration = Duration::from_secs(1);
+
+impl RateWindow {
+    /// A sample `ns` of the clock read at `at`: the pace of the window it closes, if it closes one.
+    fn sample(&mut self, ns: i64, at: std::time::Instant) -> Option<f64> {
+        let Some((ns0, at0)) = self.start else {
+            self.start = Some((ns, at));
+            return None;
+        };
+        let wall = at.saturating_duration_since(at0);
+        if wall < RATE_WINDOW {
+            return None;
+        }
+        self.start = Some((ns, at));
+        // A clock that went back (a restarted simulator) measures nothing this window.
+        (ns > ns0).then(|| (ns - ns0) as f64 * 1e-9 / wall.as_secs_f64())
     }
 }
 
@@ -144,6 +205,27 @@ mod tests {
         for ns in [0i64, 1, 999_999_999, 1_000_000_000, 1_700_000_000_123_456_789, -1] {
             assert_eq!(ns_from_time(&time_from_ns(ns)), ns);
         }
+    }
+
+    #[test]
+    fn a_simulated_clocks_pace_is_measured_over_each_second_of_wall_time() {
+        let t0 = std::time::Instant::now();
+        let mut w = RateWindow::default();
+        let s = |secs: f64| (1.8e18 + secs * 1e9) as i64;
+        assert_eq!(w.sample(s(0.0), t0), None);
+        // 20x: 50 ms of wall time a simulated second.
+        assert_eq!(w.sample(s(10.0), t0 + Duration::from_millis(500)), None, "half a window");
+        let r = w.sample(s(20.0), t0 + Duration::from_secs(1)).expect("a window closed");
+        assert!((r - 20.0).abs() < 1e-9, "{r}");
+        // A restarted simulator's clock starts again: no pace from that window.
+        assert_eq!(w.sample(s(5.0), t0 + Duration::from_secs(2)), None);
+        let r = w.sample(s(9.0), t0 + Duration::from_secs(3)).expect("the next window");
+        assert!((r - 4.0).abs() < 1e-9, "{r}");
+        let rate = Rate::default();
+        assert_eq!(rate.get(), 1.0, "not measured yet");
+        rate.set(20.0);
+        assert_eq!(rate.get(), 20.0);
+        assert_eq!(Clock::System.rate(), 1.0);
     }
 
     #[tokio::test]

@@ -106,7 +106,8 @@ where
     let p = shared.params.current();
     let names = traj.joint_names.clone();
     let targets = final_positions(traj);
-    let start_ns = shared.next_stamp_ns((p.trajectory_lead_s * 1e9) as i64);
+    // The lead covers a wall-clock latency (DDS, scheduling): in simulated time it is that many wall seconds.
+    let start_ns = shared.next_stamp_ns((p.trajectory_lead_s * shared.clock.rate().max(1.0) * 1e9) as i64);
     let msg = to_ros(traj, start_ns);
     let id = trajectory_id(&msg.header.stamp);
     let mut status: broadcast::Receiver<TrajectoryStatus> = shared.status_tx.subscribe();
@@ -116,6 +117,11 @@ where
     tracing::info!(trajectory = %id, joints = names.len(), duration_s, "trajectory sent");
     let end_ns = start_ns + (duration_s * 1e9).round() as i64;
     let deadline_ns = end_ns + (p.completion_timeout_s * 1e9).round() as i64;
+    // The timeout runs in the robot's time and in wall time both: at 20x simulated time its 2 s are 0.1 s of wall
+    // time, less than a loaded machine may take to bring the last joint states, so the motion ends only once both
+    // have passed (in real time they are the same).
+    let completion_wall = Duration::from_secs_f64(p.completion_timeout_s);
+    let mut ended_at: Option<std::time::Instant> = None;
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(1.0 / p.feedback_rate_hz));
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
@@ -161,7 +167,8 @@ where
                 if arrived(&names, &targets, &joints, p.completion_tolerance_rad)? {
                     return Ok(MotionEnd::Done);
                 }
-                if now > deadline_ns {
+                let ended_at = *ended_at.get_or_insert_with(std::time::Instant::now);
+                if now > deadline_ns && ended_at.elapsed() >= completion_wall {
                     let worst = worst_deviation(&names, &targets, &joints)?.unwrap_or(Deviation {
                         joint: String::new(), actual_rad: f64::NAN, target_rad: f64::NAN,
                     });

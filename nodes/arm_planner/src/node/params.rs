@@ -17,11 +17,13 @@ pub struct ArmPlannerParams {
     pub grasp: GraspConfig,
     /// Head motions.
     pub head: HeadConfig,
-    /// A trajectory is stamped to start this long after it is sent, so it arrives before it begins.
+    /// A trajectory is stamped to start this long after it is sent (in wall time: scaled by the simulated clock's
+    /// pace), so it arrives before it begins.
     pub trajectory_lead_s: f64,
     /// A motion is complete when every joint it drives is within this of its final position.
     pub completion_tolerance_rad: f64,
-    /// A motion that has not reached its final posture this long after its planned end has failed.
+    /// A motion that has not reached its final posture this long after its planned end, in the robot's time and in
+    /// wall time both, has failed.
     pub completion_timeout_s: f64,
     /// Action feedback rate.
     pub feedback_rate_hz: f64,

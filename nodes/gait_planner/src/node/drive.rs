@@ -68,7 +68,8 @@ impl<'a> Drive<'a> {
     ) -> Self {
         let s = &params.stream;
         let cfg = StreamConfig {
-            lead_s: s.stream_lead_s,
+            // The lead covers a wall-clock latency: in simulated time it is that many wall seconds.
+            lead_s: s.stream_lead_s * shared.clock.rate().max(1.0),
             chunk_s: s.trajectory_chunk_s,
             overlap_s: s.chunk_overlap_s,
             tick_s: TICK.as_secs_f64(),
