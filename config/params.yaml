@@ -46,6 +46,7 @@ rcp_gateway:
     listen: ""                      # empty: the gateway config's listen (127.0.0.1:4747); --listen overrides
     detection_hold_off_s: 2.0       # an object missing this long from the camera is NOTIFY OBJECT LOST
     link_degraded_s: 5.0            # the link reads DEGRADED this long after a dropped message
+    link_state_timeout_s: 3.0       # no /link_state this long (a dead or hung relay): the link reads DOWN
     heartbeat_timeout_s: 0.8        # a node silent on /rcp/heartbeat this long is lost: its motions fail at once
     watched_nodes: [/gait_planner, /arm_planner, /joint_state_sim, /delay_relay, /recorder]   # lost or back: NOTIFY FAULT
     still_velocity_rad_s: 0.05      # STOP completes once every joint is slower than this...

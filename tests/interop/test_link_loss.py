@@ -6,7 +6,9 @@ says, seen from the operator's side (the downlink stays up) and from the simulat
 - `hold`: the walk stops at once at a stable posture (`KO ... LINK_LOST`), short of its length, and the head
   motion, never aborted, starts once the link is back;
 - `continue`: the head motion starts after the walk, in the outage."""
+import os
 import re
+import signal
 import time
 
 import pytest
@@ -99,5 +101,46 @@ def test_the_robot_side_applies_on_link_loss_when_the_ground_goes_silent(stack):
             assert up.endswith("the queue goes on (1 waiting)"), up
         c.wait_line(lambda l: l.endswith(" #head") and " COMPLETED" in l, 20, "the head motion's end")
         assert sum(l.startswith("NOTIFY LINK DOWN") for l in c.all_lines()) == 1, "\n".join(lines[-15:])
+    finally:
+        c.close()
+
+
+@pytest.fixture
+def plain_stack(procs, tmp_path):
+    domain_id, ground = free_domains(2)
+    m = write_mission(tmp_path, domain_id, ground)
+    scenario = yaml.safe_load(m["scenario"].read_text())
+    scenario["launch"]["time_scale"] = 1.0
+    m["scenario"].write_text(yaml.safe_dump(scenario, sort_keys=False))
+    relay = yaml.safe_load((tmp_path / "config" / "delay_relay.yaml").read_text())
+    relay["uplink"]["outages"] = []
+    (tmp_path / "config" / "delay_relay.yaml").write_text(yaml.safe_dump(relay, sort_keys=False))
+    yield from launch_mission(procs, tmp_path, m, domain_id)
+
+
+def test_a_hung_relay_takes_the_link_down_on_the_robot_side_until_one_speaks_again(plain_stack):
+    """A relay that stops (SIGSTOP: it neither dies nor publishes) leaves no /link_state coming: 3 s after its last
+    one (`link_state_timeout_s`) the gateway takes the link for down, and on_link_loss holds the queue, rather than
+    trusting the relay's last word. The launcher kills and restarts the hung relay; the new one's first /link_state
+    brings the link back."""
+    m = plain_stack
+    relay_pid = pids_of(m["procs"].log_of(m["launcher"]), "delay_relay")[-1]
+    c = RcpClient("127.0.0.1", m["gateway_port"], timeout=30)
+    try:
+        c.call(f"CONNECT operator {SECRET}", 10)
+        # The relay's first /link_state has reached the gateway: the link is known.
+        wait_for(lambda: "SENSOR link UP" in c.call("QUERY SENSOR link", 10), 20, "the relay's /link_state", interval=0.5)
+        os.kill(relay_pid, signal.SIGSTOP)
+        t_stop = time.monotonic()
+        try:
+            down = c.wait_line(lambda l: l.startswith("NOTIFY LINK DOWN"), 15, "the link down once the relay fell silent")
+            waited = time.monotonic() - t_stop
+        finally:
+            os.kill(relay_pid, signal.SIGCONT)
+        assert "no /link_state from the relay for" in down, down
+        assert down.endswith("(on_link_loss: finish_current)"), down
+        assert waited >= 2.5, f"down {waited:.1f} s after the relay stopped: before the 3 s timeout"
+        c.wait_line(lambda l: l.startswith("NOTIFY LINK UP"), 30, "the link back with a relay speaking again",
+                    since=c.all_lines().index(down))
     finally:
         c.close()

@@ -428,6 +428,14 @@ def grab_through_the_dialogue(op: "Operator", choice: str) -> int:
     offer = op.wait_line(lambda l: l.startswith(f"SELECT STRATEGY FOR {grab_id} "), 4 * rtt(), "the strategy offer")
     offered = offer.split("[", 1)[1].rstrip("]").split(", ")
     assert sorted(offered) == ["left_arm", "right_arm"], offer
+    # The scores behind the order: the arm planner's manipulability at each grasp, best first.
+    scores = op.call(f"QUERY STRATEGY {grab_id}", 2 * rtt())
+    m = re.search(rf" COMPLETED STRATEGIES FOR {grab_id} \[(.*)\]$", scores)
+    assert m, scores
+    scored = [item.split(":") for item in m.group(1).split(", ")]
+    assert [name for name, _ in scored] == offered, (offer, scores)
+    values = [float(v) for _, v in scored]
+    assert all(v > 0 for v in values) and values == sorted(values, reverse=True), scores
     use = op.send(f"USE STRATEGY FOR {grab_id} {choice}")
     assert op.wait_reply(use, lambda l: True, 2 * rtt(), "the USE STRATEGY answer").endswith("COMPLETED")
     last = op.wait_reply(grab, lambda l: l.startswith("KO") or "COMPLETED" in l, 120, "the grab's end")

@@ -265,7 +265,8 @@ fn plain_motion(form: &grammar::Form) -> bool {
 fn values(v: Value, previous: Option<&str>, seen: &Seen) -> Vec<Candidate> {
     match v {
         Value::Object => seen.objects.iter().map(|id| Candidate { display: format!("OBJECT({id})"), replacement: format!("OBJECT({id})") }).collect(),
-        // `STOP <cmd_id>`: what runs or waits; `USE STRATEGY FOR <cmd_id>`: the GRABs asking.
+        // `STOP <cmd_id>`: what runs or waits; `USE STRATEGY FOR <cmd_id>` and `QUERY STRATEGY <cmd_id>`: the GRABs
+        // asking.
         Value::CommandId if previous.is_some_and(|p| p.eq_ignore_ascii_case("STOP")) => {
             seen.running.iter().map(|id| value(&id.to_string())).collect()
         }
@@ -316,7 +317,7 @@ mod tests {
         assert_eq!(shown("MOVE HEAD ", &s), vec!["UP", "DOWN", "LEFT", "RIGHT"]);
         assert_eq!(shown("MOVE WALKING FORWARD 3 ", &s), vec!["STEPS"]);
         assert_eq!(shown("MOVE TURNING LEFT 30 D", &s), vec!["DEGREES"]);
-        assert_eq!(shown("QUERY ", &s), vec!["PARAM", "SENSOR", "POSITION", "QUEUE"]);
+        assert_eq!(shown("QUERY ", &s), vec!["PARAM", "SENSOR", "POSITION", "QUEUE", "STRATEGY"]);
         assert_eq!(shown("CONTROL ", &s), vec!["BEGIN", "TAKE", "END"]);
         assert_eq!(shown("USE ", &s), vec!["STRATEGY"]);
         assert_eq!(shown("USE STRATEGY ", &s), vec!["FOR"]);
@@ -356,6 +357,7 @@ mod tests {
         assert_eq!(shown("USE STRATEGY FOR ", &s), vec!["14"]);
         assert_eq!(shown("USE STRATEGY FOR 14 ", &s), vec!["left_arm", "right_arm"]);
         assert_eq!(shown("use strategy for 14 r", &s), vec!["right_arm"]);
+        assert_eq!(shown("QUERY STRATEGY ", &s), vec!["14"], "the GRABs asking, whose scores the operator may want");
         s.observe("OK COMMAND 15 COMPLETED");
         assert_eq!(shown("USE STRATEGY FOR ", &s), vec!["14"], "another command's answer keeps the offer");
         s.observe("OK COMMAND 14 STARTED");

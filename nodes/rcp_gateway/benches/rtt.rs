@@ -42,7 +42,7 @@ impl RobotPort for BenchRobot {
         driver.finish(Ok(None));
         Ok(handle)
     }
-    async fn grab_strategies(&self, _object: ObjectId) -> Result<Vec<String>, RobotError> {
+    async fn grab_strategies(&self, _object: ObjectId) -> Result<Vec<rcp_gateway::Strategy>, RobotError> {
         Ok(Vec::new())
     }
     async fn get_param(&self, target: ParamTarget) -> Result<ParamValue, RobotError> {

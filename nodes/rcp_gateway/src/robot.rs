@@ -398,6 +398,27 @@ pub trait RobotView: Send + Sync + 'static {
     fn sensor_value(&self, label: &str) -> Option<String>;
 }
 
+/// A way to grab an object that the robot found feasible, and how good it is: the arm's manipulability at
+/// contact (higher is better), or NaN when the robot did not say.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Strategy {
+    pub name: String,
+    pub score: f64,
+}
+
+impl Strategy {
+    pub fn new(name: impl Into<String>, score: f64) -> Self {
+        Strategy { name: name.into(), score }
+    }
+}
+
+/// A strategy by name alone, its score unknown.
+impl From<&str> for Strategy {
+    fn from(name: &str) -> Self {
+        Strategy::new(name, f64::NAN)
+    }
+}
+
 /// What the gateway asks of the robot with a round trip (ROS: actions and services).
 ///
 /// # Every call resolves within its limit
@@ -417,8 +438,9 @@ pub trait RobotView: Send + Sync + 'static {
 pub trait RobotPort: RobotView {
     /// Sends a motion goal. Resolves when the planner has accepted it (`Ok`, the motion is running) or rejected it.
     fn start_motion(&self, goal: MotionGoal) -> impl Future<Output = Result<MotionHandle, RobotError>> + Send;
-    /// The feasible grab strategies for an object, best first (ROS: `/arm_planner/list_grab_strategies`).
-    fn grab_strategies(&self, object: ObjectId) -> impl Future<Output = Result<Vec<String>, RobotError>> + Send;
+    /// The feasible grab strategies for an object, best first, with their scores (ROS:
+    /// `/arm_planner/list_grab_strategies`).
+    fn grab_strategies(&self, object: ObjectId) -> impl Future<Output = Result<Vec<Strategy>, RobotError>> + Send;
     /// Reads a node's parameter.
     fn get_param(&self, target: ParamTarget) -> impl Future<Output = Result<ParamValue, RobotError>> + Send;
     /// Sets a node's parameter; the value's type already matches the name map.

@@ -63,7 +63,7 @@ pub enum KoCode {
     OutOfRange,
     /// QUERY SENSOR names a label the robot does not have.
     UnknownSensor,
-    /// The robot has no data for the query yet (no pose estimate, no sensor sample).
+    /// The robot has no data for the query yet (no pose estimate, no sensor sample; no strategies offered the command).
     NoData,
     /// The gateway is shutting down.
     ShuttingDown,

@@ -388,6 +388,11 @@ pub enum Command {
     QueryPosition,
     /// `QUERY QUEUE`: the motions running and waiting, `QUEUE [<id>:<STATE>, ...]`.
     QueryQueue,
+    /// `QUERY STRATEGY <cmd_id>`: the strategies the robot offered a GRAB, with their scores, best first.
+    QueryStrategy {
+        /// The GRAB.
+        command: CommandId,
+    },
     /// `POSITION <x> <y> <confidence>`: the operator's fix of the robot's position.
     Position {
         /// Forward along the corridor, metres.
@@ -445,6 +450,7 @@ impl Command {
             Command::QuerySensor { .. } => "QUERY SENSOR",
             Command::QueryPosition => "QUERY POSITION",
             Command::QueryQueue => "QUERY QUEUE",
+            Command::QueryStrategy { .. } => "QUERY STRATEGY",
             Command::Position { .. } => "POSITION",
             Command::UseStrategy { .. } => "USE STRATEGY",
             Command::Subscribe { .. } => "SUBSCRIBE",

@@ -323,6 +323,26 @@ pub fn queue_result(entries: impl IntoIterator<Item = (CommandId, QueueState)>) 
     list_result("QUEUE", items.iter().map(String::as_str))
 }
 
+/// QUERY STRATEGY's result: `STRATEGIES FOR <id> [<strategy>:<score>, ...]`, best first, each score with four
+/// significant digits (manipulability is small: 0.001234).
+pub fn strategies_result<'a>(command: CommandId, offered: impl IntoIterator<Item = (&'a str, f64)>) -> String {
+    let items: Vec<String> = offered.into_iter().map(|(name, score)| format!("{name}:{}", significant(score, 4))).collect();
+    list_result(&format!("STRATEGIES FOR {command}"), items.iter().map(String::as_str))
+}
+
+/// `v` with `digits` significant digits, in plain decimal notation; not finite: `nan`.
+fn significant(v: f64, digits: i32) -> String {
+    if !v.is_finite() {
+        return "nan".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let magnitude = v.abs().log10().floor() as i32;
+    let decimals = usize::try_from((digits - 1 - magnitude).clamp(0, 12)).unwrap_or(0);
+    format!("{v:.decimals$}")
+}
+
 fn list_result<'a>(head: &str, items: impl IntoIterator<Item = &'a str>) -> String {
     format!("{head} [{}]", join_list(items))
 }

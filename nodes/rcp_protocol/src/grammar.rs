@@ -296,6 +296,13 @@ pub const FORMS: &[Form] = &[
         example: "QUERY QUEUE",
     },
     Form {
+        name: "QUERY STRATEGY",
+        slots: &[kw(&["QUERY"]), kw(&["STRATEGY"]), Slot::Value(Value::CommandId)],
+        answers: Answers::Immediate,
+        summary: "the strategies the robot offered a GRAB, with their scores (manipulability, higher is better), best first",
+        example: "QUERY STRATEGY 14",
+    },
+    Form {
         name: "POSITION",
         slots: &[kw(&["POSITION"]), Slot::Value(Value::X), Slot::Value(Value::Y), Slot::Value(Value::Confidence)],
         answers: Answers::Immediate,
@@ -398,7 +405,7 @@ mod tests {
         assert_eq!(names(&["goto"]), vec!["GOTO OBJECT(<id>) [UNTIL DETECTED|LOST OBJECT(<id>)]", "GOTO <x> <y> [UNTIL DETECTED|LOST OBJECT(<id>)]"]);
         assert_eq!(names(&["MOVE"]).len(), 3);
         assert_eq!(names(&["move", "head"]), vec!["MOVE HEAD UP|DOWN|LEFT|RIGHT <degrees> DEGREES [UNTIL DETECTED|LOST OBJECT(<id>)]"]);
-        assert_eq!(names(&["QUERY"]).len(), 4);
+        assert_eq!(names(&["QUERY"]).len(), 5);
         assert!(names(&["FLY"]).is_empty() && names(&[]).is_empty());
         assert!(names(&["MOVE", "WALKING", "FORWARD"]).is_empty());
         assert_eq!(command_words()[..4], ["CONNECT", "DISCONNECT", "CONTROL", "MOVE"]);

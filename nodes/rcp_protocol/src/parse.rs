@@ -491,7 +491,7 @@ fn split_guard(rest: &str) -> Result<(&str, Option<Guard>), ParseError> {
 }
 
 fn parse_query(mut words: Words<'_>) -> Result<Command, ParseError> {
-    let what = words.expect_any("QUERY", "PARAM, SENSOR, POSITION or QUEUE")?;
+    let what = words.expect_any("QUERY", "PARAM, SENSOR, POSITION, QUEUE or STRATEGY")?;
     if is(what, "PARAM") {
         let name = words.next().map(|w| parse_name(w, "QUERY PARAM")).transpose()?;
         words.end("QUERY PARAM")?;
@@ -504,8 +504,17 @@ fn parse_query(mut words: Words<'_>) -> Result<Command, ParseError> {
     } else if is(what, "QUEUE") {
         words.end("QUERY QUEUE")?;
         Ok(Command::QueryQueue)
+    } else if is(what, "STRATEGY") {
+        let id = words.expect_any("QUERY STRATEGY", "<cmd_id>")?;
+        let command = parse_command_id(id, "QUERY STRATEGY")?;
+        words.end("QUERY STRATEGY")?;
+        Ok(Command::QueryStrategy { command })
     } else {
-        Err(ParseError::Unexpected { command: "QUERY", expected: "PARAM, SENSOR, POSITION or QUEUE", found: what.into() })
+        Err(ParseError::Unexpected {
+            command: "QUERY",
+            expected: "PARAM, SENSOR, POSITION, QUEUE or STRATEGY",
+            found: what.into(),
+        })
     }
 }
 

@@ -86,6 +86,12 @@ fn results_of_queries() {
         "SENSOR imu 0.0 0.0 9.8; SENSOR x a,b"
     );
     assert_eq!(encode::position_result(0.0, 0.0, 1.7), "POSITION 0.000 0.000 1.000");
+    assert_eq!(
+        encode::strategies_result(CommandId(14), [("right_arm", 0.001_234_56), ("left_arm", 0.000_987_6)]),
+        "STRATEGIES FOR 14 [right_arm:0.001235, left_arm:0.0009876]"
+    );
+    assert_eq!(encode::strategies_result(CommandId(3), [("a", 12.345_6), ("b", 0.0), ("c", f64::NAN)]), "STRATEGIES FOR 3 [a:12.35, b:0, c:nan]");
+    assert_eq!(encode::strategies_result(CommandId(3), []), "STRATEGIES FOR 3 []");
 }
 
 #[test]

@@ -136,6 +136,7 @@ fn variant(c: &Command) -> usize {
         Command::Stop => 11,
         Command::StopOne { .. } => 22,
         Command::QueryQueue => 23,
+        Command::QueryStrategy { .. } => 27,
         Command::Guarded { .. } => 24,
         Command::Timed { .. } => 25,
         Command::Combine(_) => 12,
@@ -150,7 +151,7 @@ fn variant(c: &Command) -> usize {
         Command::Unsubscribe { .. } => 21,
     }
 }
-const VARIANTS: usize = 27;
+const VARIANTS: usize = 28;
 
 #[test]
 fn every_command_the_parser_knows_has_a_form() {
@@ -184,6 +185,7 @@ fn every_command_the_parser_knows_has_a_form() {
         },
         Command::StopOne { command: rcp_protocol::CommandId(7) },
         Command::QueryQueue,
+        Command::QueryStrategy { command: CommandId(14) },
         Command::Combine(Box::new(Command::Stop)),
         Command::Direct(Box::new(Command::Stop)),
         Command::QueryParam { name: None },

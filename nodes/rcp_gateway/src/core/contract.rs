@@ -8,7 +8,7 @@ use std::net::SocketAddr;
 
 use rcp_protocol::{CommandId, ObjectId};
 
-use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, ParamTarget, ParamValue, PoseEstimate, RobotError};
+use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, ParamTarget, ParamValue, PoseEstimate, RobotError, Strategy};
 
 /// A session's number, from 1, never reused during one gateway run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -137,8 +137,8 @@ pub enum RobotReply {
     Strategies {
         /// The GRAB.
         id: CommandId,
-        /// The list or why there is none.
-        result: Result<Vec<String>, RobotError>,
+        /// The list, with scores, or why there is none.
+        result: Result<Vec<Strategy>, RobotError>,
     },
     /// A parameter's value.
     Param {

@@ -442,6 +442,11 @@ impl GatewayCore {
                 self.sessions.reply(out, session, Reply::completed(id, Some(result)));
                 Ok(())
             }
+            Command::QueryStrategy { command } => {
+                let result = self.scheduler.query_strategy(command)?;
+                self.sessions.reply(out, session, Reply::completed(id, Some(result)));
+                Ok(())
+            }
             Command::Combine(inner) => {
                 let Ok((motion, guard)) = inner.into_motion() else {
                     return Err(Refusal::new(KoCode::NotCombinable, "COMBINE wraps a motion"));
@@ -584,5 +589,7 @@ mod link_loss_tests;
 mod position_query_tests;
 #[cfg(test)]
 mod resume_tests;
+#[cfg(test)]
+mod strategy_query_tests;
 #[cfg(test)]
 mod tests;

@@ -26,6 +26,8 @@
 
 mod guards;
 mod strategy;
+#[cfg(test)]
+pub(in crate::core) use strategy::OFFERS_KEPT;
 
 use std::collections::{BTreeSet, VecDeque};
 use std::sync::Arc;
@@ -37,7 +39,7 @@ use rcp_protocol::{BodyPart, CommandId, Guard, KoCode, Motion, ObjectId};
 use super::sessions::Sessions;
 use super::{ko_body, Action, Refusal, RobotRequest, SessionId};
 use crate::config::{FailurePolicy, GatewayConfig, LinkLossPolicy};
-use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, RobotError, RobotView};
+use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, RobotError, RobotView, Strategy};
 use guards::{guard_holds, At};
 
 /// Which command started a motion, which decides what it waits for and what its failure ends.
@@ -139,6 +141,8 @@ pub(super) struct Scheduler {
     last_now: Option<Instant>,
     /// The ground is silent and `on_link_loss` holds the queue (rule 9).
     link_hold: bool,
+    /// What the robot offered the latest GRABs (QUERY STRATEGY), oldest first.
+    offers: VecDeque<(CommandId, Vec<Strategy>)>,
 }
 
 /// How often a time-tagged motion waiting at the queue's head is looked at.
@@ -157,6 +161,7 @@ impl Scheduler {
             robot_time_ns: None,
             last_now: None,
             link_hold: false,
+            offers: VecDeque::new(),
         }
     }
 

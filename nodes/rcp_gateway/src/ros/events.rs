@@ -69,18 +69,25 @@ impl DetectionTracker {
 }
 
 /// Turns `/link_state` samples into `Link` events on a change of state. DEGRADED: up, but a message was dropped
-/// within the last `degraded_for`.
+/// within the last `degraded_for`. DOWN too when the samples stop for `stale_after` once one came: the relay is
+/// gone or hangs, and whatever it said last no longer holds (a system run without a relay, which never sent one,
+/// has no link to lose).
 #[derive(Debug, Clone)]
 pub struct LinkTracker {
     degraded_for: Duration,
+    /// `None`: a silent relay is not looked at.
+    stale_after: Option<Duration>,
     status: Option<LinkStatus>,
     dropped: Option<u64>,
     last_drop: Option<Instant>,
+    last_sample: Option<Instant>,
+    /// The last state came from silence, not from a sample.
+    stale: bool,
 }
 
 impl LinkTracker {
-    pub fn new(degraded_for: Duration) -> Self {
-        LinkTracker { degraded_for, status: None, dropped: None, last_drop: None }
+    pub fn new(degraded_for: Duration, stale_after: Option<Duration>) -> Self {
+        LinkTracker { degraded_for, stale_after, status: None, dropped: None, last_drop: None, last_sample: None, stale: false }
     }
 
     /// One sample at `now`: an event when the state differs from the last one (the first sample always tells).
@@ -89,7 +96,25 @@ impl LinkTracker {
             self.last_drop = Some(now);
         }
         self.dropped = Some(msg.dropped);
+        self.last_sample = Some(now);
+        if std::mem::take(&mut self.stale) {
+            // Back from silence: the sample tells, whatever the state before it.
+            self.status = None;
+        }
         self.evaluate(now, msg)
+    }
+
+    /// The time is `now` and no sample may have come: DOWN once the last one is `stale_after` old.
+    pub fn on_silence(&mut self, now: Instant) -> Option<RobotEvent> {
+        let (Some(after), Some(last)) = (self.stale_after, self.last_sample) else { return None };
+        let silent = now.saturating_duration_since(last);
+        if self.stale || silent < after {
+            return None;
+        }
+        self.stale = true;
+        self.status = Some(LinkStatus::Down);
+        let text = format!("no /link_state from the relay for {:.1} s: the relay is gone or hangs, the ground cannot be heard", silent.as_secs_f64());
+        Some(RobotEvent::Link { status: LinkStatus::Down, text })
     }
 
     fn evaluate(&mut self, now: Instant, msg: &LinkState) -> Option<RobotEvent> {
@@ -209,7 +234,7 @@ mod tests {
     fn link_events_come_on_changes_only() {
         let t0 = Instant::now();
         let s = |n: u64| t0 + Duration::from_secs(n);
-        let mut l = LinkTracker::new(Duration::from_secs(5));
+        let mut l = LinkTracker::new(Duration::from_secs(5), None);
         let up = LinkState { up: true, uplink_delay_s: 1.3, downlink_delay_s: 1.3, ..Default::default() };
         let Some(RobotEvent::Link { status, text }) = l.on_state(s(0), &up) else { panic!("first sample tells") };
         assert_eq!(status, LinkStatus::Up);
@@ -221,6 +246,25 @@ mod tests {
         assert!(matches!(l.on_state(s(8), &lossy), Some(RobotEvent::Link { status: LinkStatus::Up, .. })));
         let down = LinkState { up: false, ..lossy };
         assert!(matches!(l.on_state(s(9), &down), Some(RobotEvent::Link { status: LinkStatus::Down, .. })));
+        assert_eq!(l.on_silence(s(100)), None, "no staleness check asked for");
+    }
+
+    #[test]
+    fn a_relay_that_falls_silent_takes_the_link_down_until_it_speaks_again() {
+        let t0 = Instant::now();
+        let ms = |n: u64| t0 + Duration::from_millis(n);
+        let mut l = LinkTracker::new(Duration::from_secs(5), Some(Duration::from_secs(3)));
+        assert_eq!(l.on_silence(ms(60_000)), None, "no relay has spoken yet: no link to lose");
+        let up = LinkState { up: true, uplink_delay_s: 1.3, downlink_delay_s: 1.3, ..Default::default() };
+        assert!(l.on_state(ms(60_000), &up).is_some());
+        assert_eq!(l.on_silence(ms(62_999)), None);
+        let Some(RobotEvent::Link { status, text }) = l.on_silence(ms(63_000)) else { panic!("stale") };
+        assert_eq!(status, LinkStatus::Down);
+        assert!(text.contains("no /link_state from the relay for 3.0 s"), "{text}");
+        assert_eq!(l.on_silence(ms(70_000)), None, "said once");
+        // The relay is back and says the link is up: told, even though its last word before was up too.
+        assert!(matches!(l.on_state(ms(71_000), &up), Some(RobotEvent::Link { status: LinkStatus::Up, .. })));
+        assert_eq!(l.on_state(ms(72_000), &up), None);
     }
 
     #[test]

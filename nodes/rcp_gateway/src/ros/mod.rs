@@ -46,6 +46,10 @@ pub struct GatewayParams {
     pub detection_hold_off_s: f64,
     /// The link reads DEGRADED this long after a message was dropped.
     pub link_degraded_s: f64,
+    /// Once the relay has published `/link_state`, a silence this long takes the link DOWN (`on_link_loss`
+    /// applies): the relay is gone or hangs, and its last word no longer holds. It must exceed the relay's
+    /// period (`link_state_rate_hz`, once a second by default); 0: never.
+    pub link_state_timeout_s: f64,
     /// A node whose `/rcp/heartbeat` stops for this long is lost: a motion that depends on it (its planner, the
     /// simulator) fails `UNAVAILABLE` naming it, and a watched node's loss is notified as a fault.
     pub heartbeat_timeout_s: f64,
@@ -66,6 +70,7 @@ impl Default for GatewayParams {
             listen: String::new(),
             detection_hold_off_s: 2.0,
             link_degraded_s: 5.0,
+            link_state_timeout_s: 3.0,
             heartbeat_timeout_s: rcp_common::heartbeat::LOST_AFTER.as_secs_f64(),
             watched_nodes: ["/gait_planner", "/arm_planner", "/joint_state_sim", "/delay_relay", "/recorder"]
                 .map(String::from)
@@ -81,6 +86,7 @@ impl NodeParams for GatewayParams {
     fn validate(&self) -> Result<(), ParamError> {
         ParamError::check_range("detection_hold_off_s", self.detection_hold_off_s, 0.0, 60.0)?;
         ParamError::check_range("link_degraded_s", self.link_degraded_s, 0.0, 3600.0)?;
+        ParamError::check_range("link_state_timeout_s", self.link_state_timeout_s, 0.0, 3600.0)?;
         // Below three beats a busy machine's scheduling would be taken for a death.
         ParamError::check_range("heartbeat_timeout_s", self.heartbeat_timeout_s, 0.3, 60.0)?;
         ParamError::check_range("still_velocity_rad_s", self.still_velocity_rad_s, 1e-4, 1.0)?;
@@ -143,6 +149,7 @@ impl NodeConfig {
             cancel_timeout: self.gateway.cancel_timeout(),
             detection_hold_off: Duration::from_secs_f64(self.params.detection_hold_off_s.max(0.0)),
             link_degraded: Duration::from_secs_f64(self.params.link_degraded_s.max(0.0)),
+            link_state_timeout: (self.params.link_state_timeout_s > 0.0).then(|| Duration::from_secs_f64(self.params.link_state_timeout_s)),
             lost_after: Duration::from_secs_f64(self.params.heartbeat_timeout_s.max(0.3)),
             watched_nodes: self.params.watched_nodes.clone(),
             still_velocity_rad_s: self.params.still_velocity_rad_s,

@@ -48,7 +48,7 @@ use super::sensors::{fix_covariance, OdomSample, SensorState};
 use super::stillness::{Stillness, Verdict};
 use crate::robot::{
     motion_channel, MiddlewareError, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError,
-    RobotEvent, RobotPort, RobotView,
+    RobotEvent, RobotPort, RobotView, Strategy,
 };
 
 /// Events waiting for the gateway; a gateway that lags loses the oldest.
@@ -67,6 +67,8 @@ pub struct RosRobotConfig {
     pub detection_hold_off: Duration,
     /// The link reads DEGRADED this long after a drop.
     pub link_degraded: Duration,
+    /// The link reads DOWN once `/link_state` has been silent this long (after a first sample); `None`: never.
+    pub link_state_timeout: Option<Duration>,
     /// A node whose heartbeat stops for this long is lost: the motions that depend on it fail, and if it is
     /// watched the operators are told.
     pub lost_after: Duration,
@@ -329,18 +331,20 @@ impl RosRobot {
                 }
             }),
         )));
-        let mut link_tracker = LinkTracker::new(config.link_degraded);
+        let link_tracker = Arc::new(Mutex::new(LinkTracker::new(config.link_degraded, config.link_state_timeout)));
+        let tracker = link_tracker.clone();
         tasks.push(tokio::spawn(read_topic(
             link,
             shared.clone(),
             stop.clone(),
             Box::new(move |s: &Shared, now, msg: LinkState| {
                 s.sensors().on_link_state(&msg);
-                if let Some(event) = link_tracker.on_state(now, &msg) {
+                if let Some(event) = tracker.lock().ok().and_then(|mut t| t.on_state(now, &msg)) {
                     s.emit(event);
                 }
             }),
         )));
+        tasks.push(tokio::spawn(watch_link_silence(link_tracker, shared.clone(), stop.clone())));
         tasks.push(tokio::spawn(read_detections(detections, shared.clone(), stop.clone(), config.detection_hold_off)));
         tasks.push(tokio::spawn(read_topic(
             faults,
@@ -432,6 +436,24 @@ async fn read_topic<T: DeserializeOwned + 'static>(
         }
     }
 }
+
+/// Takes the link DOWN when `/link_state` stops (a dead or hung relay), looking every [`LINK_SILENCE_POLL`].
+async fn watch_link_silence(tracker: Arc<Mutex<LinkTracker>>, shared: Arc<Shared>, stop: CancellationToken) {
+    let mut tick = tokio::time::interval(LINK_SILENCE_POLL);
+    loop {
+        tokio::select! {
+            () = stop.cancelled() => return,
+            _ = tick.tick() => {
+                if let Some(event) = tracker.lock().ok().and_then(|mut t| t.on_silence(StdInstant::now())) {
+                    shared.emit(event);
+                }
+            }
+        }
+    }
+}
+
+/// How often a silent relay is looked for.
+const LINK_SILENCE_POLL: Duration = Duration::from_millis(250);
 
 /// `/detections` into the sensor cache and object events, expiring objects also when frames stop.
 async fn read_detections(sub: Subscription<ObjectDetections>, shared: Arc<Shared>, stop: CancellationToken, hold_off: Duration) {
@@ -1028,14 +1050,16 @@ impl RobotPort for RosRobot {
         }
     }
 
-    fn grab_strategies(&self, object: ObjectId) -> impl Future<Output = Result<Vec<String>, RobotError>> + Send {
+    fn grab_strategies(&self, object: ObjectId) -> impl Future<Output = Result<Vec<Strategy>, RobotError>> + Send {
         let inner = self.inner.clone();
         async move {
             let request = ListGrabStrategiesRequest { object_id: object.as_str().to_owned() };
             let deadline = Instant::now() + inner.config.robot_timeout;
             let response = call(&inner, &inner.strategies, names::LIST_GRAB_STRATEGIES, request, deadline).await?;
             if response.success {
-                Ok(response.strategies)
+                // One score per strategy; a planner that sent fewer leaves the rest unknown.
+                let scores = response.scores.iter().copied().map(Some).chain(std::iter::repeat(None));
+                Ok(response.strategies.into_iter().zip(scores).map(|(name, score)| Strategy::new(name, score.unwrap_or(f64::NAN))).collect())
             } else {
                 Err(RobotError::Rejected { planner: names::LIST_GRAB_STRATEGIES.into(), reason: response.reason })
             }

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use rcp_gateway::{
     motion_channel, Gateway, GatewayConfig, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError,
-    RobotEvent, RobotPort, RobotView, TranscriptSink,
+    RobotEvent, RobotPort, RobotView, Strategy, TranscriptSink,
 };
 use rcp_protocol::{decode_server_line, CommandId, ObjectId, ReplyBody, ServerLine};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
@@ -36,7 +36,7 @@ struct State {
     finishers: HashMap<CommandId, oneshot::Sender<Result<Option<String>, RobotError>>>,
     /// A planner that is not running: goals are never answered, and the port gives up after the robot timeout.
     silent_planner: bool,
-    strategies: Vec<String>,
+    strategies: Vec<Strategy>,
     pose: Option<PoseEstimate>,
     sensors: Vec<(String, String)>,
     params: HashMap<ParamTarget, ParamValue>,
@@ -53,7 +53,7 @@ impl TestRobot {
             state: Mutex::new(State {
                 finishers: HashMap::new(),
                 silent_planner: false,
-                strategies: vec!["right_arm".into(), "left_arm".into()],
+                strategies: vec![Strategy::new("right_arm", 0.0021), Strategy::new("left_arm", 0.0017)],
                 pose: Some(PoseEstimate { x_m: 1.5, y_m: -0.25, confidence: 0.9 }),
                 sensors: vec![("imu".into(), "0.00 0.00 9.81".into()), ("l_foot_force".into(), "14.2".into())],
                 params: HashMap::new(),
@@ -136,7 +136,7 @@ impl RobotPort for TestRobot {
         Ok(handle)
     }
 
-    async fn grab_strategies(&self, _object: ObjectId) -> Result<Vec<String>, RobotError> {
+    async fn grab_strategies(&self, _object: ObjectId) -> Result<Vec<Strategy>, RobotError> {
         Ok(self.with(|s| s.strategies.clone()))
     }
 

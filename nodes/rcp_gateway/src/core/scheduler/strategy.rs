@@ -8,17 +8,20 @@ use rcp_protocol::encode::{Reply, ReplyBody, SelectStrategy};
 use rcp_protocol::{CommandId, KoCode, Motion};
 
 use super::{Phase, Scheduler};
+
+/// How many GRABs' offers QUERY STRATEGY can answer for.
+pub(in crate::core) const OFFERS_KEPT: usize = 64;
 use crate::config::StrategyPolicy;
 use crate::core::sessions::Sessions;
 use crate::core::{ko_body, Action, Refusal, RobotRequest, SessionId};
-use crate::robot::{MotionGoal, RobotError};
+use crate::robot::{MotionGoal, RobotError, Strategy};
 
 impl Scheduler {
     /// The robot's list of strategies for a GRAB that asked for it.
     pub(in crate::core) fn on_strategies(
         &mut self,
         id: CommandId,
-        result: Result<Vec<String>, RobotError>,
+        result: Result<Vec<Strategy>, RobotError>,
         now: Instant,
         sessions: &mut Sessions,
         out: &mut Vec<Action>,
@@ -26,7 +29,11 @@ impl Scheduler {
         let Some(index) = self.running.iter().position(|r| r.id == id && matches!(r.phase, Phase::ListingStrategies)) else {
             return;
         };
+        if let Ok(list) = &result {
+            self.remember_offer(id, list.clone());
+        }
         let r = &mut self.running[index];
+        let result = result.map(|list| list.into_iter().map(|s| s.name).collect::<Vec<_>>());
         let failure = match (r.interrupted_by, result) {
             (Some(by), _) => Some(by.body()),
             (None, Err(e)) => Some(ko_body(&e)),
@@ -59,6 +66,32 @@ impl Scheduler {
             self.ended(id, sessions, out);
             self.pump(sessions, out);
         }
+    }
+
+    /// Keeps what the robot offered a GRAB, for QUERY STRATEGY, the last [`OFFERS_KEPT`] of them.
+    fn remember_offer(&mut self, id: CommandId, offered: Vec<Strategy>) {
+        self.offers.retain(|(grab, _)| *grab != id);
+        if self.offers.len() >= OFFERS_KEPT {
+            self.offers.pop_front();
+        }
+        self.offers.push_back((id, offered));
+    }
+
+    /// QUERY STRATEGY `command`: the strategies the robot offered that GRAB, with their scores, best first.
+    pub(in crate::core) fn query_strategy(&self, command: CommandId) -> Result<String, Refusal> {
+        if let Some((_, offered)) = self.offers.iter().find(|(grab, _)| *grab == command) {
+            return Ok(rcp_protocol::encode::strategies_result(command, offered.iter().map(|s| (s.name.as_str(), s.score))));
+        }
+        let listing = self.running.iter().any(|r| r.id == command && matches!(r.phase, Phase::ListingStrategies));
+        let grab_waiting = self.queue.iter().chain(&self.direct).any(|p| p.id == command && matches!(p.motion, Motion::Grab { .. }));
+        let text = if listing {
+            format!("command {command} is asking the robot for its strategies: ask again once SELECT STRATEGY comes")
+        } else if grab_waiting {
+            format!("command {command} has not started: its strategies are listed when it does")
+        } else {
+            format!("the robot offered command {command} no strategies (only a GRAB is offered any, the last {OFFERS_KEPT} are kept)")
+        };
+        Err(Refusal::new(KoCode::NoData, text))
     }
 
     /// USE STRATEGY FOR `command`: one of those offered, case aside.
