@@ -5,11 +5,10 @@ once the robot end hears the ground, it keeps hearing it (keepalives a second of
 link time, past the 5 s link timeout, and the link would go down and up all the time)."""
 import time
 
-import yaml
-
 from conftest import free_domains
 from rcp_client import RcpClient
-from test_mission import SECRET, launch_mission, write_mission
+from lunar_task import write_task_stack
+from test_mission import SECRET, launch_mission
 
 TIME_SCALE = 10.0
 DELAY_S = 10.0               # each way, simulated seconds
@@ -18,16 +17,7 @@ ROUND_TRIP_WALL_S = 2 * DELAY_S / TIME_SCALE
 
 def test_a_link_in_simulated_seconds_follows_the_simulators_clock(procs, tmp_path):
     domain_id, ground = free_domains(2)
-    m = write_mission(tmp_path, domain_id, ground)
-    scenario = yaml.safe_load(m["scenario"].read_text())
-    scenario["launch"]["time_scale"] = TIME_SCALE
-    m["scenario"].write_text(yaml.safe_dump(scenario, sort_keys=False))
-    relay_yaml = tmp_path / "config" / "delay_relay.yaml"
-    relay = yaml.safe_load(relay_yaml.read_text())
-    relay["link_time"] = "sim"
-    relay["uplink"]["delay_s"] = relay["downlink"]["delay_s"] = DELAY_S
-    relay["uplink"]["outages"] = []
-    relay_yaml.write_text(yaml.safe_dump(relay, sort_keys=False))
+    m = write_task_stack(tmp_path, domain_id, ground, TIME_SCALE, DELAY_S)
     for facts in launch_mission(procs, tmp_path, m, domain_id):
         c = RcpClient("127.0.0.1", facts["relay_port"], timeout=60)
         try:
