@@ -136,7 +136,11 @@ def test_a_hung_relay_takes_the_link_down_on_the_robot_side_until_one_speaks_aga
             down = c.wait_line(lambda l: l.startswith("NOTIFY LINK DOWN"), 15, "the link down once the relay fell silent")
             waited = time.monotonic() - t_stop
         finally:
-            os.kill(relay_pid, signal.SIGCONT)
+            # The launcher may have killed the hung relay already (liveness_timeout_s is 3 s too).
+            try:
+                os.kill(relay_pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
         assert "no /link_state from the relay for" in down, down
         assert down.endswith("(on_link_loss: finish_current)"), down
         assert waited >= 2.5, f"down {waited:.1f} s after the relay stopped: before the 3 s timeout"

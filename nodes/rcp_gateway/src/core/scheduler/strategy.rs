@@ -8,13 +8,13 @@ use rcp_protocol::encode::{Reply, ReplyBody, SelectStrategy};
 use rcp_protocol::{CommandId, KoCode, Motion};
 
 use super::{Phase, Scheduler};
-
-/// How many GRABs' offers QUERY STRATEGY can answer for.
-pub(in crate::core) const OFFERS_KEPT: usize = 64;
 use crate::config::StrategyPolicy;
 use crate::core::sessions::Sessions;
 use crate::core::{ko_body, Action, Refusal, RobotRequest, SessionId};
 use crate::robot::{MotionGoal, RobotError, Strategy};
+
+/// How many GRABs' offers QUERY STRATEGY can answer for.
+pub(in crate::core) const OFFERS_KEPT: usize = 64;
 
 impl Scheduler {
     /// The robot's list of strategies for a GRAB that asked for it.
