@@ -132,7 +132,7 @@ fn stop_of_one_command_and_the_queue_query() {
     assert!(matches!(err("QUERY QUEUE NOW"), ParseError::Trailing { .. }));
     assert_eq!(ok("query strategy 14"), Command::QueryStrategy { command: rcp_protocol::CommandId(14) });
     assert!(matches!(err("QUERY STRATEGY"), ParseError::Missing { .. } | ParseError::Unexpected { .. }));
-    assert!(matches!(err("QUERY STRATEGY left_arm"), ParseError::Unexpected { command: "QUERY STRATEGY", .. }));
+    assert!(matches!(err("QUERY STRATEGY left_arm"), ParseError::BadNumber { command: "QUERY STRATEGY", .. }));
     assert!(matches!(err("QUERY STRATEGY 14 15"), ParseError::Trailing { command: "QUERY STRATEGY", .. }));
 }
 
