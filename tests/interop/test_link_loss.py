@@ -121,8 +121,9 @@ def plain_stack(procs, tmp_path):
 def test_a_hung_relay_takes_the_link_down_on_the_robot_side_until_one_speaks_again(plain_stack):
     """A relay that stops (SIGSTOP: it neither dies nor publishes) leaves no /link_state coming: 3 s after its last
     one (`link_state_timeout_s`) the gateway takes the link for down, and on_link_loss holds the queue, rather than
-    trusting the relay's last word. The launcher kills and restarts the hung relay; the new one's first /link_state
-    brings the link back."""
+    trusting the relay's last word. Then the hung relay is killed (a RustDDS participant resumed after a stop does
+    not always speak again, so SIGCONT proves nothing); the launcher restarts it, and the new one's first
+    /link_state brings the link back."""
     m = plain_stack
     relay_pid = pids_of(m["procs"].log_of(m["launcher"]), "delay_relay")[-1]
     c = RcpClient("127.0.0.1", m["gateway_port"], timeout=30)
@@ -136,9 +137,9 @@ def test_a_hung_relay_takes_the_link_down_on_the_robot_side_until_one_speaks_aga
             down = c.wait_line(lambda l: l.startswith("NOTIFY LINK DOWN"), 15, "the link down once the relay fell silent")
             waited = time.monotonic() - t_stop
         finally:
-            # The launcher may have killed the hung relay already (liveness_timeout_s is 3 s too).
+            # The launcher may have killed the hung relay already (its liveness_timeout_s is 3 s too).
             try:
-                os.kill(relay_pid, signal.SIGCONT)
+                os.kill(relay_pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
         assert "no /link_state from the relay for" in down, down
@@ -146,5 +147,6 @@ def test_a_hung_relay_takes_the_link_down_on_the_robot_side_until_one_speaks_aga
         assert waited >= 2.5, f"down {waited:.1f} s after the relay stopped: before the 3 s timeout"
         c.wait_line(lambda l: l.startswith("NOTIFY LINK UP"), 30, "the link back with a relay speaking again",
                     since=c.all_lines().index(down))
+        assert len(pids_of(m["procs"].log_of(m["launcher"]), "delay_relay")) >= 2, "the relay was restarted"
     finally:
         c.close()
