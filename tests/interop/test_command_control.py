@@ -8,27 +8,17 @@ import re
 import time
 
 import pytest
-import yaml
 
-from conftest import free_domains, wait_for
+from conftest import wait_for
 from rcp_client import RcpClient
-from test_mission import SECRET, Truth, launch_mission, mission, write_mission  # noqa: F401  (mission: a fixture)
+from test_mission import SECRET, Truth, launch_real_time, mission  # noqa: F401  (mission: a fixture)
 
 DELAY_S = 3.0
 
 
 @pytest.fixture
 def stack(procs, tmp_path):
-    domain_id, ground = free_domains(2)
-    m = write_mission(tmp_path, domain_id, ground)
-    scenario = yaml.safe_load(m["scenario"].read_text())
-    scenario["launch"]["time_scale"] = 1.0
-    m["scenario"].write_text(yaml.safe_dump(scenario, sort_keys=False))
-    relay_cfg = tmp_path / "config" / "delay_relay.yaml"
-    relay = yaml.safe_load(relay_cfg.read_text())
-    relay["uplink"]["outages"] = []
-    relay_cfg.write_text(yaml.safe_dump(relay, sort_keys=False))
-    yield from launch_mission(procs, tmp_path, m, domain_id)
+    yield from launch_real_time(procs, tmp_path)
 
 
 def tagged(c: RcpClient, tag: str, pred, timeout: float, what: str) -> str:

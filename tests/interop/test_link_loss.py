@@ -16,7 +16,7 @@ import yaml
 
 from conftest import free_domains, wait_for
 from rcp_client import RcpClient
-from test_mission import SECRET, launch_mission, pids_of, process_age_s, write_mission
+from test_mission import SECRET, launch_mission, launch_real_time, pids_of, process_age_s, write_mission
 
 DELAY_S = 0.5
 OUTAGE_AT_S = 25.0          # seconds after the relay starts
@@ -107,15 +107,7 @@ def test_the_robot_side_applies_on_link_loss_when_the_ground_goes_silent(stack):
 
 @pytest.fixture
 def plain_stack(procs, tmp_path):
-    domain_id, ground = free_domains(2)
-    m = write_mission(tmp_path, domain_id, ground)
-    scenario = yaml.safe_load(m["scenario"].read_text())
-    scenario["launch"]["time_scale"] = 1.0
-    m["scenario"].write_text(yaml.safe_dump(scenario, sort_keys=False))
-    relay = yaml.safe_load((tmp_path / "config" / "delay_relay.yaml").read_text())
-    relay["uplink"]["outages"] = []
-    (tmp_path / "config" / "delay_relay.yaml").write_text(yaml.safe_dump(relay, sort_keys=False))
-    yield from launch_mission(procs, tmp_path, m, domain_id)
+    yield from launch_real_time(procs, tmp_path)
 
 
 def test_a_hung_relay_takes_the_link_down_on_the_robot_side_until_one_speaks_again(plain_stack):

@@ -177,6 +177,20 @@ def launch_mission(procs, tmp_path, m: dict, domain_id: int):
         arm.close()
 
 
+def launch_real_time(procs, tmp_path):
+    """The mission's stack in real time (time scale 1) with no scheduled outage, launched; yields its facts."""
+    domain_id, ground = free_domains(2)
+    m = write_mission(tmp_path, domain_id, ground)
+    scenario = yaml.safe_load(m["scenario"].read_text())
+    scenario["launch"]["time_scale"] = 1.0
+    m["scenario"].write_text(yaml.safe_dump(scenario, sort_keys=False))
+    relay_cfg = tmp_path / "config" / "delay_relay.yaml"
+    relay = yaml.safe_load(relay_cfg.read_text())
+    relay["uplink"]["outages"] = []
+    relay_cfg.write_text(yaml.safe_dump(relay, sort_keys=False))
+    yield from launch_mission(procs, tmp_path, m, domain_id)
+
+
 @pytest.fixture
 def mission(procs, tmp_path, request):
     # The launcher takes the ground domain as an offset from the robot's, so the ground id is the higher one.

@@ -4,16 +4,12 @@ use std::time::Duration;
 
 use rcp_protocol::{CommandId, KoCode, ReplyBody};
 
-use super::tests::{config, ko_code, replies, requests, texts, Harness};
+use super::tests::{config, ko_code, replies, requests, result, texts, Harness};
 use super::*;
 use crate::robot::{ParamValue, RobotError, RobotEvent};
 
 fn queue(h: &mut Harness, s: SessionId) -> String {
-    let out = h.line(s, "QUERY QUEUE");
-    match replies(&out, s).as_slice() {
-        [(_, ReplyBody::Completed(Some(result)))] => result.clone(),
-        other => panic!("{other:?}"),
-    }
+    result(&h.line(s, "QUERY QUEUE"), s)
 }
 
 #[test]

@@ -1,18 +1,9 @@
 //! QUERY STRATEGY (issue 16, item 7): the strategies the robot offered a GRAB, with their scores, best first, for
 //! the operator deciding the strategy dialogue, and after it; a clear KO for a command offered none (yet).
 
-use rcp_protocol::ReplyBody;
-
-use super::tests::{config, ko_code, replies, Harness};
+use super::tests::{config, ko_code, replies, result, Harness};
 use super::*;
 use crate::robot::Strategy;
-
-fn answer(out: &[Action], s: SessionId) -> String {
-    match &replies(out, s)[0].1 {
-        ReplyBody::Completed(Some(text)) => text.clone(),
-        other => panic!("not a result: {other:?}"),
-    }
-}
 
 #[test]
 fn the_offered_strategies_come_with_their_scores_during_and_after_the_dialogue() {
@@ -25,14 +16,14 @@ fn the_offered_strategies_come_with_their_scores_during_and_after_the_dialogue()
     let offered = vec![Strategy::new("right_arm", 0.002_134), Strategy::new("left_arm", 0.001_702)];
     h.robot(RobotReply::Strategies { id: grab, result: Ok(offered) });
     let want = format!("STRATEGIES FOR {grab} [right_arm:0.002134, left_arm:0.001702]");
-    assert_eq!(answer(&h.line(s, &format!("QUERY STRATEGY {grab}")), s), want);
+    assert_eq!(result(&h.line(s, &format!("QUERY STRATEGY {grab}")), s), want);
     // An observer may ask too: it is a query.
     let o = h.connected("observer");
-    assert_eq!(answer(&h.line(o, &format!("query strategy {grab}")), o), want);
+    assert_eq!(result(&h.line(o, &format!("query strategy {grab}")), o), want);
     // After the choice and the GRAB's end, the offer is still known.
     h.line(s, &format!("USE STRATEGY FOR {grab} left_arm"));
     h.robot(RobotReply::MotionFinished { id: grab, outcome: Ok(None) });
-    assert_eq!(answer(&h.line(s, &format!("QUERY STRATEGY {grab}")), s), want);
+    assert_eq!(result(&h.line(s, &format!("QUERY STRATEGY {grab}")), s), want);
 }
 
 #[test]
@@ -53,6 +44,6 @@ fn a_command_offered_nothing_is_refused_and_only_the_latest_offers_are_kept() {
         grabs.push(grab);
     }
     let last = grabs[grabs.len() - 1];
-    assert_eq!(answer(&h.line(s, &format!("QUERY STRATEGY {last}")), s), format!("STRATEGIES FOR {last} [right_arm:nan]"));
+    assert_eq!(result(&h.line(s, &format!("QUERY STRATEGY {last}")), s), format!("STRATEGIES FOR {last} [right_arm:nan]"));
     assert_eq!(ko_code(&h.line(s, &format!("QUERY STRATEGY {}", grabs[0])), s), KoCode::NoData, "the oldest offer was let go");
 }

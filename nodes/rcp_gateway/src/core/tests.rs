@@ -128,6 +128,14 @@ pub(super) fn replies(out: &[Action], session: SessionId) -> Vec<(CommandId, Rep
         .collect()
 }
 
+/// The result text of the one reply in `out` to `session` (`COMPLETED <result>`); anything else fails the test.
+pub(super) fn result(out: &[Action], session: SessionId) -> String {
+    match replies(out, session).as_slice() {
+        [(_, ReplyBody::Completed(Some(result)))] => result.clone(),
+        other => panic!("not one result: {other:?}"),
+    }
+}
+
 pub(super) fn ko_code(out: &[Action], session: SessionId) -> KoCode {
     match replies(out, session).as_slice() {
         [(_, ReplyBody::Ko { code, .. })] => *code,
