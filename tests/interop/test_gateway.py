@@ -162,11 +162,13 @@ def test_a_position_fix_becomes_initialpose_and_the_odometry_jumps(gateway, rclp
     assert " FORBIDDEN " in o.call("POSITION 0 0 1", 10)
 
 
-def test_the_robot_asks_the_controlling_session_for_a_fix_and_takes_the_answer(procs, domain_id, tmp_path, rclpy_node):
+def test_the_robot_asks_the_controlling_session_for_a_fix_and_takes_the_answer(procs, domain_id, tmp_path, request):
     """Issue 16, item 6: below `position_query_below` the robot asks by itself; here the threshold is above the
     simulator's starting confidence, so it asks as soon as a session holds control, and a sure fix ends it."""
     g = start_gateway(procs, domain_id, tmp_path,
                       config_text="position_query_below: 0.999\nposition_query_interval_s: 2.0\n")
+    # The Fast DDS participant joins after the project's two have started (the rclpy_node fixture's note).
+    rclpy_node = request.getfixturevalue("rclpy_node")
     latest = Latest(rclpy_node)
     spin_until(rclpy_node, lambda: latest.odom is not None, 20, "/odom")
     try:
