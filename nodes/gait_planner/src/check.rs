@@ -38,9 +38,14 @@ pub fn check_samples(samples: &[Sample], p: &GaitParams, limits: &JointLimits, g
     // The polygon only changes when a foot moves or the support changes: reuse it meanwhile.
     let mut polygon: Vec<[f64; 2]> = Vec::new();
     let mut polygon_key = None;
+    let start = samples.first().map(|s| s.positions_rad);
     for (i, s) in samples.iter().enumerate() {
         for (j, (&q, lim)) in s.positions_rad.iter().zip(&limits.joints).enumerate() {
-            let (lo, hi) = (lim.lower_rad + margin, lim.upper_rad - margin);
+            // A joint the plan leaves where it is (the head looking down at its limit, say) need only be within
+            // the limits; the margin is for the joints the plan moves.
+            let still = start.is_some_and(|s0| q == s0[j]);
+            let m = if still { 0.0 } else { margin };
+            let (lo, hi) = (lim.lower_rad + m, lim.upper_rad - m);
             // The negated comparison also rejects NaN.
             if !(q >= lo && q <= hi) {
                 return Err(PlanError::JointPosition {

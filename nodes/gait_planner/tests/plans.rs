@@ -241,6 +241,17 @@ fn a_plan_past_a_joint_limit_is_rejected_naming_the_joint() {
 }
 
 #[test]
+fn a_joint_the_plan_leaves_at_its_limit_does_not_refuse_the_walk() {
+    // The head looking down as far as it goes (head_tilt's upper limit, 15 degrees): the walk leaves it there.
+    let planner = GaitPlanner::hoap3(GaitParams::default()).expect("planner");
+    let tilt = JOINT_NAMES.iter().position(|n| *n == "head_tilt").expect("head_tilt");
+    let mut held = hold();
+    held[tilt] = planner.limits().joints[tilt].upper_rad;
+    let plan = planner.plan(&Motion::forward(2, planner.params()), &nominal_start(), &held).expect("a walk with the head down");
+    assert!(plan.samples.iter().all(|s| s.positions_rad[tilt] == held[tilt]));
+}
+
+#[test]
 fn a_plan_too_fast_for_the_joints_is_rejected() {
     let mut limits = JointLimits::hoap3_reference();
     for j in &mut limits.joints {
