@@ -106,6 +106,15 @@ pub struct Heartbeat {
     pub seq: u64,
 }
 
+/// `rcp_msgs/msg/HeldObjects`: what the robot's hands hold.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HeldObjects {
+    pub stamp: Time,
+    pub object_ids: Vec<String>,
+    /// One per object: `left` or `right`.
+    pub hands: Vec<String>,
+}
+
 // ---- srv/ListGrabStrategies.srv
 
 /// `rcp_msgs/srv/ListGrabStrategies`: the grasp strategies that can take an object, best first.
@@ -130,6 +139,46 @@ impl RosService for ListGrabStrategiesService {
     const TYPE_NAME: &'static str = "rcp_msgs/srv/ListGrabStrategies";
     type Request = ListGrabStrategiesRequest;
     type Response = ListGrabStrategiesResponse;
+}
+
+// ---- srv/ListDropStrategies.srv
+
+/// `rcp_msgs/srv/ListDropStrategies`: the ways to put a held object down at a place, best first, or where to
+/// stand first when the place is out of reach.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ListDropStrategiesService;
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ListDropStrategiesRequest {
+    pub object_id: String,
+    /// False = below the hand (or where it was picked up).
+    pub use_place_position: bool,
+    /// Odom frame, the floor point the object's base is to stand on.
+    pub place_position: Point,
+    /// Non-empty: on this object, where the robot last saw it.
+    pub place_on_object: String,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ListDropStrategiesResponse {
+    pub success: bool,
+    pub reason: String,
+    /// Best first; empty when `walk_first`.
+    pub strategies: Vec<String>,
+    /// One per strategy, higher is better.
+    pub scores: Vec<f64>,
+    /// The place planned for, odom frame.
+    pub place_position: Point,
+    /// The place is out of reach from here: stand at `stand_position`, then ask again.
+    pub walk_first: bool,
+    /// Odom frame, z 0.
+    pub stand_position: Point,
+}
+
+impl RosService for ListDropStrategiesService {
+    const TYPE_NAME: &'static str = "rcp_msgs/srv/ListDropStrategies";
+    type Request = ListDropStrategiesRequest;
+    type Response = ListDropStrategiesResponse;
 }
 
 // ---- actions
@@ -261,6 +310,8 @@ pub struct DropGoal {
     pub use_place_position: bool,
     /// In the odom frame.
     pub place_position: Point,
+    /// Empty = the best one.
+    pub strategy: String,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -343,6 +394,9 @@ ros_message! {
     Notification => "rcp_msgs/msg/Notification",
     LinkState => "rcp_msgs/msg/LinkState",
     Heartbeat => "rcp_msgs/msg/Heartbeat",
+    HeldObjects => "rcp_msgs/msg/HeldObjects",
     ListGrabStrategiesRequest => "rcp_msgs/srv/ListGrabStrategies_Request",
     ListGrabStrategiesResponse => "rcp_msgs/srv/ListGrabStrategies_Response",
+    ListDropStrategiesRequest => "rcp_msgs/srv/ListDropStrategies_Request",
+    ListDropStrategiesResponse => "rcp_msgs/srv/ListDropStrategies_Response",
 }

@@ -2,9 +2,10 @@
 every node on a copy of config/lunar.yaml (simulator 4x faster than real time), and an operator working through
 the relay's delayed RCP port (3 s each way) looks around, walks until the head camera finds the antenna, goes to
 it, grasps it through the strategy dialogue, carries it to the drop site and puts it down there, checked against
-the simulator's truth; a second run, with the antenna in reach from the start, grasps with the other arm and
-checks a DROP of nothing held. Then the fault drills: a 10 s link
-outage mid-command, a DIRECT STOP mid-walk, the gait planner killed with SIGKILL mid-walk, the recorder killed
+the simulator's truth; a second run, with the antenna in reach from the start and the drop site a metre ahead,
+grasps with the other arm, puts it down AT a point and ON the drop site through the DROP strategy dialogue
+(walking only for the second), and checks a DROP of nothing held. Then the fault drills: a 10 s link outage
+mid-command, a DIRECT STOP mid-walk, the gait planner killed with SIGKILL mid-walk, the recorder killed
 with SIGKILL; and the bag of the run: its sessions listed, one replayed into a fresh domain for a real rclpy
 subscriber.
 
@@ -26,12 +27,13 @@ import pytest
 import yaml
 from bag_readers import decode_all_with_mcap_ros2, read_all_with_anyreader
 from conftest import BIN_DIR, CONFIG, REPO, binary, free_domain, free_domains, free_tcp_port, wait_for, wait_listening
-from rcp_client import RcpClient
+from rcp_client import REPLY, RcpClient
 from test_arm_node import ArmClient
 from test_arm_node import write_scenario as write_arm_scenario
 
 DELAY_S = 3.0
 TIME_SCALE = 4.0
+DROP_SITE_NEAR = (1.2, -0.25, 0.0)   # where the antenna-in-reach mission has the drop site
 SECRET = "hoap3"                 # the operator secret of the shipped config/gateway.yaml
 STEP_LENGTH_M = 0.05             # config/params.yaml gait_planner.step_length_m
 OUTAGE_AT_S = 30.0               # seconds after the relay starts (the relay's outage windows count from there)
@@ -84,6 +86,9 @@ def write_mission(tmp: Path, robot: int, ground: int, antenna_in_reach: bool = F
         # Where test_arm_node puts it: in front of the chest, where both arms reach, seen from the start.
         reach = yaml.safe_load(write_arm_scenario(tmp)[0].read_text())
         scenario["world"]["objects"] = [o for o in reach["world"]["objects"] if o["id"] != "rock"]
+        # The drop site a short walk ahead, in the camera's view from the start (it sees 1.5 m, 22.5 degrees down).
+        site = next(o for o in scenario["world"]["objects"] if o["id"] == "drop_site")
+        site["position_m"] = list(DROP_SITE_NEAR)
     launch = scenario["launch"]
     launch["ground_domain_offset"] = ground - robot
     launch["time_scale"] = TIME_SCALE
@@ -410,6 +415,9 @@ def test_the_lunar_mission_over_a_3_s_link(mission):
 
 @pytest.mark.parametrize("mission", [True], indirect=True, ids=["antenna_in_reach"])
 def test_grab_and_drop_through_the_strategy_dialogue(mission):
+    """GRAB with both arms offered, DROP AT a point within the arm's reach (its way scored, no step taken), GRAB
+    again, DROP ON the drop site a metre ahead (the robot walks to where its arm reaches the site, then puts it down
+    on it), and the refusals of a DROP with nothing held."""
     m = mission
     truth = m["truth"]
     op = Operator(m["relay_port"], "operator")
@@ -420,12 +428,47 @@ def test_grab_and_drop_through_the_strategy_dialogue(mission):
         grab_through_the_dialogue(op, "right_arm")
         held = truth.object("antenna")
         assert held[2] > start[2] + 0.015, f"the antenna did not come up with the hand: {start} -> {held}"
-        drop_id, last = op.motion("DROP OBJECT(antenna)", 120)
+
+        # DROP AT a floor point the right arm reaches from here, a centimetre ahead of where the antenna stood (so
+        # that the grasps GRAB tries reach it again). HOAP-3's five-joint arm solves a place for a few degrees of
+        # approach only, so there is one way: taken at once, its score there to read.
+        base = truth.xy()
+        at = (start[0] + 0.01, start[1])
+        drop_id, last = answer_dialogue(op, f"DROP OBJECT(antenna) AT {at[0]:.3f} {at[1]:.3f}", 120)
         assert "COMPLETED" in last, last
+        assert_motion_sequence(op, drop_id, "COMPLETED")
+        ways = scored_strategies(op, drop_id)
+        assert ways and all(re.fullmatch(r"right_arm_inward_\d+", name) for name, _ in ways), ways
         down = truth.object("antenna")
         assert abs(down[2]) < 0.01, f"the antenna is not on the floor: {down}"
-        # DROP with the hand empty is refused with its reason.
+        assert math.hypot(down[0] - at[0], down[1] - at[1]) < 0.02, f"asked for {at}, it stands at {down}"
+        moved = math.hypot(truth.xy()[0] - base[0], truth.xy()[1] - base[1])
+        assert moved < 0.01, f"the robot walked {moved:.3f} m for a place within reach"
+
+        # GRAB it again where it stands, and DROP it ON the drop site ahead: out of reach, so the robot walks first.
+        grab_id, last = answer_dialogue(op, "GRAB OBJECT(antenna)", 120)
+        assert "COMPLETED" in last, last
+        # The site lies on the floor below the camera's view: look down at it first, as an operator would.
+        assert op.call("SUBSCRIBE OBJECT", 2 * rtt()).startswith("OK")
+        _, last = op.motion("MOVE HEAD DOWN 15 DEGREES", 60)
+        assert "COMPLETED" in last, last
+        op.wait_line(lambda l: l.startswith("NOTIFY OBJECT DETECTED OBJECT(drop_site)"), 4 * rtt(), "the drop site seen")
+        drop_id, last = answer_dialogue(op, "DROP OBJECT(antenna) ON OBJECT(drop_site)", 180)
+        assert "COMPLETED" in last, last
+        assert_motion_sequence(op, drop_id, "COMPLETED")
+        assert scored_strategies(op, drop_id), "the ways offered after the walk"
+        down = truth.object("antenna")
+        sx, sy, _ = DROP_SITE_NEAR
+        half = m["drop_site"]["size_m"][0] / 2
+        assert abs(down[2]) < 0.01 and abs(down[0] - sx) < half and abs(down[1] - sy) < half, \
+            f"the antenna stands at {down}, not on the site at {DROP_SITE_NEAR}"
+        walked = math.hypot(truth.xy()[0] - base[0], truth.xy()[1] - base[1])
+        assert walked > 0.5, f"the robot walked only {walked:.3f} m to a site 1.2 m ahead"
+
+        # DROP with the hand empty is refused with its reason, with a target or without.
         _, last = op.motion("DROP OBJECT(antenna)", 2 * rtt())
+        assert last.startswith("KO") and "not held" in last, last
+        _, last = op.motion("DROP OBJECT(antenna) AT 1 0", 2 * rtt())
         assert last.startswith("KO") and "not held" in last, last
         assert op.call("DISCONNECT", 2 * rtt()).endswith("COMPLETED")
         bad = [l for l in op.received() if not follows_grammar(l)]
@@ -434,22 +477,49 @@ def test_grab_and_drop_through_the_strategy_dialogue(mission):
         op.close()
 
 
+def scored_strategies(op: "Operator", cid: int) -> list[tuple[str, float]]:
+    """QUERY STRATEGY of command `cid`: what the robot offered it, best first, each with a positive score (the
+    arm's manipulability)."""
+    scores = op.call(f"QUERY STRATEGY {cid}", 2 * rtt())
+    m = re.search(rf" COMPLETED STRATEGIES FOR {cid} \[(.*)\]$", scores)
+    assert m, scores
+    scored = [(name, float(v)) for name, v in (item.split(":") for item in m.group(1).split(", "))]
+    values = [v for _, v in scored]
+    assert all(v > 0 for v in values) and values == sorted(values, reverse=True), scores
+    return scored
+
+
+def offered_strategies(op: "Operator", cid: int) -> list[str]:
+    """The SELECT STRATEGY offer for command `cid`, checked against QUERY STRATEGY: the same names, best first."""
+    offer = op.wait_line(lambda l: l.startswith(f"SELECT STRATEGY FOR {cid} "), 4 * rtt(), "the strategy offer")
+    offered = offer.split("[", 1)[1].rstrip("]").split(", ")
+    assert [name for name, _ in scored_strategies(op, cid)] == offered, offer
+    return offered
+
+
+def answer_dialogue(op: "Operator", line: str, timeout: float) -> tuple[int, str]:
+    """A GRAB or DROP whose strategy dialogue, if the robot opens one, is answered with the best strategy;
+    returns the command id and its last reply."""
+    t = op.send(line)
+    cid = op.id_of(t, 2 * rtt())
+    end = lambda l: l.startswith("KO") or " COMPLETED" in l or "INTERRUPTEDBY" in l
+    first = op.wait_line(lambda l: l.startswith(f"SELECT STRATEGY FOR {cid} ")
+                         or ((r := REPLY.match(l)) is not None and int(r.group(2)) == cid and end(l)),
+                         timeout, f"the offer or the end of {line}")
+    if first.startswith("SELECT STRATEGY"):
+        best = first.split("[", 1)[1].rstrip("]").split(", ")[0]
+        assert op.call(f"USE STRATEGY FOR {cid} {best}", 2 * rtt()).endswith("COMPLETED")
+    return cid, op.wait_reply(t, end, timeout, f"the end of {line}")
+
+
 def grab_through_the_dialogue(op: "Operator", choice: str) -> int:
     """GRAB OBJECT(antenna) where both arms reach: the gateway offers both, best first, and waits for the
     operator's choice; the grab then completes. Returns the command id."""
     grab = op.send("GRAB OBJECT(antenna)")
     grab_id = op.id_of(grab, 2 * rtt())
-    offer = op.wait_line(lambda l: l.startswith(f"SELECT STRATEGY FOR {grab_id} "), 4 * rtt(), "the strategy offer")
-    offered = offer.split("[", 1)[1].rstrip("]").split(", ")
-    assert sorted(offered) == ["left_arm", "right_arm"], offer
     # The scores behind the order: the arm planner's manipulability at each grasp, best first.
-    scores = op.call(f"QUERY STRATEGY {grab_id}", 2 * rtt())
-    m = re.search(rf" COMPLETED STRATEGIES FOR {grab_id} \[(.*)\]$", scores)
-    assert m, scores
-    scored = [item.split(":") for item in m.group(1).split(", ")]
-    assert [name for name, _ in scored] == offered, (offer, scores)
-    values = [float(v) for _, v in scored]
-    assert all(v > 0 for v in values) and values == sorted(values, reverse=True), scores
+    offered = offered_strategies(op, grab_id)
+    assert sorted(offered) == ["left_arm", "right_arm"], offered
     use = op.send(f"USE STRATEGY FOR {grab_id} {choice}")
     assert op.wait_reply(use, lambda l: True, 2 * rtt(), "the USE STRATEGY answer").endswith("COMPLETED")
     last = op.wait_reply(grab, lambda l: l.startswith("KO") or "COMPLETED" in l, 120, "the grab's end")

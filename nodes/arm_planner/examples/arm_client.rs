@@ -42,7 +42,15 @@ const DISCOVERY_TIMEOUT: Duration = Duration::from_secs(30);
 enum Command {
     Strategies { object_id: String },
     Grab { object_id: String, #[serde(default)] strategy: String, #[serde(flatten)] run: Run },
-    Drop { object_id: String, #[serde(default)] place: Option<[f64; 3]>, #[serde(flatten)] run: Run },
+    Drop {
+        object_id: String,
+        #[serde(default)]
+        place: Option<[f64; 3]>,
+        #[serde(default)]
+        strategy: String,
+        #[serde(flatten)]
+        run: Run,
+    },
     Head { #[serde(default)] relative: bool, pan_deg: f64, tilt_deg: f64, #[serde(flatten)] run: Run },
     Truth,
     Quit,
@@ -271,11 +279,12 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
             Command::Grab { object_id, strategy, run } => {
                 spawn_or_wait(run.background, run_goal::<GrabAction>(Arc::clone(&grab), GrabGoal { object_id, strategy }, run)).await;
             }
-            Command::Drop { object_id, place, run } => {
+            Command::Drop { object_id, place, strategy, run } => {
                 let goal = DropGoal {
                     object_id,
                     use_place_position: place.is_some(),
                     place_position: place.map(|[x, y, z]| Point { x, y, z }).unwrap_or_default(),
+                    strategy,
                 };
                 spawn_or_wait(run.background, run_goal::<DropAction>(Arc::clone(&drop), goal, run)).await;
             }

@@ -4,12 +4,14 @@
 //! A real robot only knows what it has seen or been told. The camera's last detection is
 //! preferred (it is in the odom frame the robot navigates in, so it carries the same drift as the
 //! robot's own estimate and largely cancels it); the map position of the scenario file is the
-//! fallback for an object not seen yet.
+//! fallback for an object not seen yet. An object the robot holds (the arm planner's
+//! `/arm_planner/held_objects`) moves with it, and a site is a marked patch of floor: neither is an
+//! obstacle to walk around (a site is still approached as a GOTO target).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
-use rcp_common::scenario::{Corridor as ScenarioCorridor, Scenario};
-use rcp_msgs::rcp::ObjectDetections;
+use rcp_common::scenario::{Corridor as ScenarioCorridor, ObjectKind, Scenario};
+use rcp_msgs::rcp::{HeldObjects, ObjectDetections};
 
 use crate::goto::{Corridor, Obstacle};
 
@@ -53,6 +55,9 @@ pub struct Knowledge {
     map: BTreeMap<String, (f64, f64, f64)>,
     /// id -> (x, y) of the latest detection.
     seen: BTreeMap<String, (f64, f64)>,
+    held: BTreeSet<String>,
+    /// Sites: floor markings, walked over.
+    walkable: BTreeSet<String>,
 }
 
 /// The scenario's corridor as the route planner's: its rectangle (the cliffs); the lunar
@@ -72,7 +77,9 @@ impl Knowledge {
                 (o.id.clone(), (o.position_m[0], o.position_m[1], radius))
             })
             .collect();
-        Knowledge { corridor: corridor(&scenario.world.corridor), map, seen: BTreeMap::new() }
+        let walkable =
+            scenario.world.objects.iter().filter(|o| o.kind == ObjectKind::Site).map(|o| o.id.clone()).collect();
+        Knowledge { corridor: corridor(&scenario.world.corridor), map, seen: BTreeMap::new(), held: BTreeSet::new(), walkable }
     }
 
     pub fn corridor(&self) -> &Corridor {
@@ -110,10 +117,15 @@ impl Knowledge {
     /// The objects a route must keep clear of: all but `target`, and none that already lies
     /// within `clearance_m` of the robot at `here` (one it stands at, or carries: it cannot be
     /// walked away from by keeping clear of it).
+    /// What the hands hold now (the arm planner's latest message replaces the last).
+    pub fn holding(&mut self, msg: &HeldObjects) {
+        self.held = msg.object_ids.iter().cloned().collect();
+    }
+
     pub fn obstacles(&self, target: Option<&str>, here: [f64; 2], clearance_m: f64) -> Vec<Obstacle> {
         self.objects()
             .into_iter()
-            .filter(|o| Some(o.id.as_str()) != target)
+            .filter(|o| Some(o.id.as_str()) != target && !self.held.contains(&o.id) && !self.walkable.contains(&o.id))
             .filter(|o| (o.x_m - here[0]).hypot(o.y_m - here[1]) - o.radius_m >= clearance_m)
             .map(|o| Obstacle { id: o.id.clone(), x_m: o.x_m, y_m: o.y_m, radius_m: o.radius_m })
             .collect()
@@ -139,6 +151,18 @@ mod tests {
     }
 
     #[test]
+    fn an_object_in_the_hand_is_no_obstacle_until_it_is_put_down() {
+        let scenario = Scenario::lunar().expect("lunar scenario");
+        let mut k = Knowledge::from_scenario(&scenario);
+        let ids = |k: &Knowledge| k.obstacles(None, [0.0, 0.0], 0.1).into_iter().map(|o| o.id).collect::<Vec<_>>();
+        assert!(ids(&k).contains(&"antenna".to_owned()));
+        k.holding(&HeldObjects { object_ids: vec!["antenna".into()], hands: vec!["right".into()], ..Default::default() });
+        assert!(!ids(&k).contains(&"antenna".to_owned()), "{:?}", ids(&k));
+        k.holding(&HeldObjects::default());
+        assert!(ids(&k).contains(&"antenna".to_owned()));
+    }
+
+    #[test]
     fn the_map_is_the_fallback_and_a_detection_wins() {
         let scenario = Scenario::lunar().expect("lunar scenario");
         let mut k = Knowledge::from_scenario(&scenario);
@@ -155,12 +179,15 @@ mod tests {
     }
 
     #[test]
-    fn obstacles_leave_out_the_target_and_what_the_robot_stands_at() {
+    fn obstacles_leave_out_the_target_the_sites_and_what_the_robot_stands_at() {
         let scenario = Scenario::lunar().expect("lunar scenario");
         let k = Knowledge::from_scenario(&scenario);
-        assert_eq!(k.obstacles(None, [0.0, 0.0], 0.12).len(), scenario.world.objects.len());
+        // The drop site is a patch of floor: walked over.
+        let all: Vec<String> = k.obstacles(None, [0.0, 0.0], 0.12).into_iter().map(|o| o.id).collect();
+        assert_eq!(all, vec!["antenna".to_owned()]);
+        assert!(k.object("drop_site").is_some(), "still a GOTO target");
         let without = k.obstacles(Some("antenna"), [0.0, 0.0], 0.12);
-        assert_eq!(without.len(), scenario.world.objects.len() - 1);
+        assert!(without.is_empty());
         assert!(without.iter().all(|o| o.x_m != 2.2));
         // Standing 0.15 m from the antenna: it is not an obstacle of the next move.
         let near = k.obstacles(None, [2.05, 0.10], 0.12);

@@ -279,9 +279,13 @@ mod tests {
         assert!(e.to_string().contains("outside the corridor"), "{e}");
         let e = prepare(&Request::GoToPoint { x_m: f64::NAN, y_m: 0.0 }, &Pose2::default(), &k, &p).expect_err("nan");
         assert!(matches!(e, RequestError::BadPoint { .. }));
-        // Straight through the drop site: it is an obstacle unless it is the target.
-        let e = prepare(&Request::GoToPoint { x_m: 3.0, y_m: -0.35 }, &Pose2::new(2.2, -0.35, 0.0), &k, &p);
+        // Straight through the antenna: it is an obstacle unless it is the target; the refusal names it.
+        let e = prepare(&Request::GoToPoint { x_m: 3.0, y_m: 0.10 }, &Pose2::new(1.4, 0.10, 0.0), &k, &p);
         assert!(matches!(e, Err(RequestError::Route { source: GotoError::ObstacleInTheWay { .. }, .. })), "{e:?}");
+        assert!(e.is_err_and(|e| e.to_string().contains("OBJECT(antenna)")));
+        // Over the drop site, a patch of floor: walked over.
+        let r = prepare(&Request::GoToPoint { x_m: 3.0, y_m: -0.35 }, &Pose2::new(2.2, -0.35, 0.0), &k, &p);
+        assert!(r.is_ok(), "{r:?}");
     }
 
     #[test]

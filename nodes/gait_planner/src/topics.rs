@@ -7,6 +7,7 @@ use rcp_common::ros2_client::qos::{Durability, History, QosProfile};
 pub const JOINT_STATES: &str = "/joint_states";
 pub const ODOM: &str = "/odom";
 pub const DETECTIONS: &str = "/detections";
+pub const HELD_OBJECTS: &str = "/arm_planner/held_objects";
 pub const JOINT_TRAJECTORY: &str = "/joint_trajectory";
 pub const TRAJECTORY_STATUS: &str = "/joint_trajectory_status";
 

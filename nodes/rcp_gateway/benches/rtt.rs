@@ -45,6 +45,13 @@ impl RobotPort for BenchRobot {
     async fn grab_strategies(&self, _object: ObjectId) -> Result<Vec<rcp_gateway::Strategy>, RobotError> {
         Ok(Vec::new())
     }
+    async fn drop_strategies(
+        &self,
+        _object: ObjectId,
+        _target: rcp_protocol::DropTarget,
+    ) -> Result<rcp_gateway::DropOffer, RobotError> {
+        Ok(rcp_gateway::DropOffer::Here { strategies: Vec::new(), place: [0.0; 3] })
+    }
     async fn get_param(&self, target: ParamTarget) -> Result<ParamValue, RobotError> {
         Err(RobotError::Unavailable { service: target.node, timeout_s: 0.0 })
     }

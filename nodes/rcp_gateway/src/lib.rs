@@ -25,7 +25,7 @@ pub mod transcript;
 
 pub use config::{ConfigError, GatewayConfig, ParamSpec, ProfileConfig, StrategyConfig, StrategyPolicy};
 pub use robot::{
-    motion_channel, MiddlewareError, MotionDriver, MotionGoal, MotionHandle, ParamKind, ParamTarget, ParamValue,
+    motion_channel, DropOffer, MiddlewareError, MotionDriver, MotionGoal, MotionHandle, ParamKind, ParamTarget, ParamValue,
     PoseEstimate, RobotError, RobotEvent, RobotPort, RobotView, Strategy,
 };
 pub use ros::{run_node, GatewayParams, NodeConfig, NodeError, RosRobot, RosRobotConfig};

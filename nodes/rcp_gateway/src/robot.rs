@@ -6,7 +6,7 @@ use std::future::Future;
 use std::sync::Arc;
 
 use rcp_protocol::encode::LinkStatus;
-use rcp_protocol::{CommandId, Motion, ObjectId};
+use rcp_protocol::{CommandId, DropTarget, Motion, ObjectId};
 use tokio::sync::{broadcast, mpsc, oneshot};
 
 /// A motion goal as the gateway sends it to a planner.
@@ -16,8 +16,36 @@ pub struct MotionGoal {
     pub id: CommandId,
     /// What to do.
     pub motion: Motion,
-    /// GRAB only: the strategy chosen (the operator's, or the best when only one is feasible).
+    /// GRAB and DROP: the strategy chosen (the operator's, or the best when only one is feasible).
     pub strategy: Option<String>,
+    /// DROP with a target: where the robot planned to put the object, metres in the odom (= scenario) frame.
+    pub place: Option<[f64; 3]>,
+}
+
+impl MotionGoal {
+    /// A goal with nothing chosen beyond the motion itself.
+    pub fn plain(id: CommandId, motion: Motion) -> Self {
+        MotionGoal { id, motion, strategy: None, place: None }
+    }
+}
+
+/// What the robot can do about a DROP with a target from where it stands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DropOffer {
+    /// The ways to put it down from here, best first, and the place they put it at (odom frame, metres).
+    Here {
+        /// Best first.
+        strategies: Vec<Strategy>,
+        /// On the floor, or on the top of the object it goes on.
+        place: [f64; 3],
+    },
+    /// The place is out of the holding arm's reach from here; standing at `stand` (odom frame, metres) it is not.
+    WalkFirst {
+        /// Where the base should stand.
+        stand: [f64; 2],
+        /// Where the object is to go.
+        place: [f64; 3],
+    },
 }
 
 /// Why the robot side could not do something. The text reaches the operator in the `KO` line.
@@ -398,8 +426,8 @@ pub trait RobotView: Send + Sync + 'static {
     fn sensor_value(&self, label: &str) -> Option<String>;
 }
 
-/// A way to grab an object that the robot found feasible, and how good it is: the arm's manipulability at
-/// contact (higher is better), or NaN when the robot did not say.
+/// A way to grab (or put down) an object that the robot found feasible, and how good it is: the arm's
+/// manipulability at contact (higher is better), or NaN when the robot did not say.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Strategy {
     pub name: String,
@@ -426,6 +454,7 @@ impl From<&str> for Strategy {
 /// The implementation bounds each call by the gateway's limits (its `robot_timeout_s` and `cancel_timeout_s`,
 /// which it is configured with) and the gateway keeps no timer of its own over them:
 /// - [`start_motion`](Self::start_motion), [`grab_strategies`](Self::grab_strategies),
+///   [`drop_strategies`](Self::drop_strategies),
 ///   [`get_param`](Self::get_param), [`set_param`](Self::set_param) and [`set_pose`](Self::set_pose) resolve
 ///   within `robot_timeout_s`;
 /// - [`stop_all`](Self::stop_all) resolves within `cancel_timeout_s`;
@@ -441,6 +470,13 @@ pub trait RobotPort: RobotView {
     /// The feasible grab strategies for an object, best first, with their scores (ROS:
     /// `/arm_planner/list_grab_strategies`).
     fn grab_strategies(&self, object: ObjectId) -> impl Future<Output = Result<Vec<Strategy>, RobotError>> + Send;
+    /// The ways to put the held `object` down at `target` from where the robot stands, best first, with their
+    /// scores, or the stance to walk to first (ROS: `/arm_planner/list_drop_strategies`).
+    fn drop_strategies(
+        &self,
+        object: ObjectId,
+        target: DropTarget,
+    ) -> impl Future<Output = Result<DropOffer, RobotError>> + Send;
     /// Reads a node's parameter.
     fn get_param(&self, target: ParamTarget) -> impl Future<Output = Result<ParamValue, RobotError>> + Send;
     /// Sets a node's parameter; the value's type already matches the name map.

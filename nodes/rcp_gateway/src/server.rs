@@ -732,6 +732,12 @@ impl<R: RobotPort> Shell<R> {
                     let _ = replies.send(RobotReply::Strategies { id, result }).await;
                 });
             }
+            RobotRequest::ListDropStrategies { id, object, target } => {
+                self.robot_tasks.spawn(async move {
+                    let result = robot.drop_strategies(object, target).await;
+                    let _ = replies.send(RobotReply::DropStrategies { id, result }).await;
+                });
+            }
             RobotRequest::GetParam { id, target } => {
                 self.robot_tasks.spawn(async move {
                     let result = robot.get_param(target).await;

@@ -129,11 +129,37 @@ pub enum Motion {
         /// Object to grasp.
         object: ObjectId,
     },
-    /// `DROP OBJECT(<id>)`.
+    /// `DROP OBJECT(<id>) [AT <x> <y> | ON OBJECT(<id>)]`.
     Drop {
         /// Object to release.
         object: ObjectId,
+        /// Where to put it; none: below the hand, where it is.
+        target: Option<DropTarget>,
     },
+}
+
+/// Where a DROP puts the object down.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DropTarget {
+    /// `AT <x> <y>`: on the floor at the point, metres in the scenario frame.
+    At {
+        /// Forward along the corridor, metres.
+        x_m: f64,
+        /// To the left, metres.
+        y_m: f64,
+    },
+    /// `ON OBJECT(<id>)`: on top of the object, where the robot saw it.
+    On(ObjectId),
+}
+
+impl std::fmt::Display for DropTarget {
+    /// As the line writes it: `AT 2.5 -0.3`, `ON OBJECT(drop_site)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DropTarget::At { x_m, y_m } => write!(f, "AT {x_m} {y_m}"),
+            DropTarget::On(object) => write!(f, "ON {object}"),
+        }
+    }
 }
 
 impl Motion {

@@ -20,7 +20,7 @@ pub mod tag;
 
 pub use code::KoCode;
 pub use command::{
-    BodyPart, Command, CommandId, Guard, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, StartTime,
+    BodyPart, Command, CommandId, DropTarget, Guard, HeadDirection, Motion, NotificationKind, NotificationSet, ObjectId, StartTime,
     TurnDirection,
     WalkDirection,
 };

@@ -2,7 +2,7 @@
 
 use crate::code::KoCode;
 use crate::command::{
-    Command, CommandId, Guard, HeadDirection, Motion, StartTime, NotificationKind, NotificationSet, ObjectId, TurnDirection,
+    Command, CommandId, DropTarget, Guard, HeadDirection, Motion, StartTime, NotificationKind, NotificationSet, ObjectId, TurnDirection,
     WalkDirection,
 };
 use crate::tag::ClientTag;
@@ -459,9 +459,31 @@ fn parse_motion(first: &str, mut words: Words<'_>) -> Result<Motion, ParseError>
             Ok(Motion::GotoPoint { x_m, y_m })
         }
         "GRAB" => Ok(Motion::Grab { object: parse_object(words.remainder(), "GRAB")? }),
-        "DROP" => Ok(Motion::Drop { object: parse_object(words.remainder(), "DROP")? }),
+        "DROP" => parse_drop(words.remainder()),
         _ => Err(ParseError::UnknownCommand { word: first.to_owned() }),
     }
+}
+
+/// `DROP OBJECT(<id>) [AT <x> <y> | ON OBJECT(<id>)]`, after the DROP.
+fn parse_drop(rest: &str) -> Result<Motion, ParseError> {
+    const C: &str = "DROP";
+    let (object, after) = split_object(rest, C)?;
+    if after.is_empty() {
+        return Ok(Motion::Drop { object, target: None });
+    }
+    let mut words = Words::new(after);
+    let word = words.expect_any(C, "AT <x> <y> or ON OBJECT(<id>)")?;
+    let target = if is(word, "AT") {
+        let x_m = parse_number(words.expect_any("DROP AT", "<x>")?, "DROP AT", "x")?;
+        let y_m = parse_number(words.expect_any("DROP AT", "<y>")?, "DROP AT", "y")?;
+        words.end("DROP AT")?;
+        DropTarget::At { x_m, y_m }
+    } else if is(word, "ON") {
+        DropTarget::On(parse_object(words.remainder(), "DROP ON")?)
+    } else {
+        return Err(ParseError::Unexpected { command: C, expected: "AT <x> <y> or ON OBJECT(<id>)", found: word.into() });
+    };
+    Ok(Motion::Drop { object, target: Some(target) })
 }
 
 /// Splits `<motion> UNTIL DETECTED|LOST OBJECT(<id>)` into the motion's words and the guard.
@@ -566,6 +588,15 @@ fn starts_with_ignore_case(text: &str, prefix: &str) -> bool {
 
 /// `OBJECT(<id>)`, tolerating spaces around the id and before the parenthesis; nothing may follow.
 fn parse_object(text: &str, command: &'static str) -> Result<ObjectId, ParseError> {
+    let (object, trailing) = split_object(text, command)?;
+    if !trailing.is_empty() {
+        return Err(ParseError::Trailing { command, found: trailing.to_owned() });
+    }
+    Ok(object)
+}
+
+/// `OBJECT(<id>)` at the start of `text`, and the words after it (trimmed).
+fn split_object<'a>(text: &'a str, command: &'static str) -> Result<(ObjectId, &'a str), ParseError> {
     let bad = || ParseError::BadObject { command, found: text.to_owned() };
     if text.is_empty() {
         return Err(ParseError::Missing { command, expected: "OBJECT(<id>)" });
@@ -578,10 +609,8 @@ fn parse_object(text: &str, command: &'static str) -> Result<ObjectId, ParseErro
     let inside = after.strip_prefix('(').ok_or_else(bad)?;
     let close = inside.find(')').ok_or_else(bad)?;
     let trailing = inside[close + 1..].trim_matches(is_space);
-    if !trailing.is_empty() {
-        return Err(ParseError::Trailing { command, found: trailing.to_owned() });
-    }
-    ObjectId::new(inside[..close].trim_matches(is_space)).ok_or_else(bad)
+    let object = ObjectId::new(inside[..close].trim_matches(is_space)).ok_or_else(bad)?;
+    Ok((object, trailing))
 }
 
 /// Decimal numbers only: digits with an optional sign and point. Exponents, `inf` and `NaN` are refused so that

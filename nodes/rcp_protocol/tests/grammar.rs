@@ -176,7 +176,7 @@ fn every_command_the_parser_knows_has_a_form() {
         Command::Motion(Motion::GotoObject { object: object.clone() }),
         Command::Motion(Motion::GotoPoint { x_m: 0.0, y_m: 0.0 }),
         Command::Motion(Motion::Grab { object: object.clone() }),
-        Command::Motion(Motion::Drop { object: object.clone() }),
+        Command::Motion(Motion::Drop { object: object.clone(), target: None }),
         Command::Guarded { motion: Motion::GotoPoint { x_m: 0.0, y_m: 0.0 }, guard: rcp_protocol::Guard::Lost(object) },
         Command::Stop,
         Command::Timed {

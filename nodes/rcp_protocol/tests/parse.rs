@@ -1,7 +1,7 @@
 //! The parser against every command of Table II (plus SUBSCRIBE/UNSUBSCRIBE) and every error it can give.
 
 use rcp_protocol::{
-    parse_line, parse_str, Command, CommandId, HeadDirection, KoCode, Motion, NotificationKind, NotificationSet,
+    parse_line, parse_str, Command, CommandId, DropTarget, HeadDirection, KoCode, Motion, NotificationKind, NotificationSet,
     ObjectId, ParseError, TurnDirection, WalkDirection, MAX_LINE_BYTES,
 };
 
@@ -261,12 +261,38 @@ fn goal_setting() {
 #[test]
 fn object_grabbing() {
     assert_eq!(ok("GRAB OBJECT(antenna)"), Command::Motion(Motion::Grab { object: object("antenna") }));
-    assert_eq!(ok("drop object(antenna)"), Command::Motion(Motion::Drop { object: object("antenna") }));
+    assert_eq!(ok("drop object(antenna)"), Command::Motion(Motion::Drop { object: object("antenna"), target: None }));
     // Object names keep their case: they are names, not keywords.
     assert_eq!(ok("GRAB OBJECT(Rock_1)"), Command::Motion(Motion::Grab { object: object("Rock_1") }));
     assert!(matches!(err("GRAB"), ParseError::Missing { .. }));
     assert!(matches!(err("GRAB antenna"), ParseError::BadObject { .. }));
     assert!(matches!(err("DROP OBJECT(é)"), ParseError::BadObject { .. }));
+}
+
+#[test]
+fn dropping_at_a_point_or_on_an_object() {
+    let drop = |target| Command::Motion(Motion::Drop { object: object("antenna"), target: Some(target) });
+    assert_eq!(ok("DROP OBJECT(antenna) AT 2.5 -0.3"), drop(DropTarget::At { x_m: 2.5, y_m: -0.3 }));
+    assert_eq!(ok("drop object( antenna ) on object(drop_site)"), drop(DropTarget::On(object("drop_site"))));
+    assert_eq!(
+        ok("DROP OBJECT(antenna) ON OBJECT(drop_site) UNTIL LOST OBJECT(antenna)"),
+        Command::Guarded {
+            motion: Motion::Drop { object: object("antenna"), target: Some(DropTarget::On(object("drop_site"))) },
+            guard: rcp_protocol::Guard::Lost(object("antenna")),
+        }
+    );
+    // Each word that is missing, wrong or left over is named.
+    assert!(matches!(err("DROP OBJECT(antenna) AT 2.5"), ParseError::Missing { expected: "<y>", .. }));
+    assert!(matches!(err("DROP OBJECT(antenna) AT x 1"), ParseError::BadNumber { what: "x", .. }));
+    assert!(matches!(err("DROP OBJECT(antenna) AT 1 2 3"), ParseError::Trailing { .. }));
+    assert!(matches!(err("DROP OBJECT(antenna) ON"), ParseError::Missing { .. }));
+    assert!(matches!(err("DROP OBJECT(antenna) ON drop_site"), ParseError::BadObject { .. }));
+    assert!(matches!(err("DROP OBJECT(antenna) ON OBJECT(drop_site) now"), ParseError::Trailing { .. }));
+    assert!(matches!(err("DROP OBJECT(antenna) INTO OBJECT(box)"), ParseError::Unexpected { expected, .. } if expected.contains("AT")));
+    assert!(matches!(err("DROP OBJECT(antenna) 2.5 -0.3"), ParseError::Unexpected { .. }));
+    // The target reads back as the line wrote it.
+    assert_eq!(DropTarget::At { x_m: 2.5, y_m: -0.3 }.to_string(), "AT 2.5 -0.3");
+    assert_eq!(DropTarget::On(object("drop_site")).to_string(), "ON OBJECT(drop_site)");
 }
 
 #[test]

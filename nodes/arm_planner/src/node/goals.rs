@@ -4,16 +4,18 @@ use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
 use rcp_msgs::rcp::{
-    DropFeedback, DropGoal, DropResult, GrabFeedback, GrabGoal, GrabResult, ListGrabStrategiesResponse,
-    MoveHeadFeedback, MoveHeadGoal, MoveHeadResult,
+    DropFeedback, DropGoal, DropResult, GrabFeedback, GrabGoal, GrabResult, ListDropStrategiesRequest,
+    ListDropStrategiesResponse, ListGrabStrategiesResponse, MoveHeadFeedback, MoveHeadGoal, MoveHeadResult,
 };
+use rcp_msgs::geometry_msgs::Point;
 use ros2_client::action::GoalEndStatus;
 use tokio::sync::{mpsc, watch};
 
 use crate::chain::ArmChain;
 use crate::grasp::MotionPlan;
 use crate::node::executor::{execute, MotionEnd, MotionError};
-use crate::node::requests::{list_strategies, plan_drop_request, plan_grab, plan_head_goal, DropPlan, GrabPlan, HeadGoal, RequestError};
+use crate::node::placing::{list_drop_strategies, plan_drop_request, DropOptions, DropPlace, DropPlan};
+use crate::node::requests::{list_strategies, plan_grab, plan_head_goal, GrabPlan, HeadGoal, RequestError};
 use crate::node::state::{Planning, Resource, Shared, Snapshot};
 
 /// What a goal handler returns: how the goal ends and its result message.
@@ -75,6 +77,54 @@ pub async fn list(shared: Arc<Shared>, object_id: String) -> ListGrabStrategiesR
         Err(e) => {
             tracing::info!(object = %object_id, reason = %e, "no strategy");
             ListGrabStrategiesResponse { success: false, reason: e.to_string(), strategies: vec![], scores: vec![] }
+        }
+    }
+}
+
+/// Where a drop request asks the object to go.
+fn drop_place(use_place_position: bool, place_position: &Point, place_on_object: &str) -> DropPlace {
+    if !place_on_object.is_empty() {
+        DropPlace::On(place_on_object.to_owned())
+    } else if use_place_position {
+        DropPlace::Floor(Point3::new(place_position.x, place_position.y, place_position.z))
+    } else {
+        DropPlace::BelowHand
+    }
+}
+
+fn point(p: &Point3<f64>) -> Point {
+    Point { x: p.x, y: p.y, z: p.z }
+}
+
+/// `/arm_planner/list_drop_strategies`.
+pub async fn list_drops(shared: Arc<Shared>, request: ListDropStrategiesRequest) -> ListDropStrategiesResponse {
+    let place = drop_place(request.use_place_position, &request.place_position, &request.place_on_object);
+    let id = request.object_id.clone();
+    let asked = place.clone();
+    match plan_blocking(&shared, move |s, p| list_drop_strategies(&p.ctx(&s.catalogue), &id, &asked)).await {
+        Ok((DropOptions::Here { place_odom, strategies }, _)) => {
+            tracing::info!(object = %request.object_id, ?place, strategies = strategies.len(), "drop strategies listed");
+            ListDropStrategiesResponse {
+                success: true,
+                strategies: strategies.iter().map(|s| s.name.clone()).collect(),
+                scores: strategies.iter().map(|s| s.manipulability).collect(),
+                place_position: point(&place_odom),
+                ..Default::default()
+            }
+        }
+        Ok((DropOptions::WalkFirst { place_odom, stand_odom, reason }, _)) => {
+            tracing::info!(object = %request.object_id, ?place, x = stand_odom.x, y = stand_odom.y, %reason, "drop needs a walk first");
+            ListDropStrategiesResponse {
+                success: true,
+                place_position: point(&place_odom),
+                walk_first: true,
+                stand_position: point(&stand_odom),
+                ..Default::default()
+            }
+        }
+        Err(e) => {
+            tracing::info!(object = %request.object_id, ?place, reason = %e, "no drop strategy");
+            ListDropStrategiesResponse { success: false, reason: e.to_string(), ..Default::default() }
         }
     }
 }
@@ -212,7 +262,7 @@ fn drop_result(plan: Option<&DropPlan>, success: bool, reason: String) -> DropRe
         success,
         reason,
         arm: plan.map(|p| p.held.side.as_str().to_owned()).unwrap_or_default(),
-        strategy: plan.map(|p| p.held.strategy.clone()).unwrap_or_default(),
+        strategy: plan.map(|p| p.strategy.clone()).unwrap_or_default(),
         position_error_m: plan.map_or(0.0, |p| p.plan.contact_error.position_m),
         orientation_error_rad: plan.map_or(0.0, |p| p.plan.contact_error.orientation_rad),
     }
@@ -231,11 +281,11 @@ pub async fn drop_object(
         Err(busy) => return (GoalEndStatus::Aborted, drop_result(None, false, busy)),
     };
     let id = goal.object_id.clone();
-    let place = goal.use_place_position.then(|| {
-        let p = &goal.place_position;
-        Point3::new(p.x, p.y, p.z)
-    });
-    let planned = plan_blocking(&shared, move |s, p| plan_drop_request(&p.ctx(&s.catalogue), &id, place)).await;
+    let place = drop_place(goal.use_place_position, &goal.place_position, "");
+    let asked = place.clone();
+    let strategy = Some(goal.strategy.clone()).filter(|s| !s.is_empty());
+    let planned =
+        plan_blocking(&shared, move |s, p| plan_drop_request(&p.ctx(&s.catalogue), &id, &asked, strategy.as_deref())).await;
     let (plan, planning) = match planned {
         Ok(x) => x,
         Err(e) => {
@@ -244,7 +294,7 @@ pub async fn drop_object(
         }
     };
     tracing::info!(
-        object = %goal.object_id, hand = plan.held.side.as_str(), x = plan.landing_odom.x, y = plan.landing_odom.y,
+        object = %goal.object_id, hand = plan.held.side.as_str(), strategy = %plan.strategy, x = plan.landing_odom.x, y = plan.landing_odom.y,
         landing_error_m = plan.landing_error_m, duration_s = plan.plan.trajectory.duration_s(), "drop planned"
     );
     let run = execute(&shared, &plan.plan.trajectory, &plan.plan.phases, &mut cancel, |phase, progress| {
@@ -254,14 +304,14 @@ pub async fn drop_object(
     .await;
     let outcome = match run {
         Ok(MotionEnd::Done) => {
-            record_release(&shared, &planning, &plan, place);
+            record_release(&shared, &planning, &plan, &place);
             (GoalEndStatus::Succeeded, drop_result(Some(&plan), true, String::new()))
         }
         Ok(MotionEnd::Cancelled { at_s }) => {
             let phase = crate::node::motion::phase_at(&plan.plan.phases, at_s);
             let released = released_after_cancel(&shared, &plan, at_s);
             if released {
-                record_release(&shared, &planning, &plan, place);
+                record_release(&shared, &planning, &plan, &place);
             }
             let reason = if released {
                 format!("cancelled during {phase}; {} was released", goal.object_id)
@@ -287,7 +337,7 @@ fn released_after_cancel(shared: &Shared, plan: &DropPlan, at_s: f64) -> bool {
 }
 
 /// Records that the object left the hand, where the plan put it, and logs where the truth says it is.
-fn record_release(shared: &Shared, planning: &Planning, plan: &DropPlan, asked: Option<Point3<f64>>) {
+fn record_release(shared: &Shared, planning: &Planning, plan: &DropPlan, asked: &DropPlace) {
     let id = &plan.held.object_id;
     let half_height = shared.catalogue.graspable(id).map_or(0.0, |m| m.size_m[2] / 2.0);
     let now = shared.clock.now_ns();
@@ -299,7 +349,10 @@ fn record_release(shared: &Shared, planning: &Planning, plan: &DropPlan, asked: 
     if planning.params.use_sim_truth {
         if let Some(pose) = shared.snapshot().truth_objects.get(id) {
             let t = pose.translation.vector;
-            let target = asked.unwrap_or(plan.landing_odom);
+            let target = match asked {
+                DropPlace::Floor(p) => *p,
+                DropPlace::BelowHand | DropPlace::On(_) => plan.landing_odom,
+            };
             tracing::info!(
                 object = %id, x = t.x, y = t.y, truth_landing_error_m = (t.xy() - target.coords.xy()).norm(),
                 "drop checked against truth (odom frame = world frame up to drift)"

@@ -6,14 +6,13 @@ use std::collections::BTreeMap;
 use nalgebra::{Isometry3, Point3, Vector3};
 use thiserror::Error;
 
-use crate::chain::{ArmChain, ArmVector, ARM_DOF};
+use crate::chain::{ArmVector, ARM_DOF};
 use crate::error::{HeadError, PlanError};
-use crate::grasp::{plan_drop, MotionPlan};
 use crate::head::{plan_head, HeadPose, HEAD_PAN, HEAD_TILT};
 use crate::hoap3::{HeadLimits, Hoap3Arms, Side};
 use crate::node::params::ArmPlannerParams;
 use crate::node::world::{
-    base_to_odom, grasp_point_base, odom_to_base, Catalogue, DetectionMemory, HeldObject, HoldError, Holdings,
+    grasp_point_base, Catalogue, DetectionMemory, HeldObject, HoldError, Holdings,
     ObjectError, Sighting,
 };
 use crate::selection::{pick, rank_strategies, ArmsState, Strategy};
@@ -54,6 +53,16 @@ pub enum RequestError {
     NoJointState {
         /// Joint.
         joint: String,
+    },
+    /// A drop's place that the holding arm does not reach from where the robot stands.
+    #[error("the place {place} is out of the {arm} arm's reach from here: {reason}")]
+    PlaceOutOfReach {
+        /// The place, odom frame.
+        place: String,
+        /// The holding arm.
+        arm: &'static str,
+        /// Why (the planner's first reason, and where it would be reached from).
+        reason: String,
     },
     /// Every strategy that plans uses a hand that is already full.
     #[error("every arm that can reach {object:?} is busy: {reasons}")]
@@ -239,110 +248,6 @@ fn up_in_base(odom: Option<&Isometry3<f64>>) -> Vector3<f64> {
     odom.map_or_else(Vector3::z, |o| o.rotation.inverse() * Vector3::z())
 }
 
-/// A drop ready to execute.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DropPlan {
-    /// The held object.
-    pub held: HeldObject,
-    /// The motion.
-    pub plan: MotionPlan,
-    /// Where the object's base is predicted to land, odom frame (on the surface asked for).
-    pub landing_odom: Point3<f64>,
-    /// Horizontal distance between the predicted landing and the place asked for.
-    pub landing_error_m: f64,
-}
-
-/// Plans a drop of the held `object_id` at `place_odom` (the point of the surface, odom frame, where its base is
-/// to stand) or, with `None`, straight below the hand, falling back to where it was picked up.
-///
-/// # Errors
-/// Not held, no odometry, non-finite place, the place out of the holding arm's reach (with why).
-pub fn plan_drop_request(
-    ctx: &PlanContext<'_>,
-    object_id: &str,
-    place_odom: Option<Point3<f64>>,
-) -> Result<DropPlan, RequestError> {
-    let held = ctx.holdings.for_drop(object_id)?.clone();
-    let model = ctx.catalogue.graspable(object_id)?;
-    let odom = ctx.odom.ok_or(ObjectError::NoOdometry)?;
-    let arm = ctx.arms.arm(held.side);
-    let state = ctx.joints.arms_state()?;
-    let (q, gripper) = state.of(held.side);
-    let candidates: Vec<Point3<f64>> = match place_odom {
-        Some(p) => {
-            if !p.coords.iter().all(|v| v.is_finite()) {
-                return Err(RequestError::NonFinite { what: "place_position" });
-            }
-            vec![p]
-        }
-        None => {
-            let hand = arm.chain.forward(&q).0.translation.vector;
-            let hand_odom = base_to_odom(odom, &Point3::from(hand));
-            let picked_odom = base_to_odom(odom, &held.contact_base);
-            vec![Point3::new(hand_odom.x, hand_odom.y, 0.0), Point3::new(picked_odom.x, picked_odom.y, 0.0)]
-        }
-    };
-    let up = up_in_base(Some(odom));
-    let mut first_error = None;
-    for desired_odom in candidates {
-        let desired = odom_to_base(odom, &desired_odom);
-        match place_for_base(ctx, &held, model.grasp_height_m, &up, &desired, &q, gripper) {
-            Ok((plan, landing_base)) => {
-                let landing = base_to_odom(odom, &landing_base);
-                let landing_error_m = (landing - desired_odom).xy().norm();
-                return Ok(DropPlan { held, plan, landing_odom: landing, landing_error_m });
-            }
-            Err(e) => {
-                first_error.get_or_insert(e);
-            }
-        }
-    }
-    Err(first_error.unwrap_or(RequestError::NonFinite { what: "place candidates" }))
-}
-
-/// Finds the grasp-point target whose plan puts the object's base at `desired` (`base_link`), correcting for
-/// the hand's tilt at the place pose (the arm has five joints, so the object need not hang straight).
-fn place_for_base(
-    ctx: &PlanContext<'_>,
-    held: &HeldObject,
-    grasp_height_m: f64,
-    up: &Vector3<f64>,
-    desired: &Point3<f64>,
-    q: &ArmVector,
-    gripper: f64,
-) -> Result<(MotionPlan, Point3<f64>), RequestError> {
-    let arm = ctx.arms.arm(held.side);
-    let cfg = &ctx.params.grasp;
-    let mut target = desired + up * grasp_height_m;
-    let mut best: Option<(f64, MotionPlan, Point3<f64>)> = None;
-    let iterations = usize::try_from(ctx.params.place_iterations).unwrap_or(0);
-    for _ in 0..=iterations {
-        let plan = match plan_drop(arm, held.grasp, &target.coords, q, gripper, cfg) {
-            Ok(p) => p,
-            // A correction that leaves the reachable region keeps the best plan so far.
-            Err(e) if best.is_some() => {
-                tracing::debug!(error = %e, "place correction left the reachable region");
-                break;
-            }
-            Err(e) => return Err(e.into()),
-        };
-        let predicted = Point3::from((plan.contact_pose * held.base_in_tool).translation.vector);
-        // Only the horizontal miss matters: the object falls onto the surface below the hand.
-        let miss = desired - predicted;
-        let horizontal = miss - up * up.dot(&miss);
-        let landing = predicted + up * up.dot(&miss);
-        let better = best.as_ref().is_none_or(|(e, _, _)| horizontal.norm() < *e);
-        if better {
-            best = Some((horizontal.norm(), plan, landing));
-        }
-        if horizontal.norm() < 1e-4 {
-            break;
-        }
-        target += horizontal;
-    }
-    best.map(|(_, p, l)| (p, l)).ok_or(RequestError::NonFinite { what: "place plan" })
-}
-
 /// A head goal as the action gives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HeadGoal {
@@ -379,57 +284,7 @@ pub fn plan_head_goal(
 mod tests {
     use super::*;
     use crate::grasp::GraspType;
-    use hoap3_kinematics::names;
-    use rcp_common::Scenario;
-
-    struct Fixture {
-        arms: Hoap3Arms,
-        params: ArmPlannerParams,
-        catalogue: Catalogue,
-        memory: DetectionMemory,
-        holdings: Holdings,
-        odom: Isometry3<f64>,
-        joints: JointPositions,
-    }
-
-    /// The robot at the odom origin with the pelvis 0.27 m up (so the lunar antenna's grasp point, 0.36 m above
-    /// the floor, is 0.09 m above the pelvis), everything at zero, and the antenna seen so that its grasp point is
-    /// at `grasp_base` in `base_link`.
-    fn fixture(grasp_base: [f64; 3]) -> Fixture {
-        let scenario = Scenario::lunar().expect("embedded scenario");
-        let catalogue = Catalogue::from_scenario(&scenario);
-        let model = catalogue.graspable("antenna").expect("antenna").clone();
-        let odom = Isometry3::translation(0.0, 0.0, 0.27);
-        let grasp_odom = base_to_odom(&odom, &Point3::from(grasp_base));
-        let mut memory = DetectionMemory::default();
-        memory.detected("antenna", grasp_odom - crate::node::world::detection_to_grasp_offset(&model), 1);
-        let mut joints = JointPositions::default();
-        let all: Vec<String> = names::ALL_JOINTS.iter().map(|s| (*s).to_owned()).collect();
-        joints.update(&all, &vec![0.0; all.len()]);
-        Fixture {
-            arms: Hoap3Arms::hoap3().expect("model"),
-            params: ArmPlannerParams::default(),
-            catalogue,
-            memory,
-            holdings: Holdings::default(),
-            odom,
-            joints,
-        }
-    }
-
-    impl Fixture {
-        fn ctx(&self) -> PlanContext<'_> {
-            PlanContext {
-                arms: &self.arms,
-                params: &self.params,
-                catalogue: &self.catalogue,
-                memory: &self.memory,
-                holdings: &self.holdings,
-                odom: Some(&self.odom),
-                joints: &self.joints,
-            }
-        }
-    }
+    use crate::node::test_fixture::fixture;
 
     #[test]
     fn both_arms_case_lists_two_strategies_best_first() {
@@ -465,45 +320,13 @@ mod tests {
     }
 
     #[test]
-    fn grab_then_drop_lands_the_base_where_asked() {
+    fn a_grab_leaves_the_objects_base_the_grasp_height_below_the_hand() {
         let mut f = fixture([0.09, 0.0, 0.09]);
         let grab = plan_grab(&f.ctx(), "antenna", None).expect("plans");
         assert!(grab.strategy.plan.contact_error.position_m < 1e-3);
-        // The object's base in the hand sits the grasp height below the grasp point.
         let base_at_contact = grab.strategy.plan.contact_pose * grab.held.base_in_tool;
         assert!((base_at_contact.translation.vector - Vector3::new(0.09, 0.0, 0.09 - 0.36)).norm() < 1e-9);
-        let side = grab.held.side;
         f.holdings.grasped(grab.held.clone()).expect("free hand");
-        // Put the arm where the grasp left it.
-        let plan = &grab.strategy.plan;
-        let mut names: Vec<String> = side.arm_joints().iter().map(|s| (*s).to_owned()).collect();
-        names.push(side.gripper_joint().to_owned());
-        let mut final_pos: Vec<f64> = plan.final_q.iter().copied().collect();
-        final_pos.push(plan.final_gripper_rad);
-        f.joints.update(&names, &final_pos);
-
-        // Where it was picked up, asked explicitly (odom frame, floor).
-        let place = Point3::new(0.09, 0.0, 0.0);
-        let drop = plan_drop_request(&f.ctx(), "antenna", Some(place)).expect("plans");
-        assert_eq!(drop.held.side, side);
-        assert!(drop.landing_error_m < 2e-3, "landing off by {} m", drop.landing_error_m);
-        assert!((drop.landing_odom.z).abs() < 1e-9);
-        assert!(drop.plan.phase("open").is_some());
-        // Another pocket the holding arm reaches, 9 cm away: in front and out to that arm's side.
-        let side_sign = if side == Side::Left { 1.0 } else { -1.0 };
-        let elsewhere = Point3::new(0.13, 0.08 * side_sign, 0.0);
-        let drop = plan_drop_request(&f.ctx(), "antenna", Some(elsewhere)).expect("plans");
-        assert!(drop.landing_error_m < 2e-3, "landing off by {} m", drop.landing_error_m);
-        // Default: below the hand, or where it came from.
-        let default = plan_drop_request(&f.ctx(), "antenna", None).expect("plans");
-        assert!(default.landing_odom.z.abs() < 1e-9);
-
-        let e = plan_drop_request(&f.ctx(), "antenna", Some(Point3::new(1.0, 0.0, 0.0))).expect_err("far place");
-        assert!(matches!(e, RequestError::Plan(_)), "{e}");
-        let e = plan_drop_request(&f.ctx(), "antenna", Some(Point3::new(f64::NAN, 0.0, 0.0))).expect_err("NaN place");
-        assert!(matches!(e, RequestError::NonFinite { .. }));
-        let e = plan_drop_request(&f.ctx(), "drop_site", None).expect_err("site dropped");
-        assert!(matches!(e, RequestError::Hold(HoldError::NotHeld { .. })), "{e}");
         // Held already: a second grab is refused.
         assert!(matches!(list_strategies(&f.ctx(), "antenna"), Err(RequestError::Hold(HoldError::AlreadyHeld { .. }))));
     }

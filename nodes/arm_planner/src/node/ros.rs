@@ -12,7 +12,8 @@ use rcp_common::heartbeat::{self, LivenessTracker};
 use rcp_common::{qos, CommonError, RosNode, RosNodeBuilder, Scenario, Shutdown};
 use rcp_msgs::geometry_msgs::PoseStamped;
 use rcp_msgs::nav_msgs::Odometry;
-use rcp_msgs::rcp::{DropAction, GrabAction, ListGrabStrategiesService, MoveHeadAction, ObjectDetections, TrajectoryStatus};
+use rcp_msgs::rcp::{
+    DropAction, GrabAction, HeldObjects, ListDropStrategiesService, ListGrabStrategiesRequest, ListGrabStrategiesService, MoveHeadAction, ObjectDetections, TrajectoryStatus};
 use rcp_msgs::sensor_msgs::JointState;
 use rcp_msgs::tf2_msgs::TFMessage;
 use rcp_msgs::trajectory_msgs::JointTrajectory as RosTrajectory;
@@ -25,6 +26,7 @@ use tokio::sync::{mpsc, watch};
 use crate::node::goals;
 use crate::node::params::ArmPlannerParams;
 use crate::node::state::Shared;
+use crate::hoap3::Side;
 use crate::node::world::{isometry, Catalogue};
 
 /// The ROS node name.
@@ -42,6 +44,8 @@ const GRAB: &str = "grab";
 const DROP: &str = "drop";
 const MOVE_HEAD: &str = "move_head";
 const LIST_STRATEGIES: &str = "list_grab_strategies";
+const LIST_DROP_STRATEGIES: &str = "list_drop_strategies";
+const HELD_OBJECTS: &str = "/arm_planner/held_objects";
 /// A finished goal's result waits this long for the client to ask for it.
 const RESULT_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -216,30 +220,42 @@ pub async fn run(config: ArmNodeConfig, shutdown: Shutdown) -> Result<(), NodeEr
     );
     let strategies = rcp_msgs::ros::create_server::<ListGrabStrategiesService>(rn, &name(LIST_STRATEGIES)?, service_qos(), service_qos())
         .map_err(create_err("list_grab_strategies service"))?;
+    let drop_strategies =
+        rcp_msgs::ros::create_server::<ListDropStrategiesService>(rn, &name(LIST_DROP_STRATEGIES)?, service_qos(), service_qos())
+            .map_err(create_err("list_drop_strategies service"))?;
 
     tasks.extend(serve_action::<GrabAction, _, _>(Arc::new(grab), &shared, GRAB, goals::grab));
     tasks.extend(serve_action::<DropAction, _, _>(Arc::new(drop), &shared, DROP, goals::drop_object));
     tasks.extend(serve_action::<MoveHeadAction, _, _>(Arc::new(head), &shared, MOVE_HEAD, goals::move_head));
+    tasks.push(serve_service(strategies, &shared, &shutdown, LIST_STRATEGIES, |s, r: ListGrabStrategiesRequest| {
+        goals::list(s, r.object_id)
+    }));
+    tasks.push(serve_service(drop_strategies, &shared, &shutdown, LIST_DROP_STRATEGIES, goals::list_drops));
+    // What the hands hold, on every change: the gait planner leaves those objects out of the ones it walks around.
+    let held_pub = node.publisher::<HeldObjects>(HELD_OBJECTS, &qos::latched())?;
     tasks.push(tokio::spawn({
         let s = Arc::clone(&shared);
         let stop = shutdown.clone();
+        let mut held = shared.held.subscribe();
         async move {
             loop {
-                let (id, request) = tokio::select! {
-                    () = stop.wait() => break,
-                    r = strategies.async_receive_request() => match r {
-                        Ok(x) => x,
-                        Err(e) => { tracing::warn!(error = ?e, "bad strategy request"); continue; }
-                    },
+                let now: Vec<(String, Side)> = held.borrow_and_update().clone();
+                let msg = HeldObjects {
+                    stamp: s.clock.now(),
+                    object_ids: now.iter().map(|(id, _)| id.clone()).collect(),
+                    hands: now.iter().map(|(_, side)| side.as_str().to_owned()).collect(),
                 };
-                let response = goals::list(Arc::clone(&s), request.object_id).await;
-                if let Err(e) = strategies.async_send_response(id, response).await {
-                    tracing::warn!(error = ?e, "strategy response not sent");
+                if let Err(e) = held_pub.async_publish(msg).await {
+                    tracing::warn!(topic = HELD_OBJECTS, error = ?e, "not published");
+                }
+                tokio::select! {
+                    () = stop.wait() => break,
+                    r = held.changed() => if r.is_err() { break },
                 }
             }
         }
     }));
-    tracing::info!(namespace = NAMESPACE, "arm planner serving grab, drop, move_head and list_grab_strategies");
+    tracing::info!(namespace = NAMESPACE, "arm planner serving grab, drop, move_head, list_grab_strategies and list_drop_strategies");
 
     shutdown.wait().await;
     for t in &tasks {
@@ -271,6 +287,40 @@ where
 {
     let sub = node.subscription::<T>(topic, &qos)?;
     Ok(tokio::spawn(rcp_common::read::until_shutdown(sub, topic, shutdown.clone(), on_message)))
+}
+
+/// Answers the requests of one service with `handler`, one at a time, until shutdown.
+fn serve_service<Q, R, H, Fut>(
+    server: ros2_client::Server<Q, R>,
+    shared: &Arc<Shared>,
+    shutdown: &Shutdown,
+    service: &'static str,
+    handler: H,
+) -> tokio::task::JoinHandle<()>
+where
+    Q: Message + Send + Sync + 'static,
+    R: Message + Send + Sync + 'static,
+    H: Fn(Arc<Shared>, Q) -> Fut + Send + 'static,
+    Fut: Future<Output = R> + Send,
+    ros2_client::Server<Q, R>: Send,
+{
+    let s = Arc::clone(shared);
+    let stop = shutdown.clone();
+    tokio::spawn(async move {
+        loop {
+            let (id, request) = tokio::select! {
+                () = stop.wait() => break,
+                r = server.async_receive_request() => match r {
+                    Ok(x) => x,
+                    Err(e) => { tracing::warn!(service, error = ?e, "bad request"); continue; }
+                },
+            };
+            let response = handler(Arc::clone(&s), request).await;
+            if let Err(e) = server.async_send_response(id, response).await {
+                tracing::warn!(service, error = ?e, "response not sent");
+            }
+        }
+    })
 }
 
 type Server<A> = AsyncActionServer<<A as RosAction>::Goal, <A as RosAction>::Result, <A as RosAction>::Feedback>;

@@ -13,7 +13,7 @@ use rcp_msgs::trajectory_msgs::JointTrajectory as RosTrajectory;
 use ros2_client::Publisher;
 use tokio::sync::{broadcast, watch};
 
-use crate::hoap3::Hoap3Arms;
+use crate::hoap3::{Hoap3Arms, Side};
 use crate::node::params::ArmPlannerParams;
 use crate::node::requests::{JointPositions, PlanContext, RequestError};
 use crate::node::world::{Catalogue, DetectionMemory, Holdings};
@@ -81,6 +81,8 @@ pub struct Shared {
     pub shutdown: Shutdown,
     /// Every node that beats on `/rcp/heartbeat`.
     pub peers: watch::Sender<Peers>,
+    /// What the hands hold (object id, hand), for `/arm_planner/held_objects`; changes with every update.
+    pub held: watch::Sender<Vec<(String, Side)>>,
     /// The node that answers trajectories (the writer of the latest status), once one has.
     executor: Mutex<Option<String>>,
     arm_owner: Mutex<Option<String>>,
@@ -160,6 +162,7 @@ impl Shared {
             status_tx,
             shutdown,
             peers: watch::channel(Peers::new()).0,
+            held: watch::channel(Vec::new()).0,
             executor: Mutex::new(None),
             arm_owner: Mutex::new(None),
             head_owner: Mutex::new(None),
@@ -169,7 +172,18 @@ impl Shared {
 
     /// Updates the state.
     pub fn update(&self, f: impl FnOnce(&mut Snapshot)) {
-        f(&mut lock(&self.state));
+        let mut state = lock(&self.state);
+        f(&mut state);
+        let held: Vec<(String, Side)> =
+            Side::BOTH.iter().filter_map(|&side| state.holdings.in_hand(side).map(|h| (h.object_id.clone(), side))).collect();
+        drop(state);
+        self.held.send_if_modified(|now| {
+            let changed = *now != held;
+            if changed {
+                *now = held;
+            }
+            changed
+        });
     }
 
     /// A copy of the state.

@@ -57,15 +57,22 @@ impl Catalogue {
         Self { objects: scenario.world.objects.iter().map(|o| (o.id.clone(), o.clone())).collect() }
     }
 
+    /// The model of `id`, of any kind.
+    ///
+    /// # Errors
+    /// [`ObjectError::Unknown`].
+    pub fn model(&self, id: &str) -> Result<&WorldObject, ObjectError> {
+        self.objects
+            .get(id)
+            .ok_or_else(|| ObjectError::Unknown { id: id.to_owned(), known: self.objects.keys().cloned().collect() })
+    }
+
     /// The model of `id`, which must be graspable.
     ///
     /// # Errors
     /// [`ObjectError::Unknown`] or [`ObjectError::NotGraspable`].
     pub fn graspable(&self, id: &str) -> Result<&WorldObject, ObjectError> {
-        let o = self
-            .objects
-            .get(id)
-            .ok_or_else(|| ObjectError::Unknown { id: id.to_owned(), known: self.objects.keys().cloned().collect() })?;
+        let o = self.model(id)?;
         match o.kind {
             ObjectKind::Graspable => Ok(o),
             ObjectKind::Site => Err(ObjectError::NotGraspable { id: id.to_owned(), kind: "site" }),

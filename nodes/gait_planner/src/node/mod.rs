@@ -1,5 +1,6 @@
 //! The ROS edge of `/gait_planner`: the walk, turn and GOTO action servers, the robot's state from
-//! `/joint_states`, `/odom` and `/detections`, and the streaming of plans on `/joint_trajectory`.
+//! `/joint_states`, `/odom`, `/detections` and what the hands hold (`/arm_planner/held_objects`), and the
+//! streaming of plans on `/joint_trajectory`.
 //!
 //! One motion at a time. A goal is checked and planned whole (every primitive, every sample) before it is
 //! accepted for motion ([`state::prepare_motion`]); the action servers ([`actions`]) answer goals and cancels;
@@ -21,7 +22,7 @@ use rcp_common::clock::{ns_from_time, Clock};
 use rcp_common::heartbeat::{self, LivenessTracker, Peers};
 use rcp_common::{qos, read, RosNodeBuilder, Scenario, Shutdown};
 use rcp_msgs::nav_msgs::Odometry;
-use rcp_msgs::rcp::{GoToAction, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction};
+use rcp_msgs::rcp::{GoToAction, HeldObjects, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction};
 use rcp_msgs::sensor_msgs::JointState;
 use rcp_msgs::trajectory_msgs::JointTrajectory;
 use tokio::sync::{broadcast, watch};
@@ -71,6 +72,7 @@ pub async fn run(config: NodeConfig, shutdown: Shutdown) -> Result<(), NodeError
     let joint_sub = node.subscription::<JointState>(topics::JOINT_STATES, &qos::sensor(10))?;
     let odom_sub = node.subscription::<Odometry>(topics::ODOM, &qos::sensor(10))?;
     let detection_sub = node.subscription::<ObjectDetections>(topics::DETECTIONS, &qos::reliable(10))?;
+    let held_sub = node.subscription::<HeldObjects>(topics::HELD_OBJECTS, &qos::latched())?;
     let status_sub = node.subscription::<TrajectoryStatus>(topics::TRAJECTORY_STATUS, &qos::reliable(50))?;
     let beats = node.subscription(heartbeat::TOPIC, &heartbeat::qos())?;
     let trajectories = node.publisher::<JointTrajectory>(topics::JOINT_TRAJECTORY, &topics::trajectory_qos())?;
@@ -100,6 +102,12 @@ pub async fn run(config: NodeConfig, shutdown: Shutdown) -> Result<(), NodeError
         let shared = shared.clone();
         tasks.spawn(read::until_shutdown(detection_sub, topics::DETECTIONS, shutdown.clone(), move |msg| {
             lock(&shared.knowledge).observe(&msg)
+        }));
+    }
+    {
+        let shared = shared.clone();
+        tasks.spawn(read::until_shutdown(held_sub, topics::HELD_OBJECTS, shutdown.clone(), move |msg| {
+            lock(&shared.knowledge).holding(&msg)
         }));
     }
     {

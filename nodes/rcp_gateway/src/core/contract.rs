@@ -6,9 +6,11 @@
 
 use std::net::SocketAddr;
 
-use rcp_protocol::{CommandId, ObjectId};
+use rcp_protocol::{CommandId, DropTarget, ObjectId};
 
-use crate::robot::{MotionFeedback, MotionGoal, MotionOutcome, ParamTarget, ParamValue, PoseEstimate, RobotError, Strategy};
+use crate::robot::{
+    DropOffer, MotionFeedback, MotionGoal, MotionOutcome, ParamTarget, ParamValue, PoseEstimate, RobotError, Strategy,
+};
 
 /// A session's number, from 1, never reused during one gateway run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -80,6 +82,15 @@ pub enum RobotRequest {
         /// Its object.
         object: ObjectId,
     },
+    /// List the ways to put a held object down at a target; answer with `DropStrategies`.
+    ListDropStrategies {
+        /// The DROP.
+        id: CommandId,
+        /// The object held.
+        object: ObjectId,
+        /// Where it is to go.
+        target: DropTarget,
+    },
     /// Read a parameter; answer with `Param`.
     GetParam {
         /// The QUERY PARAM.
@@ -139,6 +150,13 @@ pub enum RobotReply {
         id: CommandId,
         /// The list, with scores, or why there is none.
         result: Result<Vec<Strategy>, RobotError>,
+    },
+    /// The ways to put an object down from here, or where to stand first.
+    DropStrategies {
+        /// The DROP.
+        id: CommandId,
+        /// The offer, or why there is none.
+        result: Result<DropOffer, RobotError>,
     },
     /// A parameter's value.
     Param {

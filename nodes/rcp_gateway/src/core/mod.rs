@@ -263,6 +263,7 @@ impl GatewayCore {
             RobotReply::MotionFeedback { id, feedback } => scheduler.on_feedback(id, feedback, now, sessions, out),
             RobotReply::MotionFinished { id, outcome } => scheduler.on_finished(id, outcome, sessions, out),
             RobotReply::Strategies { id, result } => scheduler.on_strategies(id, result, now, sessions, out),
+            RobotReply::DropStrategies { id, result } => scheduler.on_drop_strategies(id, result, now, sessions, out),
             RobotReply::RobotStopped { id, result } => scheduler.on_robot_stopped(id, result, sessions, out),
             RobotReply::Param { id, result } => self.on_param(id, result, out),
             RobotReply::ParamSet { id, result } => self.on_param_set(id, result, out),
@@ -581,6 +582,8 @@ fn ko_body(error: &RobotError) -> ReplyBody {
 
 #[cfg(test)]
 mod control_tests;
+#[cfg(test)]
+mod drop_tests;
 #[cfg(test)]
 mod limit_tests;
 #[cfg(test)]

@@ -21,8 +21,12 @@
 //!    nothing; `finish_current` starts no queued motion until the link is back (what runs ends as usual); `hold`
 //!    also stops the running motions at their nearest stable posture, answered `KO ... LINK_LOST`, which never
 //!    halts the queue. DIRECT and COMBINE, which only a robot-side operator can send then, start as always.
+//! 10. A DROP with a target (`AT <x> <y>`, `ON OBJECT(<id>)`) first asks the robot how its arm can put the object
+//!     there from where it stands. Out of reach, it walks (as a GOTO, within the same command, `STARTED` once) to
+//!     the stance the robot names, and asks again; still out of reach then, it is refused. Then the strategy
+//!     dialogue, as for a GRAB.
 //!
-//! GRAB's strategy dialogue is a phase of a running motion: see [`strategy`]; guards are [`guards`].
+//! The strategy dialogue of GRAB and DROP is a phase of a running motion: see [`strategy`]; guards are [`guards`].
 
 mod guards;
 mod strategy;
@@ -86,9 +90,9 @@ struct Pending {
 
 #[derive(Debug)]
 enum Phase {
-    /// GRAB: waiting for the strategy list.
+    /// GRAB, DROP with a target: waiting for the strategy list.
     ListingStrategies,
-    /// GRAB: SELECT STRATEGY sent, waiting for USE STRATEGY.
+    /// GRAB, DROP with a target: SELECT STRATEGY sent, waiting for USE STRATEGY.
     Choosing { strategies: Vec<String>, deadline: Instant },
     /// Goal sent, not yet accepted.
     Starting,
@@ -110,6 +114,30 @@ struct Running {
     guard: Option<Guard>,
     /// The guard held: the motion was cancelled for it, and completes naming it.
     guard_fired: bool,
+    /// `STARTED` has been sent (a DROP that walks first starts once, with its walk).
+    started: bool,
+    /// DROP with a target: the walk to where the arm reaches.
+    approach: Approach,
+    /// DROP with a target: where the robot planned to put the object.
+    place: Option<[f64; 3]>,
+}
+
+/// A DROP's walk to where its arm reaches the place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Approach {
+    /// None yet.
+    None,
+    /// The goal in flight is the walk.
+    Walking,
+    /// Walked once: the robot does not walk again for the same DROP.
+    Walked,
+}
+
+impl Running {
+    /// The goal that starts this motion with `strategy`.
+    fn goal(&self, strategy: Option<String>) -> MotionGoal {
+        MotionGoal { id: self.id, motion: self.motion.clone(), strategy, place: self.place }
+    }
 }
 
 /// A STOP that is answered once every motion it ended has ended and the robot has confirmed it is still.
@@ -347,7 +375,9 @@ impl Scheduler {
     pub(super) fn on_accepted(&mut self, id: CommandId, sessions: &mut Sessions, out: &mut Vec<Action>) {
         if let Some(r) = self.running.iter_mut().find(|r| r.id == id) {
             r.phase = Phase::Active;
-            sessions.reply(out, r.session, Reply { id, body: ReplyBody::Started });
+            if !std::mem::replace(&mut r.started, true) {
+                sessions.reply(out, r.session, Reply { id, body: ReplyBody::Started });
+            }
         }
     }
 
@@ -380,6 +410,9 @@ impl Scheduler {
         out: &mut Vec<Action>,
     ) {
         let Some(index) = self.running.iter().position(|r| r.id == id) else { return };
+        if self.walked_to_drop(index, &outcome, out) {
+            return;
+        }
         let r = self.running.remove(index);
         // Stopped for its guard (or ending on its own as the cancel went out): it did what was asked.
         let for_guard = r.guard_fired && matches!(outcome, Ok(_) | Err(RobotError::Cancelled));
@@ -396,6 +429,22 @@ impl Scheduler {
         }
         self.ended(id, sessions, out);
         self.pump(sessions, out);
+    }
+
+    /// A DROP's walk to its stance ended well (and nothing stopped it): the DROP asks again how to put the object
+    /// down, from where it now stands. Returns whether that is what happened.
+    fn walked_to_drop(&mut self, index: usize, outcome: &MotionOutcome, out: &mut Vec<Action>) -> bool {
+        let r = &mut self.running[index];
+        if r.approach != Approach::Walking || outcome.is_err() || r.interrupted_by.is_some() || r.guard_fired {
+            return false;
+        }
+        let Motion::Drop { object, target: Some(target) } = &r.motion else { return false };
+        r.approach = Approach::Walked;
+        r.phase = Phase::ListingStrategies;
+        r.cancel_sent = false;
+        let (id, object, target) = (r.id, object.clone(), target.clone());
+        out.push(Action::Robot(RobotRequest::ListDropStrategies { id, object, target }));
+        true
     }
 
     /// The robot's answer to a STOP's request to stop everything.
@@ -458,7 +507,7 @@ impl Scheduler {
         }
     }
 
-    /// A GRAB first asks for its strategies; every other motion sends its goal. A motion whose guard already
+    /// A GRAB, or a DROP with a target, first asks for its strategies; every other motion sends its goal. A motion whose guard already
     /// holds (the object it is to walk until seeing is in view) completes at once, without moving.
     fn begin(&mut self, pending: Pending, origin: Origin, sessions: &mut Sessions, out: &mut Vec<Action>) {
         let Pending { id, session, motion, guard, .. } = pending;
@@ -473,6 +522,9 @@ impl Scheduler {
             last_progress: None,
             guard,
             guard_fired: false,
+            started: false,
+            approach: Approach::None,
+            place: None,
         };
         if running.guard.as_ref().is_some_and(|g| guard_holds(g, &self.visible)) {
             running.guard_fired = true;
@@ -481,12 +533,17 @@ impl Scheduler {
             self.ended(id, sessions, out);
             return;
         }
-        if let Motion::Grab { object } = &running.motion {
-            out.push(Action::Robot(RobotRequest::ListStrategies { id, object: object.clone() }));
-            running.phase = Phase::ListingStrategies;
-        } else {
-            let goal = MotionGoal { id, motion: running.motion.clone(), strategy: None };
-            out.push(Action::Robot(RobotRequest::StartMotion(goal)));
+        match &running.motion {
+            Motion::Grab { object } => {
+                out.push(Action::Robot(RobotRequest::ListStrategies { id, object: object.clone() }));
+                running.phase = Phase::ListingStrategies;
+            }
+            Motion::Drop { object, target: Some(target) } => {
+                let (object, target) = (object.clone(), target.clone());
+                out.push(Action::Robot(RobotRequest::ListDropStrategies { id, object, target }));
+                running.phase = Phase::ListingStrategies;
+            }
+            _ => out.push(Action::Robot(RobotRequest::StartMotion(running.goal(None)))),
         }
         self.running.push(running);
     }

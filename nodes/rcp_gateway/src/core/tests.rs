@@ -152,7 +152,7 @@ pub(super) fn requests(out: &[Action]) -> Vec<RobotRequest> {
         .collect()
 }
 
-fn started_goal(out: &[Action]) -> MotionGoal {
+pub(super) fn started_goal(out: &[Action]) -> MotionGoal {
     match requests(out).as_slice() {
         [RobotRequest::StartMotion(goal)] => goal.clone(),
         other => panic!("expected one StartMotion, got {other:?}"),

@@ -5,6 +5,7 @@ use rcp_msgs::rcp::{
     DropAction, DropGoal, GoToAction, GoToGoal, GrabAction, GrabGoal, MoveHeadAction, MoveHeadGoal, TurnAction, TurnGoal,
     WalkAction, WalkGoal,
 };
+use rcp_msgs::geometry_msgs::Point;
 use rcp_msgs::RosAction;
 use rcp_protocol::command::{HeadDirection, TurnDirection, WalkDirection};
 use rcp_protocol::Motion;
@@ -52,7 +53,12 @@ impl ActionGoal {
                 object_id: object.as_str().to_owned(),
                 strategy: goal.strategy.clone().unwrap_or_default(),
             }),
-            Motion::Drop { object } => ActionGoal::Drop(DropGoal { object_id: object.as_str().to_owned(), ..Default::default() }),
+            Motion::Drop { object, .. } => ActionGoal::Drop(DropGoal {
+                object_id: object.as_str().to_owned(),
+                use_place_position: goal.place.is_some(),
+                place_position: goal.place.map(|[x, y, z]| Point { x, y, z }).unwrap_or_default(),
+                strategy: goal.strategy.clone().unwrap_or_default(),
+            }),
         }
     }
 
@@ -177,7 +183,7 @@ mod tests {
     use rcp_protocol::{CommandId, ObjectId};
 
     fn goal(motion: Motion) -> MotionGoal {
-        MotionGoal { id: CommandId(1), motion, strategy: None }
+        MotionGoal::plain(CommandId(1), motion)
     }
 
     #[test]
@@ -216,9 +222,17 @@ mod tests {
         let g = ActionGoal::from_motion(&grab);
         assert_eq!(g, ActionGoal::Grab(GrabGoal { object_id: "antenna".into(), strategy: "left_arm".into() }));
         assert_eq!(g.action_name(), "/arm_planner/grab");
-        let d = ActionGoal::from_motion(&goal(Motion::Drop { object: antenna }));
-        assert!(matches!(&d, ActionGoal::Drop(g) if g.object_id == "antenna" && !g.use_place_position));
+        let d = ActionGoal::from_motion(&goal(Motion::Drop { object: antenna.clone(), target: None }));
+        assert!(matches!(&d, ActionGoal::Drop(g) if g.object_id == "antenna" && !g.use_place_position && g.strategy.is_empty()));
         assert_eq!(d.action_name(), "/arm_planner/drop");
+        // A DROP with a target goes where the robot planned it, the way chosen.
+        let target = Some(rcp_protocol::DropTarget::On(ObjectId::new("drop_site").expect("valid id")));
+        let mut drop = goal(Motion::Drop { object: antenna, target });
+        drop.strategy = Some("right_arm_inward_90".into());
+        drop.place = Some([2.5, -0.3, 0.005]);
+        let ActionGoal::Drop(g) = ActionGoal::from_motion(&drop) else { panic!("not a drop") };
+        assert!(g.use_place_position && g.strategy == "right_arm_inward_90");
+        assert_eq!((g.place_position.x, g.place_position.y, g.place_position.z), (2.5, -0.3, 0.005));
     }
 
     #[test]

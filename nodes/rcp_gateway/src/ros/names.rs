@@ -36,6 +36,8 @@ pub const DROP: &str = "/arm_planner/drop";
 pub const MOVE_HEAD: &str = "/arm_planner/move_head";
 /// The arm planner's grasp strategy service.
 pub const LIST_GRAB_STRATEGIES: &str = "/arm_planner/list_grab_strategies";
+/// The arm planner's service for the ways to put a held object down.
+pub const LIST_DROP_STRATEGIES: &str = "/arm_planner/list_drop_strategies";
 
 /// The node that serves an action or service: `/gait_planner/walk` -> `/gait_planner`.
 pub fn node_of(endpoint: &'static str) -> &'static str {

@@ -21,13 +21,13 @@ use rcp_common::{matching, qos, CommonError, RosNode};
 use rcp_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion};
 use rcp_msgs::nav_msgs::Odometry;
 use rcp_msgs::rcp::{
-    DropAction, GoToAction, GrabAction, LinkState, ListGrabStrategiesRequest, ListGrabStrategiesResponse,
-    Heartbeat, ListGrabStrategiesService, MoveHeadAction, Notification, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction,
+    DropAction, GoToAction, GrabAction, LinkState, ListDropStrategiesRequest, ListDropStrategiesResponse,
+    ListDropStrategiesService, ListGrabStrategiesRequest, ListGrabStrategiesResponse, Heartbeat, ListGrabStrategiesService, MoveHeadAction, Notification, ObjectDetections, TrajectoryStatus, TurnAction, WalkAction,
 };
 use rcp_msgs::sensor_msgs::JointState;
 use rcp_msgs::std_msgs::Header;
 use rcp_msgs::ros;
-use rcp_protocol::ObjectId;
+use rcp_protocol::{DropTarget, ObjectId};
 use ros2_client::action::{GoalId, GoalStatusEnum};
 use ros2_client::builtin_interfaces::Time as RosTime;
 use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse};
@@ -47,7 +47,7 @@ use super::params;
 use super::sensors::{fix_covariance, OdomSample, SensorState};
 use super::stillness::{Stillness, Verdict};
 use crate::robot::{
-    motion_channel, MiddlewareError, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError,
+    motion_channel, DropOffer, MiddlewareError, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError,
     RobotEvent, RobotPort, RobotView, Strategy,
 };
 
@@ -100,6 +100,7 @@ pub enum RosRobotError {
 type ParamGet = Client<GetParametersRequest, GetParametersResponse>;
 type ParamSet = Client<SetParametersRequest, SetParametersResponse>;
 type StrategyClient = Client<ListGrabStrategiesRequest, ListGrabStrategiesResponse>;
+type DropStrategyClient = Client<ListDropStrategiesRequest, ListDropStrategiesResponse>;
 
 struct ActionPort<A: MotionAction> {
     name: &'static str,
@@ -166,6 +167,7 @@ struct Inner {
     drop: ActionPort<DropAction>,
     head: ActionPort<MoveHeadAction>,
     strategies: tokio::sync::Mutex<StrategyClient>,
+    drop_strategies: tokio::sync::Mutex<DropStrategyClient>,
     params: BTreeMap<String, ParamClients>,
     initial_pose: Publisher<PoseWithCovarianceStamped>,
     /// When the robot port was made: nodes not seen for [`DISCOVERY_GRACE`] after it are not running.
@@ -274,6 +276,13 @@ impl RosRobot {
             qos,
         )
         .map_err(|source| RosRobotError::Create { what: names::LIST_GRAB_STRATEGIES.into(), source })?;
+        let drop_strategies = ros::create_client::<ListDropStrategiesService>(
+            node.node_mut(),
+            &name(names::LIST_DROP_STRATEGIES)?,
+            names::service_qos(),
+            names::service_qos(),
+        )
+        .map_err(|source| RosRobotError::Create { what: names::LIST_DROP_STRATEGIES.into(), source })?;
         let mut params = BTreeMap::new();
         for target in &config.param_nodes {
             if !params.contains_key(target) {
@@ -375,6 +384,7 @@ impl RosRobot {
             drop,
             head,
             strategies: tokio::sync::Mutex::new(strategies),
+            drop_strategies: tokio::sync::Mutex::new(drop_strategies),
             params,
             initial_pose,
             started: StdInstant::now(),
@@ -1063,6 +1073,35 @@ impl RobotPort for RosRobot {
             } else {
                 Err(RobotError::Rejected { planner: names::LIST_GRAB_STRATEGIES.into(), reason: response.reason })
             }
+        }
+    }
+
+    fn drop_strategies(&self, object: ObjectId, target: DropTarget) -> impl Future<Output = Result<DropOffer, RobotError>> + Send {
+        let inner = self.inner.clone();
+        async move {
+            let mut request = ListDropStrategiesRequest { object_id: object.as_str().to_owned(), ..Default::default() };
+            match target {
+                // Scenario frame = odom frame: the point passes unchanged.
+                DropTarget::At { x_m, y_m } => {
+                    request.use_place_position = true;
+                    request.place_position = Point { x: x_m, y: y_m, z: 0.0 };
+                }
+                DropTarget::On(support) => request.place_on_object = support.as_str().to_owned(),
+            }
+            let deadline = Instant::now() + inner.config.robot_timeout;
+            let response = call(&inner, &inner.drop_strategies, names::LIST_DROP_STRATEGIES, request, deadline).await?;
+            if !response.success {
+                return Err(RobotError::Rejected { planner: names::LIST_DROP_STRATEGIES.into(), reason: response.reason });
+            }
+            let p = &response.place_position;
+            let place = [p.x, p.y, p.z];
+            if response.walk_first {
+                return Ok(DropOffer::WalkFirst { stand: [response.stand_position.x, response.stand_position.y], place });
+            }
+            let scores = response.scores.iter().copied().map(Some).chain(std::iter::repeat(None));
+            let strategies =
+                response.strategies.into_iter().zip(scores).map(|(name, score)| Strategy::new(name, score.unwrap_or(f64::NAN))).collect();
+            Ok(DropOffer::Here { strategies, place })
         }
     }
 

@@ -8,10 +8,10 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use rcp_gateway::{
-    motion_channel, Gateway, GatewayConfig, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError,
+    motion_channel, DropOffer, Gateway, GatewayConfig, MotionGoal, MotionHandle, ParamTarget, ParamValue, PoseEstimate, RobotError,
     RobotEvent, RobotPort, RobotView, Strategy, TranscriptSink,
 };
-use rcp_protocol::{decode_server_line, CommandId, ObjectId, ReplyBody, ServerLine};
+use rcp_protocol::{decode_server_line, CommandId, DropTarget, ObjectId, ReplyBody, ServerLine};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 use tokio::net::TcpStream;
@@ -138,6 +138,17 @@ impl RobotPort for TestRobot {
 
     async fn grab_strategies(&self, _object: ObjectId) -> Result<Vec<Strategy>, RobotError> {
         Ok(self.with(|s| s.strategies.clone()))
+    }
+
+    /// The grab strategies again, every target within reach: a point where it is, an object where the robot stands.
+    async fn drop_strategies(&self, _object: ObjectId, target: DropTarget) -> Result<DropOffer, RobotError> {
+        self.with(|s| {
+            let place = match target {
+                DropTarget::At { x_m, y_m } => [x_m, y_m, 0.0],
+                DropTarget::On(_) => s.pose.map_or([0.0; 3], |p| [p.x_m, p.y_m, 0.0]),
+            };
+            Ok(DropOffer::Here { strategies: s.strategies.clone(), place })
+        })
     }
 
     async fn get_param(&self, target: ParamTarget) -> Result<ParamValue, RobotError> {

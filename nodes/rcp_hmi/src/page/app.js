@@ -448,7 +448,14 @@ function wire() {
   const object = () => $('object').value;
   $('goto').onclick = () => object() && rcp(`GOTO OBJECT(${object()})`);
   $('grab').onclick = () => object() && rcp(`GRAB OBJECT(${object()})`);
-  $('drop').onclick = () => (S.held || object()) && rcp(`DROP OBJECT(${S.held || object()})`);
+  // The object held goes down below the hand; with another object chosen, on top of that one (the robot walks
+  // there first if its arm does not reach it, and asks how to put it down when there are several ways).
+  $('drop').onclick = () => {
+    const held = S.held || object();
+    if (!held) return;
+    const on = S.held && object() && object() !== S.held ? ` ON OBJECT(${object()})` : '';
+    rcp(`DROP OBJECT(${held})${on}`);
+  };
   $('stop').onclick = () => rcp('DIRECT STOP');
   $('set-delay').onclick = () => {
     const v = Math.max(0, Number($('delay').value) || 0);
