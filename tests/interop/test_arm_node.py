@@ -338,7 +338,8 @@ def test_grab_attaches_the_antenna_to_the_chosen_hand_and_drop_puts_it_where_ask
     place = [0.13, 0.08 * sign, 0.0]
     line, feedback, _ = c.call(cmd="drop", object_id="antenna", place=place)
     assert line["status"] == "succeeded", line
-    assert line["result"]["arm"] == side and line["result"]["strategy"] == chosen
+    # The drop's own way: the holding arm and the approach direction it found for this place.
+    assert line["result"]["arm"] == side and line["result"]["strategy"].startswith(f"{chosen}_inward_"), line
     assert [p for p in dict.fromkeys(f["phase"] for f in feedback)] == ["place", "open", "retreat"]
     down = truth(c, "antenna")
     assert down[2] == pytest.approx(0.0, abs=1e-9)

@@ -420,7 +420,8 @@ def test_grab_and_drop_through_the_strategy_dialogue(mission):
     on it), and the refusals of a DROP with nothing held."""
     m = mission
     truth = m["truth"]
-    op = Operator(m["relay_port"], "operator")
+    # Straight to the gateway: the dialogue, not the link, is under test here (the mission above crosses the link).
+    op = Operator(m["gateway_port"], "operator")
     try:
         for line, end in ((f"CONNECT operator {SECRET}", "CONTROL"), ("CONTROL BEGIN", "COMPLETED")):
             assert op.call(line, 3 * rtt()).split(" TOKEN ")[0].endswith(end)
