@@ -27,7 +27,7 @@ pub const REDACTED_SECRET: &str = "***";
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GatewayConfig {
-    /// Where operators connect; DESIGN fixes the default `127.0.0.1:4747`.
+    /// Where operators connect; the default `127.0.0.1:4747` is the port operators, scripts and the README rely on.
     pub listen: SocketAddr,
     /// Sessions served at once; a connection beyond it gets `KO RCP UNAVAILABLE ...` and is closed. At most half
     /// of them may be unauthenticated: a new connection beyond that half closes the oldest unauthenticated one,

@@ -103,7 +103,7 @@ pub async fn list_drops(shared: Arc<Shared>, request: ListDropStrategiesRequest)
     let asked = place.clone();
     match plan_blocking(&shared, move |s, p| list_drop_strategies(&p.ctx(&s.catalogue), &id, &asked)).await {
         Ok((DropOptions::Here { place_odom, strategies }, _)) => {
-            tracing::info!(object = %request.object_id, ?place, strategies = strategies.len(), "drop strategies listed");
+            tracing::info!(object = %request.object_id, ?place, ways = strategies.len(), "drop strategies listed");
             ListDropStrategiesResponse {
                 success: true,
                 strategies: strategies.iter().map(|s| s.name.clone()).collect(),
@@ -113,7 +113,9 @@ pub async fn list_drops(shared: Arc<Shared>, request: ListDropStrategiesRequest)
             }
         }
         Ok((DropOptions::WalkFirst { place_odom, stand_odom, reason }, _)) => {
-            tracing::info!(object = %request.object_id, ?place, x = stand_odom.x, y = stand_odom.y, %reason, "drop needs a walk first");
+            tracing::info!(
+                object = %request.object_id, ?place, x = stand_odom.x, y = stand_odom.y, %reason, "drop needs a walk first"
+            );
             ListDropStrategiesResponse {
                 success: true,
                 place_position: point(&place_odom),
@@ -284,8 +286,10 @@ pub async fn drop_object(
     let place = drop_place(goal.use_place_position, &goal.place_position, "");
     let asked = place.clone();
     let strategy = Some(goal.strategy.clone()).filter(|s| !s.is_empty());
-    let planned =
-        plan_blocking(&shared, move |s, p| plan_drop_request(&p.ctx(&s.catalogue), &id, &asked, strategy.as_deref())).await;
+    let planned = plan_blocking(&shared, move |s, p| {
+        plan_drop_request(&p.ctx(&s.catalogue), &id, &asked, strategy.as_deref())
+    })
+    .await;
     let (plan, planning) = match planned {
         Ok(x) => x,
         Err(e) => {
@@ -294,7 +298,8 @@ pub async fn drop_object(
         }
     };
     tracing::info!(
-        object = %goal.object_id, hand = plan.held.side.as_str(), strategy = %plan.strategy, x = plan.landing_odom.x, y = plan.landing_odom.y,
+        object = %goal.object_id, hand = plan.held.side.as_str(), strategy = %plan.strategy,
+        x = plan.landing_odom.x, y = plan.landing_odom.y,
         landing_error_m = plan.landing_error_m, duration_s = plan.plan.trajectory.duration_s(), "drop planned"
     );
     let run = execute(&shared, &plan.plan.trajectory, &plan.plan.phases, &mut cancel, |phase, progress| {

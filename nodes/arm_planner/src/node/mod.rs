@@ -2,7 +2,8 @@
 //! library. [`run`] brings it up and serves until shutdown.
 //!
 //! Pure parts, tested without DDS: [`world`] (object models, sightings, odom to body frame, holdings),
-//! [`requests`] (requests to plans or refusals), [`placing`] (where and how a drop puts the object down), [`motion`] (trajectory messages, phases, arrival), [`params`].
+//! [`requests`] (requests to plans or refusals), [`placing`] (where and how a drop puts the object down),
+//! [`motion`] (trajectory messages, phases, arrival), [`params`].
 //! IO: [`state`] (shared state), [`executor`] (one motion on the simulator), [`goals`] (one handler per action),
 //! and `ros` (endpoints and the serving loops).
 pub mod executor;

@@ -1,6 +1,6 @@
 //! Putting a held object down, sans-IO: where (below the hand, a floor point, on top of another object), the ways
-//! the holding arm can do it from where the robot stands (one per approach direction, scored by manipulability at
-//! the place, best first), and, when none can, the nearest stance from which the arm would reach.
+//! the holding arm can do it from where the robot stands (scored by manipulability at the place, best first), and,
+//! when none can, the nearest stance from which the arm would reach.
 //!
 //! The arm is the one that holds the object, and the approach keeps the grasp's axis type (a side grasp comes in
 //! horizontally, as it was taken), so the ways to place differ in the approach direction. HOAP-3's arms have five
@@ -53,7 +53,7 @@ pub struct DropStrategy {
     pub landing_error_m: f64,
 }
 
-/// A landing this close to the place counts as on it; a way that lands further off is offered after those that do not.
+/// A landing this close to the place counts as on it; a way that lands further off comes after those that do not.
 pub const LANDING_TOLERANCE_M: f64 = 0.002;
 
 impl DropStrategy {
@@ -150,7 +150,11 @@ fn direction(yaw_deg: f64) -> Vector3<f64> {
 /// # Errors
 /// Not held, unknown or unseen support, no odometry or joint states, a non-finite place; no way from here when
 /// walking would not help (below the hand, or the robot already stands where it should), with the first reason.
-pub fn list_drop_strategies(ctx: &PlanContext<'_>, object_id: &str, place: &DropPlace) -> Result<DropOptions, RequestError> {
+pub fn list_drop_strategies(
+    ctx: &PlanContext<'_>,
+    object_id: &str,
+    place: &DropPlace,
+) -> Result<DropOptions, RequestError> {
     let held = ctx.holdings.for_drop(object_id)?.clone();
     let model = ctx.catalogue.graspable(object_id)?;
     let odom = ctx.odom.ok_or(ObjectError::NoOdometry)?;
@@ -222,7 +226,9 @@ pub fn list_drop_strategies(ctx: &PlanContext<'_>, object_id: &str, place: &Drop
     let here = Vector2::new(odom.translation.x, odom.translation.y);
     let stand = match place {
         DropPlace::BelowHand => None,
-        DropPlace::Floor(_) | DropPlace::On(_) => Some(stance_for(&place_odom.xy().coords, &here, &held.contact_base.xy().coords)),
+        DropPlace::Floor(_) | DropPlace::On(_) => {
+            Some(stance_for(&place_odom.xy().coords, &here, &held.contact_base.xy().coords))
+        }
     };
     match stand {
         Some(s) if (s - here).norm() > STANCE_TOLERANCE_M => {
@@ -258,7 +264,8 @@ pub fn plan_drop_request(
             let index = match strategy {
                 None => 0,
                 Some(n) => strategies.iter().position(|s| s.name.eq_ignore_ascii_case(n)).ok_or_else(|| {
-                    PlanError::UnknownStrategy { name: n.to_owned(), feasible: strategies.iter().map(|s| s.name.clone()).collect() }
+                    let feasible = strategies.iter().map(|s| s.name.clone()).collect();
+                    PlanError::UnknownStrategy { name: n.to_owned(), feasible }
                 })?,
             };
             let chosen = strategies.swap_remove(index);
@@ -285,7 +292,16 @@ fn best_of_each_run(mut solved: Vec<(f64, DropStrategy)>) -> Vec<DropStrategy> {
             _ => runs.push(s),
         }
     }
-    runs.sort_by(|a, b| if a.beats(b) { std::cmp::Ordering::Less } else if b.beats(a) { std::cmp::Ordering::Greater } else { std::cmp::Ordering::Equal });
+    runs.sort_by(|a, b| {
+        use std::cmp::Ordering;
+        if a.beats(b) {
+            Ordering::Less
+        } else if b.beats(a) {
+            Ordering::Greater
+        } else {
+            Ordering::Equal
+        }
+    });
     runs
 }
 
@@ -295,12 +311,18 @@ fn floor(p: &Point3<f64>) -> Point3<f64> {
 
 /// The point of `support`'s top nearest to `reach` that keeps an object of `size_m` wholly on it: the top is
 /// taken as the disc the support's footprint surely covers, around where the robot last saw it.
-fn on_top_of(ctx: &PlanContext<'_>, support: &str, size_m: [f64; 3], reach: &Point3<f64>) -> Result<Point3<f64>, RequestError> {
+fn on_top_of(
+    ctx: &PlanContext<'_>,
+    support: &str,
+    size_m: [f64; 3],
+    reach: &Point3<f64>,
+) -> Result<Point3<f64>, RequestError> {
     let model = ctx.catalogue.model(support)?;
     let seen = ctx.memory.get(support).ok_or_else(|| ObjectError::NotSeen { id: support.to_owned() })?;
     // Sightings are the middle of the object's box; a site's "grasp height" is its top surface.
     let bottom = seen.position_odom.z - model.size_m[2] / 2.0;
-    let top = bottom + if model.kind == rcp_common::scenario::ObjectKind::Site { model.grasp_height_m } else { model.size_m[2] };
+    let is_site = model.kind == rcp_common::scenario::ObjectKind::Site;
+    let top = bottom + if is_site { model.grasp_height_m } else { model.size_m[2] };
     let centre = Vector2::new(seen.position_odom.x, seen.position_odom.y);
     let room = (0.5 * model.size_m[0].min(model.size_m[1]) - 0.5 * size_m[0].max(size_m[1])).max(0.0);
     let offset = reach.xy().coords - centre;

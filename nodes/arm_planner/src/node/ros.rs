@@ -13,7 +13,9 @@ use rcp_common::{qos, CommonError, RosNode, RosNodeBuilder, Scenario, Shutdown};
 use rcp_msgs::geometry_msgs::PoseStamped;
 use rcp_msgs::nav_msgs::Odometry;
 use rcp_msgs::rcp::{
-    DropAction, GrabAction, HeldObjects, ListDropStrategiesService, ListGrabStrategiesRequest, ListGrabStrategiesService, MoveHeadAction, ObjectDetections, TrajectoryStatus};
+    DropAction, GrabAction, HeldObjects, ListDropStrategiesService, ListGrabStrategiesRequest, ListGrabStrategiesService,
+    MoveHeadAction, ObjectDetections, TrajectoryStatus,
+};
 use rcp_msgs::sensor_msgs::JointState;
 use rcp_msgs::tf2_msgs::TFMessage;
 use rcp_msgs::trajectory_msgs::JointTrajectory as RosTrajectory;
@@ -220,9 +222,13 @@ pub async fn run(config: ArmNodeConfig, shutdown: Shutdown) -> Result<(), NodeEr
     );
     let strategies = rcp_msgs::ros::create_server::<ListGrabStrategiesService>(rn, &name(LIST_STRATEGIES)?, service_qos(), service_qos())
         .map_err(create_err("list_grab_strategies service"))?;
-    let drop_strategies =
-        rcp_msgs::ros::create_server::<ListDropStrategiesService>(rn, &name(LIST_DROP_STRATEGIES)?, service_qos(), service_qos())
-            .map_err(create_err("list_drop_strategies service"))?;
+    let drop_strategies = rcp_msgs::ros::create_server::<ListDropStrategiesService>(
+        rn,
+        &name(LIST_DROP_STRATEGIES)?,
+        service_qos(),
+        service_qos(),
+    )
+    .map_err(create_err("list_drop_strategies service"))?;
 
     tasks.extend(serve_action::<GrabAction, _, _>(Arc::new(grab), &shared, GRAB, goals::grab));
     tasks.extend(serve_action::<DropAction, _, _>(Arc::new(drop), &shared, DROP, goals::drop_object));
@@ -255,7 +261,10 @@ pub async fn run(config: ArmNodeConfig, shutdown: Shutdown) -> Result<(), NodeEr
             }
         }
     }));
-    tracing::info!(namespace = NAMESPACE, "arm planner serving grab, drop, move_head, list_grab_strategies and list_drop_strategies");
+    tracing::info!(
+        namespace = NAMESPACE,
+        "arm planner serving grab, drop, move_head, list_grab_strategies and list_drop_strategies"
+    );
 
     shutdown.wait().await;
     for t in &tasks {

@@ -507,8 +507,9 @@ impl Scheduler {
         }
     }
 
-    /// A GRAB, or a DROP with a target, first asks for its strategies; every other motion sends its goal. A motion whose guard already
-    /// holds (the object it is to walk until seeing is in view) completes at once, without moving.
+    /// A GRAB, or a DROP with a target, first asks for its strategies; every other motion sends its goal. A motion
+    /// whose guard already holds (the object it is to walk until seeing is in view) completes at once, without
+    /// moving.
     fn begin(&mut self, pending: Pending, origin: Origin, sessions: &mut Sessions, out: &mut Vec<Action>) {
         let Pending { id, session, motion, guard, .. } = pending;
         let mut running = Running {
