@@ -222,7 +222,7 @@ fn confirm_grab(shared: &Shared, planning: &Planning, plan: &GrabPlan) -> Result
             }
         }
     }
-    shared.update_holdings(plan.held.clone()).map_err(RequestError::from)?;
+    shared.update_holdings(|st| st.holdings.grasped(plan.held.clone())).map_err(RequestError::from)?;
     tracing::info!(object = %id, hand = plan.strategy.side.as_str(), "object held");
     Ok(())
 }
@@ -252,7 +252,7 @@ fn held_after_cancel(shared: &Shared, planning: &Planning, plan: &GrabPlan, at_s
     })();
     let holds = by_truth.unwrap_or_else(|| plan.strategy.plan.phase("close").is_some_and(|c| at_s >= c.end_s));
     if holds {
-        if let Err(e) = shared.update_holdings(plan.held.clone()) {
+        if let Err(e) = shared.update_holdings(|st| st.holdings.grasped(plan.held.clone())) {
             tracing::warn!(error = %e, "hold not recorded");
         }
     }
@@ -346,7 +346,7 @@ fn record_release(shared: &Shared, planning: &Planning, plan: &DropPlan, asked: 
     let id = &plan.held.object_id;
     let half_height = shared.catalogue.graspable(id).map_or(0.0, |m| m.size_m[2] / 2.0);
     let now = shared.clock.now_ns();
-    shared.update(|st| {
+    shared.update_holdings(|st| {
         st.holdings.released(id);
         // The sighting convention is the middle of the object's box.
         st.memory.placed(id, plan.landing_odom + Vector3::z() * half_height, now);
@@ -415,10 +415,3 @@ pub async fn move_head(
     }
 }
 
-impl Shared {
-    fn update_holdings(&self, held: crate::node::world::HeldObject) -> Result<(), crate::node::world::HoldError> {
-        let mut out = Ok(());
-        self.update(|st| out = st.holdings.grasped(held));
-        out
-    }
-}

@@ -81,7 +81,7 @@ pub struct Shared {
     pub shutdown: Shutdown,
     /// Every node that beats on `/rcp/heartbeat`.
     pub peers: watch::Sender<Peers>,
-    /// What the hands hold (object id, hand), for `/arm_planner/held_objects`; changes with every update.
+    /// What the hands hold (object id, hand), for `/arm_planner/held_objects`; set by [`Shared::update_holdings`].
     pub held: watch::Sender<Vec<(String, Side)>>,
     /// The node that answers trajectories (the writer of the latest status), once one has.
     executor: Mutex<Option<String>>,
@@ -172,8 +172,13 @@ impl Shared {
 
     /// Updates the state.
     pub fn update(&self, f: impl FnOnce(&mut Snapshot)) {
+        f(&mut lock(&self.state));
+    }
+
+    /// Changes what the hands hold (and the rest of the state with it), and tells [`Shared::held`]'s watchers.
+    pub fn update_holdings<T>(&self, f: impl FnOnce(&mut Snapshot) -> T) -> T {
         let mut state = lock(&self.state);
-        f(&mut state);
+        let out = f(&mut state);
         let held: Vec<(String, Side)> =
             Side::BOTH.iter().filter_map(|&side| state.holdings.in_hand(side).map(|h| (h.object_id.clone(), side))).collect();
         drop(state);
@@ -184,6 +189,7 @@ impl Shared {
             }
             changed
         });
+        out
     }
 
     /// A copy of the state.

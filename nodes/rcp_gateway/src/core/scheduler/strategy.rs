@@ -18,18 +18,6 @@ use crate::robot::{DropOffer, MotionGoal, RobotError, Strategy};
 pub(in crate::core) const OFFERS_KEPT: usize = 64;
 
 impl Scheduler {
-    /// The robot's list of strategies for a GRAB that asked for it.
-    pub(in crate::core) fn on_strategies(
-        &mut self,
-        id: CommandId,
-        result: Result<Vec<Strategy>, RobotError>,
-        now: Instant,
-        sessions: &mut Sessions,
-        out: &mut Vec<Action>,
-    ) {
-        self.offered(id, result, now, sessions, out);
-    }
-
     /// The robot's answer to a DROP with a target: the ways to put the object down from here, or where to walk to
     /// first (once: a DROP that has walked and is still out of reach is refused).
     pub(in crate::core) fn on_drop_strategies(
@@ -67,11 +55,12 @@ impl Scheduler {
             }),
             Err(e) => Err(e),
         };
-        self.offered(id, result, now, sessions, out);
+        self.on_strategies(id, result, now, sessions, out);
     }
 
-    /// What the robot offered a GRAB or DROP: none ends it, one starts it, several go to the operator.
-    fn offered(
+    /// What the robot offered a GRAB (or a DROP, from [`Scheduler::on_drop_strategies`]): none ends it, one starts
+    /// it, several go to the operator.
+    pub(in crate::core) fn on_strategies(
         &mut self,
         id: CommandId,
         result: Result<Vec<Strategy>, RobotError>,
